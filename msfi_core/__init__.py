@@ -1,0 +1,8 @@
+"""msfi_core: multi-satellite flyby inspection planning, as a plain Python library.
+
+No ROS import anywhere in this package: the ROS node (package ``msfi_ros``) is a thin adapter on
+top. Units inside the library: km, km/s, s (seconds since the mission epoch unless said otherwise),
+rad; the inertial frame is GCRF.
+"""
+
+__version__ = "0.1.0"

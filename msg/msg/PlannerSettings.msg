@@ -1,0 +1,11 @@
+# Request overrides; 0, "" or NaN means the node's parameter default.
+string method                  # "repair" | "nonrepair"
+uint32 population
+uint32 generations
+int64 seed                     # < 0: random
+float64 time_limit             # s
+uint32 runs                    # independent runs, best kept
+float64 asl_min                # rad
+float64 relative_speed_max     # m/s; +inf: unbounded
+float64 delta_v_max            # m/s, per impulse
+float64 perigee_altitude_min   # m

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Set up (idempotent, see scripts/setup.sh) and run the whole test suite.
+# Extra arguments go to pytest, e.g. scripts/test.sh -k lambert
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+bash scripts/setup.sh
+# shellcheck disable=SC1091
+. ./env.sh
+set +e
+python -m pytest -p no:cacheprovider -q test "$@"
+rc=$?
+set -e
+if [ "$rc" -eq 5 ]; then
+  echo "[test] pytest collected no tests: that is a failure here, not a pass" >&2
+  exit 1
+fi
+exit "$rc"

@@ -1,0 +1,63 @@
+"""Shared test fixtures. Tests run inside the environment of env.sh (scripts/test.sh sees to it)."""
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PROCS = Path(__file__).resolve().parent / "procs"
+_domain_ids = itertools.count((os.getpid() * 7) % 90 + 1)
+
+
+def ros_environment() -> dict[str, str]:
+    """A copy of the environment on a ROS domain of its own, discovery limited to this host."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(next(_domain_ids) % 100 + 1)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.pop("ROS_STATIC_PEERS", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
+    return env
+
+
+@pytest.fixture
+def ros_env() -> dict[str, str]:
+    if "AMENT_PREFIX_PATH" not in os.environ or "install/msfi_msgs" not in os.environ.get("AMENT_PREFIX_PATH", ""):
+        pytest.fail("ROS environment not set: run the tests through scripts/test.sh (or source env.sh)")
+    return ros_environment()
+
+
+def start_process(args: list[str], env: dict[str, str]) -> subprocess.Popen:
+    return subprocess.Popen(
+        args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
+    )
+
+
+def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 30.0) -> list[str]:
+    """Read proc's output until a line contains needle; return the lines read. Fails on timeout/exit."""
+    import selectors
+    import time
+
+    lines: list[str] = []
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if not sel.select(timeout=max(0.0, deadline - time.monotonic())):
+            break
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line.rstrip("\n"))
+        if needle in line:
+            return lines
+    raise AssertionError(f"{needle!r} not seen from {proc.args}; output so far:\n" + "\n".join(lines))
+
+
+PYTHON = sys.executable
