@@ -1,0 +1,113 @@
+"""Kepler propagation against an independent reference: scipy's DOP853 on the two-body ODE."""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from msfi_core import kepler
+from msfi_core.constants import MU_EARTH
+
+
+def integrate(r0, v0, dt):
+    def rhs(_, y):
+        r = y[:3]
+        return np.concatenate([y[3:], -MU_EARTH * r / np.linalg.norm(r) ** 3])
+    sol = solve_ivp(rhs, (0.0, dt), np.concatenate([r0, v0]), method="DOP853", rtol=1e-12, atol=1e-12)
+    return sol.y[:3, -1], sol.y[3:, -1]
+
+
+def random_states(rng, n, hyperbolic=False):
+    out = []
+    for _ in range(n):
+        if hyperbolic:
+            rp = rng.uniform(6600, 9000)
+            e = rng.uniform(1.05, 3.0)
+            a = rp / (1 - e)          # negative
+        else:
+            a = rng.uniform(6700, 42000)
+            e = rng.uniform(0, min(0.7, 1 - 6600 / a))
+        nu_max = np.arccos(-1 / e) * 0.8 if hyperbolic else np.pi
+        nu = rng.uniform(-nu_max, nu_max)
+        out.append(kepler.elements_to_state(a, e, rng.uniform(0, np.pi), rng.uniform(0, 2 * np.pi),
+                                            rng.uniform(0, 2 * np.pi), nu))
+    return out
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["forward", "backward"])
+def test_elliptic_24h_within_1m(sign):
+    rng = np.random.default_rng(11)
+    for r0, v0 in random_states(rng, 6):
+        dt = sign * 86400.0
+        r_ref, v_ref = integrate(r0, v0, dt)
+        r, v = kepler.propagate(r0, v0, dt)
+        assert np.linalg.norm(r - r_ref) < 1e-3, "position off by more than 1 m"
+        assert np.linalg.norm(v - v_ref) < 1e-6
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["forward", "backward"])
+def test_hyperbolic_within_1m(sign):
+    rng = np.random.default_rng(12)
+    for r0, v0 in random_states(rng, 6, hyperbolic=True):
+        dt = sign * 6 * 3600.0
+        r_ref, v_ref = integrate(r0, v0, dt)
+        r, v = kepler.propagate(r0, v0, dt)
+        # a hyperbola from near-perigee goes tens of thousands of km: 1 m absolute still holds
+        if np.linalg.norm(r_ref) < 6378.0:
+            continue        # backward into the Earth's centre region: not a physical case
+        assert np.linalg.norm(r - r_ref) < 1e-3
+        assert np.linalg.norm(v - v_ref) < 1e-6
+
+
+def test_batched_equals_one_by_one_and_broadcasts():
+    rng = np.random.default_rng(3)
+    states = random_states(rng, 20)
+    r0 = np.array([s[0] for s in states])
+    v0 = np.array([s[1] for s in states])
+    dt = rng.uniform(-5e4, 5e4, 20)
+    r, v = kepler.propagate(r0, v0, dt)
+    for k in range(20):
+        rk, vk = kepler.propagate(r0[k], v0[k], dt[k])
+        assert np.allclose(rk, r[k], atol=1e-9) and np.allclose(vk, v[k], atol=1e-12)
+    # one state, many times
+    times = np.linspace(0, 86400, 7)
+    rr, vv = kepler.propagate(r0[0], v0[0], times)
+    assert rr.shape == (7, 3) and vv.shape == (7, 3)
+    assert np.allclose(rr[0], r0[0], atol=1e-9)
+
+
+def test_energy_and_momentum_conserved_over_long_span():
+    r0, v0 = kepler.elements_to_state(7000.0, 0.01, 1.7, 0.2, 0.3, 0.4)
+    r, v = kepler.propagate(r0, v0, 30 * 86400.0 + 123.4)
+    energy = lambda r, v: np.dot(v, v) / 2 - MU_EARTH / np.linalg.norm(r)
+    assert abs(energy(r, v) - energy(r0, v0)) < 1e-10
+    assert np.allclose(np.cross(r, v), np.cross(r0, v0), rtol=1e-11)
+
+
+def test_non_finite_input_gives_nan_not_exception():
+    r, v = kepler.propagate(np.array([[np.nan, 0, 0], [7000.0, 0, 0]]),
+                            np.array([[0, 7.5, 0], [0, 7.5, 0]]), np.array([10.0, np.inf]))
+    assert np.isnan(r[0]).all()
+    assert not np.isfinite(r[1]).all()
+
+
+def test_elements_round_trip():
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        a, e = rng.uniform(6700, 30000), rng.uniform(0.001, 0.6)
+        i, raan, argp, nu = rng.uniform(0.01, 3.1), *rng.uniform(0, 2 * np.pi, 3)
+        el = kepler.state_to_elements(*kepler.elements_to_state(a, e, i, raan, argp, nu))
+        assert np.isclose(el["a"], a, rtol=1e-10) and np.isclose(el["e"], e, atol=1e-10)
+        for got, want in ((el["i"], i), (el["raan"], raan), (el["argp"], argp), (el["nu"], nu)):
+            assert abs(np.angle(np.exp(1j * (got - want)))) < 1e-8
+
+
+def test_stumpff_continuous_across_series_switch():
+    z = np.array([0.1 - 1e-12, 0.1 + 1e-12, -0.1 + 1e-12, -0.1 - 1e-12, 0.0])
+    c, s = kepler.stumpff(z)
+    assert abs(c[0] - c[1]) < 1e-12 and abs(s[0] - s[1]) < 1e-12
+    assert abs(c[2] - c[3]) < 1e-12 and abs(s[2] - s[3]) < 1e-12
+    assert c[4] == 0.5 and np.isclose(s[4], 1 / 6)
+
+
+def test_perigee_radius():
+    r, v = kepler.elements_to_state(8000.0, 0.1, 0.5, 0.1, 0.2, 2.0)
+    assert np.isclose(kepler.perigee_radius(r, v), 8000.0 * 0.9, rtol=1e-12)
