@@ -56,51 +56,72 @@ def _stumpff_all(z, c, s):
 
 
 @nb.njit(**_JIT)
-def _propagate_all(r0, v0, dt, mu, tol, max_iter, r, v, iters):
+def kepler_one(r0, v0, t, mu, out_r, out_v, tol=1e-13, max_iter=60):
+    """Propagate one state (r0, v0: 3-arrays) by t seconds into out_r, out_v; returns iterations.
+
+    The compiled scalar kernel behind :func:`propagate`, callable from other compiled code."""
     sqmu = math.sqrt(mu)
-    for i in range(r0.shape[0]):
-        x, y, zz = r0[i, 0], r0[i, 1], r0[i, 2]
-        vx, vy, vz = v0[i, 0], v0[i, 1], v0[i, 2]
-        rn0 = math.sqrt(x * x + y * y + zz * zz)
-        sigma0 = (x * vx + y * vy + zz * vz) / sqmu
-        alpha = 2.0 / rn0 - (vx * vx + vy * vy + vz * vz) / mu      # 1/a
-        t = dt[i]
-        if alpha > 1e-12:                       # elliptic: reduce the span modulo the period
-            per = 2.0 * math.pi / math.sqrt(mu * alpha * alpha * alpha)
-            t = t - per * math.trunc(t / per)     # fmod, sign of t kept
-            chi = sqmu * alpha * t
-        else:
-            chi = sqmu * t / rn0
-        one_m_ar = 1.0 - alpha * rn0
-        k = 0
-        for k in range(max_iter):              # Laguerre-Conway, n = 5: converges from any start
-            z = alpha * chi * chi
-            c, s = _stumpff(z)
-            chi2 = chi * chi
-            f = sigma0 * chi2 * c + one_m_ar * chi2 * chi * s + rn0 * chi - sqmu * t
-            fp = sigma0 * chi * (1.0 - z * s) + one_m_ar * chi2 * c + rn0
-            fpp = sigma0 * (1.0 - z * c) + one_m_ar * chi * (1.0 - z * s)
-            disc = math.sqrt(abs(16.0 * fp * fp - 20.0 * f * fpp))
-            step = 5.0 * f / (fp + math.copysign(disc, fp))
-            chi -= step
-            if not abs(step) > tol * max(1.0, abs(chi)):
-                break
-        iters[i] = k + 1
+    x, y, zz = r0[0], r0[1], r0[2]
+    vx, vy, vz = v0[0], v0[1], v0[2]
+    rn0 = math.sqrt(x * x + y * y + zz * zz)
+    sigma0 = (x * vx + y * vy + zz * vz) / sqmu
+    alpha = 2.0 / rn0 - (vx * vx + vy * vy + vz * vz) / mu      # 1/a
+    if alpha > 1e-12:                       # elliptic: reduce the span modulo the period
+        per = 2.0 * math.pi / math.sqrt(mu * alpha * alpha * alpha)
+        t = t - per * math.trunc(t / per)     # fmod, sign of t kept
+        chi = sqmu * alpha * t
+    else:
+        chi = sqmu * t / rn0
+    one_m_ar = 1.0 - alpha * rn0
+    k = 0
+    for k in range(max_iter):              # Laguerre-Conway, n = 5: converges from any start
         z = alpha * chi * chi
         c, s = _stumpff(z)
         chi2 = chi * chi
-        f = 1.0 - chi2 / rn0 * c
-        g = t - chi2 * chi / sqmu * s
-        px = f * x + g * vx
-        py = f * y + g * vy
-        pz = f * zz + g * vz
-        rn = math.sqrt(px * px + py * py + pz * pz)
-        fdot = sqmu / (rn * rn0) * (z * s - 1.0) * chi
-        gdot = 1.0 - chi2 / rn * c
-        r[i, 0], r[i, 1], r[i, 2] = px, py, pz
-        v[i, 0] = fdot * x + gdot * vx
-        v[i, 1] = fdot * y + gdot * vy
-        v[i, 2] = fdot * zz + gdot * vz
+        f = sigma0 * chi2 * c + one_m_ar * chi2 * chi * s + rn0 * chi - sqmu * t
+        fp = sigma0 * chi * (1.0 - z * s) + one_m_ar * chi2 * c + rn0
+        fpp = sigma0 * (1.0 - z * c) + one_m_ar * chi * (1.0 - z * s)
+        disc = math.sqrt(abs(16.0 * fp * fp - 20.0 * f * fpp))
+        step = 5.0 * f / (fp + math.copysign(disc, fp))
+        chi -= step
+        if not abs(step) > tol * max(1.0, abs(chi)):
+            break
+    z = alpha * chi * chi
+    c, s = _stumpff(z)
+    chi2 = chi * chi
+    f = 1.0 - chi2 / rn0 * c
+    g = t - chi2 * chi / sqmu * s
+    px = f * x + g * vx
+    py = f * y + g * vy
+    pz = f * zz + g * vz
+    rn = math.sqrt(px * px + py * py + pz * pz)
+    fdot = sqmu / (rn * rn0) * (z * s - 1.0) * chi
+    gdot = 1.0 - chi2 / rn * c
+    out_r[0], out_r[1], out_r[2] = px, py, pz
+    out_v[0] = fdot * x + gdot * vx
+    out_v[1] = fdot * y + gdot * vy
+    out_v[2] = fdot * zz + gdot * vz
+    return k + 1
+
+
+@nb.njit(**_JIT)
+def _propagate_all(r0, v0, dt, mu, tol, max_iter, r, v):
+    for i in range(r0.shape[0]):
+        kepler_one(r0[i], v0[i], dt[i], mu, r[i], v[i], tol, max_iter)
+
+
+@nb.njit(**_JIT)
+def perigee_radius_one(r, v, mu):
+    """Osculating perigee radius p / (1 + e) of one state (any conic), compiled."""
+    hx = r[1] * v[2] - r[2] * v[1]
+    hy = r[2] * v[0] - r[0] * v[2]
+    hz = r[0] * v[1] - r[1] * v[0]
+    h2 = hx * hx + hy * hy + hz * hz
+    rn = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    e2 = 1.0 + h2 / (mu * mu) * (v2 - 2.0 * mu / rn)
+    e = math.sqrt(max(0.0, e2))
+    return h2 / mu / (1.0 + e)
 
 
 def propagate(r0, v0, dt, mu: float = MU_EARTH, tol: float = 1e-13, max_iter: int = 60):
@@ -120,8 +141,7 @@ def propagate(r0, v0, dt, mu: float = MU_EARTH, tol: float = 1e-13, max_iter: in
     t = np.ascontiguousarray(np.broadcast_to(dt, shape).reshape(-1))
     r = np.empty_like(a)
     v = np.empty_like(b)
-    iters = np.empty(t.shape[0], dtype=np.int64)
-    _propagate_all(a, b, t, float(mu), float(tol), int(max_iter), r, v, iters)
+    _propagate_all(a, b, t, float(mu), float(tol), int(max_iter), r, v)
     return r.reshape(shape + (3,)), v.reshape(shape + (3,))
 
 
@@ -187,9 +207,21 @@ def state_to_elements(r, v, mu: float = MU_EARTH):
 
 
 def perigee_radius(r, v, mu: float = MU_EARTH):
-    """Perigee radius of the osculating orbit (km): p / (1 + e), valid for any conic."""
-    el = state_to_elements(r, v, mu)
-    return el["p"] / (1.0 + el["e"])
+    """Perigee radius of the osculating orbit (km): p / (1 + e), valid for any conic; arrays."""
+    r = np.asarray(r, dtype=float)
+    v = np.asarray(v, dtype=float)
+    shape = np.broadcast_shapes(r.shape, v.shape)[:-1]
+    a = np.ascontiguousarray(np.broadcast_to(r, shape + (3,)).reshape(-1, 3))
+    b = np.ascontiguousarray(np.broadcast_to(v, shape + (3,)).reshape(-1, 3))
+    out = np.empty(a.shape[0])
+    _perigee_all(a, b, float(mu), out)
+    return out.reshape(shape)
+
+
+@nb.njit(**_JIT)
+def _perigee_all(r, v, mu, out):
+    for i in range(r.shape[0]):
+        out[i] = perigee_radius_one(r[i], v[i], mu)
 
 
 def period(a, mu: float = MU_EARTH):

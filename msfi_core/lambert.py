@@ -139,19 +139,23 @@ def _t_min(lam, m):
 
 @nb.njit(**_JIT)
 def _geometry(r1, r2, tof, nrm, mu, i, w):
-    """Per-problem set-up into the scratch w (ir1 = w[0:3], ir2 = w[3:6], it1 = w[6:9],
-    it2 = w[9:12]). Returns (status, lam, T, R1, R2, c, s)."""
+    return _geometry_one(r1[i], r2[i], tof[i], nrm[i], mu, w)
+
+
+@nb.njit(inline="always", **_JIT)
+def _geometry_one(r1, r2, t, nrm, mu, w):
+    """Per-problem set-up (3-arrays in) into the scratch w (ir1 = w[0:3], ir2 = w[3:6],
+    it1 = w[6:9], it2 = w[9:12]). Returns (status, lam, T, R1, R2, c, s)."""
     ir1 = w[0:3]
     ir2 = w[3:6]
     it1 = w[6:9]
     it2 = w[9:12]
-    r1x, r1y, r1z = r1[i, 0], r1[i, 1], r1[i, 2]
-    r2x, r2y, r2z = r2[i, 0], r2[i, 1], r2[i, 2]
-    nx, ny, nz = nrm[i, 0], nrm[i, 1], nrm[i, 2]
+    r1x, r1y, r1z = r1[0], r1[1], r1[2]
+    r2x, r2y, r2z = r2[0], r2[1], r2[2]
+    nx, ny, nz = nrm[0], nrm[1], nrm[2]
     rr1 = math.sqrt(r1x * r1x + r1y * r1y + r1z * r1z)
     rr2 = math.sqrt(r2x * r2x + r2y * r2y + r2z * r2z)
     nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-    t = tof[i]
     if not (math.isfinite(rr1) and math.isfinite(rr2) and math.isfinite(nn) and math.isfinite(t)) \
             or rr1 <= 0.0 or rr2 <= 0.0 or nn <= 0.0 or t <= 0.0:
         return INVALID, 0.0, 0.0, rr1, rr2, 0.0, 0.0
@@ -283,42 +287,59 @@ def _solve_all(r1, r2, tof, nrm, mu, max_revs, v1, v2, status):
 
 
 @nb.njit(**_JIT)
-def _solve_best(r1, r2, tof, nrm, vref, mu, rev_lo, rev_hi, v1, v2, status, branch):
-    n = r1.shape[0]
-    w = np.empty(12)
-    w1 = np.empty(3)
-    w2 = np.empty(3)
-    for i in range(n):
-        st, lam, big_t, rr1, rr2, c, s = _geometry(r1, r2, tof, nrm, mu, i, w)
-        branch[i] = -1
-        if st != OK:
-            status[i] = st
+def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, out_v1, out_v2):
+    """The least-cost branch of one problem (3-arrays in, out_v1/out_v2 written), compiled.
+
+    Cost: |v1 - vref1|, plus |vref2 - v2| when use_ref2 (both impulses of a rendezvous-like arc).
+    Only revolution counts in [rev_lo, rev_hi] are tried. Returns (status, branch, cost);
+    w is a scratch array of 18 floats."""
+    st, lam, big_t, rr1, rr2, c, s = _geometry_one(r1, r2, tof, nrm, mu, w)
+    if st != OK:
+        return st, -1, np.inf
+    n_max = _max_revs(big_t, lam, rev_hi)
+    best = np.inf
+    status = NO_SOLUTION
+    branch = -1
+    lo = max(0, rev_lo)
+    if lo > n_max:
+        return status, branch, best
+    b_first = 0 if lo == 0 else 2 * lo - 1
+    u1 = w[12:15]
+    u2 = w[15:18]
+    for bb in range(b_first, 2 * n_max + 1):
+        x, conv = _branch_x(big_t, lam, bb)
+        if not conv:
+            if status != OK:
+                status = NOT_CONVERGED
             continue
-        n_max = _max_revs(big_t, lam, rev_hi[i])
-        best = np.inf
-        status[i] = NO_SOLUTION
-        lo = max(0, rev_lo[i])
-        if lo > n_max:
-            continue
-        b_first = 0 if lo == 0 else 2 * lo - 1
-        for b in range(b_first, 2 * n_max + 1):
-            x, conv = _branch_x(big_t, lam, b)
-            if not conv:
-                if status[i] != OK:
-                    status[i] = NOT_CONVERGED
-                continue
-            _velocities(x, lam, mu, rr1, rr2, c, s, w, w1, w2)
-            d0 = w1[0] - vref[i, 0]
-            d1 = w1[1] - vref[i, 1]
-            d2 = w1[2] - vref[i, 2]
-            cost = d0 * d0 + d1 * d1 + d2 * d2
-            if cost < best:
-                best = cost
-                branch[i] = b
-                status[i] = OK
-                for j in range(3):
-                    v1[i, j] = w1[j]
-                    v2[i, j] = w2[j]
+        _velocities(x, lam, mu, rr1, rr2, c, s, w, u1, u2)
+        d0 = u1[0] - vref1[0]
+        d1 = u1[1] - vref1[1]
+        d2 = u1[2] - vref1[2]
+        cost = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if use_ref2:
+            e0 = vref2[0] - u2[0]
+            e1 = vref2[1] - u2[1]
+            e2 = vref2[2] - u2[2]
+            cost += math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        if cost < best:
+            best = cost
+            branch = bb
+            status = OK
+            for j in range(3):
+                out_v1[j] = u1[j]
+                out_v2[j] = u2[j]
+    return status, branch, best
+
+
+@nb.njit(**_JIT)
+def _solve_best(r1, r2, tof, nrm, vref, vref2, use_ref2, mu, rev_lo, rev_hi, v1, v2, status, branch):
+    w = np.empty(18)
+    for i in range(r1.shape[0]):
+        st, br, _ = best_one(r1[i], r2[i], tof[i], nrm[i], vref[i], vref2[i], use_ref2, mu,
+                             rev_lo[i], rev_hi[i], w, v1[i], v2[i])
+        status[i] = st
+        branch[i] = br
 
 
 def _as_batch(r1, r2, tof, normal):
@@ -348,8 +369,9 @@ def solve(r1, r2, tof, normal=(0.0, 0.0, 1.0), max_revs: int = 0, mu: float = MU
     return v1.reshape(shape + (k, 3)), v2.reshape(shape + (k, 3)), status.reshape(shape + (k,))
 
 
-def solve_best(r1, r2, tof, normal, v_ref, max_revs: int = 0, min_revs=0, mu: float = MU_EARTH):
-    """Per problem, the branch (revolutions in [min_revs, max_revs]) with the least |v1 - v_ref|.
+def solve_best(r1, r2, tof, normal, v_ref, max_revs: int = 0, min_revs=0, mu: float = MU_EARTH, v_ref2=None):
+    """Per problem, the branch (revolutions in [min_revs, max_revs]) with the least |v1 - v_ref|
+    (plus |v_ref2 - v2| when v_ref2 is given: the cost of both impulses).
 
     min_revs and max_revs may be arrays over the problems. Returns v1, v2 ``(..., 3)``, status
     ``(...)`` (OK, or why no branch in the window has a solution) and branch ``(...)`` (-1: none).
@@ -359,11 +381,14 @@ def solve_best(r1, r2, tof, normal, v_ref, max_revs: int = 0, min_revs=0, mu: fl
     vref = np.ascontiguousarray(np.broadcast_to(np.asarray(v_ref, dtype=float), shape + (3,)).reshape(n, 3))
     lo = np.ascontiguousarray(np.broadcast_to(np.asarray(min_revs, dtype=np.int64), shape).reshape(n))
     hi = np.ascontiguousarray(np.broadcast_to(np.asarray(max_revs, dtype=np.int64), shape).reshape(n))
+    use2 = v_ref2 is not None
+    vref2 = (np.ascontiguousarray(np.broadcast_to(np.asarray(v_ref2, dtype=float), shape + (3,)).reshape(n, 3))
+             if use2 else np.zeros((n, 3)))
     v1 = np.full((n, 3), np.nan)
     v2 = np.full((n, 3), np.nan)
     status = np.empty(n, dtype=np.int8)
     branch = np.empty(n, dtype=np.int64)
-    _solve_best(a, b, t, nrm, vref, float(mu), lo, hi, v1, v2, status, branch)
+    _solve_best(a, b, t, nrm, vref, vref2, use2, float(mu), lo, hi, v1, v2, status, branch)
     return v1.reshape(shape + (3,)), v2.reshape(shape + (3,)), status.reshape(shape), branch.reshape(shape)
 
 

@@ -1,0 +1,103 @@
+"""Independent optimisation runs and the plan of the best one.
+
+``optimize(scenario, runs=R, ...)`` runs the GA R times with seeds seed, seed+1, ..., keeps the
+best (feasible first, then least penalised cost), builds its plan and verifies it independently.
+One run executes in this process (progress and cancel through ``callback``); several go through a
+``concurrent.futures.Executor``: by default a process pool (spawned workers, one per core), or any
+executor the caller passes, e.g. dask.distributed's ``Client.get_executor()`` to use a cluster.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .ga import GaResult, run_ga
+from .plan import build_plan
+from .problem import Problem
+from .scenario import Scenario
+from .verify import verify_plan
+
+
+@dataclass
+class RunSummary:
+    seed: int
+    cost: float
+    dv_m_s: float
+    feasible: bool
+    wall_s: float
+    first_feasible_generation: int | None
+
+
+def resolve_seed(seed: int | None) -> int:
+    """A concrete seed: the one given, or a fresh one drawn from the OS (and then recorded)."""
+    if seed is not None:
+        return int(seed)
+    return int(np.random.SeedSequence().entropy % (2 ** 63))
+
+
+def _one_run(scenario: Scenario, method: str, seed: int, threads: int | None, time_limit_s) -> GaResult:
+    if threads:
+        import numba
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    problem = Problem(scenario, method=method)
+    return run_ga(problem, scenario.optimizer, seed, time_limit_s=time_limit_s)
+
+
+def _better(a: GaResult, b: GaResult | None) -> bool:
+    if b is None:
+        return True
+    if a.feasible != b.feasible:
+        return a.feasible
+    return a.cost < b.cost
+
+
+def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, seed: int | None = None,
+             workers: int | None = None, executor: cf.Executor | None = None, callback=None,
+             time_limit_s: float | None = None, verify: bool = True):
+    """Returns (plan, best GaResult, [RunSummary per run]). See the module docstring."""
+    method = method or scenario.optimizer.method
+    base_seed = resolve_seed(seed if seed is not None else scenario.optimizer.seed)
+    seeds = [base_seed + k for k in range(runs)]
+    t0 = time.perf_counter()
+    results: list[tuple[int, GaResult]] = []
+    if runs == 1 and executor is None:
+        problem = Problem(scenario, method=method)
+        res = run_ga(problem, scenario.optimizer, seeds[0], callback=callback, time_limit_s=time_limit_s)
+        results.append((seeds[0], res))
+    else:
+        own = executor is None
+        n_workers = workers or os.cpu_count() or 1
+        if own:
+            executor = cf.ProcessPoolExecutor(max_workers=min(n_workers, runs), mp_context=mp.get_context("spawn"))
+        threads = max(1, (os.cpu_count() or 1) // min(n_workers, runs))
+        try:
+            futures = {executor.submit(_one_run, scenario, method, s, threads, time_limit_s): s for s in seeds}
+            for done, fut in enumerate(cf.as_completed(futures), start=1):
+                res = fut.result()
+                results.append((futures[fut], res))
+                if callback is not None:
+                    callback(("run", done, runs, res))
+        finally:
+            if own:
+                executor.shutdown(wait=True, cancel_futures=True)
+        results.sort(key=lambda x: x[0])
+    best_seed, best = None, None
+    for s, res in results:
+        if _better(res, best):
+            best_seed, best = s, res
+    problem = Problem(scenario, method=method)
+    stats = {"evaluations": int(sum(r.evaluations for _, r in results)), "generations": best.generations,
+             "wall_s": time.perf_counter() - t0, "first_feasible_generation": best.first_feasible_generation,
+             "history": best.history, "runs": len(results), "stopped": best.stopped,
+             "population": scenario.optimizer.population, "generations_requested": scenario.optimizer.generations}
+    plan = build_plan(problem, best.perm, best.genes, method=method, seed=best_seed, stats=stats)
+    plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__
+                    for s, r in results]
+    if verify:
+        plan["verification"] = verify_plan(scenario, plan)
+    return plan, best, results
