@@ -82,9 +82,9 @@ def _speed_or_inf(text):
 class _Progress:
     """One status line on stderr: generation, best dv, feasible share, evaluations/s."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
-        self.tty = stream.isatty()
+    def __init__(self, stream=None):
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = self.stream.isatty()
         self.last = 0.0
 
     def __call__(self, info):

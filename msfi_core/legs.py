@@ -121,6 +121,70 @@ def _fuel(dv_km_s, prm):
     return prm[P_M0] * (1.0 - math.exp(-dv_km_s * 1000.0 / prm[P_VEXH]))
 
 
+@nb.njit(**_JIT)
+def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_dv):
+    """TPC repair for one leg: the desired flyby state (rf, vnew) at t_e, the second impulse at
+    t2 = t_e - final_arc, and t1 swept over n_t1 evenly spaced times in [t_s + IST,
+    min(t_s + IST + T_SS, t_e - EST - MSTI)]; each t1 is joined to the flyby arc by the least-cost
+    Lambert branch. Keeps the t1 of least fuel + penalty. best_dv (6) receives dv1, dv2 (km/s).
+    Returns (cost, t1, penalty, violation bits, lowest perigee, rel, asl); cost inf: no transfer."""
+    mu = prm[P_MU]
+    ist, est, msti = prm[P_IST], prm[P_EST], prm[P_MSTI]
+    win = int(prm[P_REVWIN])
+    cap = int(prm[P_REVCAP])
+    r1 = np.empty(3)
+    v1 = np.empty(3)
+    r2d = np.empty(3)
+    v2d = np.empty(3)
+    vdep = scratch[0:3]
+    varr = scratch[3:6]
+    final = prm[P_FINAL]
+    t2r = t_e - final
+    kepler_one(rf, vnew, -final, mu, r2d, v2d)
+    rel_new, asl_new = _ic_values(vnew, vt, s)
+    rp_final = perigee_radius_one(r2d, v2d, mu)
+    t_ss = _period(rs, vs, mu)
+    t_fly = _period(r2d, v2d, mu)
+    t1_lo = t_s + ist
+    t1_hi = t_e - est - msti
+    if math.isfinite(t_ss):
+        t1_hi = min(t1_lo + t_ss, t1_hi)
+    n_t1 = int(prm[P_NT1])
+    best = math.inf
+    b_t1 = math.nan
+    b_pen = 0.0
+    b_bits = 0
+    b_rp = math.nan
+    if t1_hi < t1_lo or t2r - t1_lo < msti:
+        return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
+    x_warm = np.full(2 * cap + 1, math.nan)          # each branch starts from the previous t1's x
+    for k in range(n_t1):
+        t1k = t1_lo + k * (t1_hi - t1_lo) / (n_t1 - 1)
+        if t2r - t1k < msti:
+            continue
+        kepler_one(rs, vs, t1k - t_s, mu, r1, v1)
+        lo_m, hi_m = _rev_window_between(t2r - t1k, t_ss, t_fly, win, cap)
+        st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr, x_warm)
+        if st != LAMBERT_OK:
+            continue
+        e1x, e1y, e1z = vdep[0] - v1[0], vdep[1] - v1[1], vdep[2] - v1[2]
+        e2x, e2y, e2z = v2d[0] - varr[0], v2d[1] - varr[1], v2d[2] - varr[2]
+        n1 = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+        n2 = math.sqrt(e2x * e2x + e2y * e2y + e2z * e2z)
+        rpk = min(perigee_radius_one(r1, vdep, mu), rp_final)
+        penk, bitsk = _penalty(n1, n2, rel_new, asl_new, rpk, prm)
+        cost = _fuel(n1 + n2, prm) + penk
+        if cost < best:
+            best = cost
+            b_t1 = t1k
+            b_pen = penk
+            b_bits = bitsk
+            b_rp = rpk
+            best_dv[0], best_dv[1], best_dv[2] = e1x, e1y, e1z
+            best_dv[3], best_dv[4], best_dv[5] = e2x, e2y, e2z
+    return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
+
+
 @nb.njit(**_PAR)
 def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
                  o_dv1, o_dv2, o_t1, o_t2, o_vfly, o_rel, o_asl, o_rp, o_rp_first, o_pen, o_bits,
@@ -184,9 +248,11 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
         rel = math.nan
         asl = math.nan
         rp = math.nan
+        rp_flyby_orbit = math.nan
         if not failed:
             d2x, d2y, d2z = vdep[0] - v2[0], vdep[1] - v2[1], vdep[2] - v2[2]
-            rp = min(rp_after1, perigee_radius_one(r2, vdep, mu))
+            rp_flyby_orbit = perigee_radius_one(r2, vdep, mu)
+            rp = min(rp_after1, rp_flyby_orbit)
             rel, asl = _ic_values(varr, vti, si)
             pen, bits = _penalty(dv1m, math.sqrt(d2x * d2x + d2y * d2y + d2z * d2z), rel, asl, rp, prm)
             o_dv1[i, 0], o_dv1[i, 1], o_dv1[i, 2] = d1x, d1y, d1z
@@ -204,7 +270,10 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
             continue
 
         # ---- IC repair ----------------------------------------------------------------------
-        ic_bad = failed or rel > prm[P_RELMAX] or asl < prm[P_ASLMIN]
+        # Entered when an inspection constraint fails, and also when the flyby orbit itself (the
+        # arc after the second impulse, which TPC repair keeps) is below the perigee bound: no t1
+        # could mend that, while the IC speed set includes the perigee bound.
+        ic_bad = failed or rel > prm[P_RELMAX] or asl < prm[P_ASLMIN] or rp_flyby_orbit < prm[P_RPMIN]
         _lvlh_xy(rfi, normal, x, y)
         if ic_bad:
             rfn = _norm(rfi)
@@ -234,51 +303,12 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
                 vnew[q] = varr[q]
 
         # ---- TPC repair: the t1 sweep with the final arc ------------------------------------
-        final = prm[P_FINAL]
-        t2r = t_e - final
-        kepler_one(rfi, vnew, -final, mu, r2d, v2d)
-        rel_new, asl_new = _ic_values(vnew, vti, si)
-        rp_final = perigee_radius_one(r2d, v2d, mu)
-        t_ss = _period(rsi, vsi, mu)
-        t_fly = _period(r2d, v2d, mu)
-        t1_lo = t_s + ist
-        t1_hi = t_e - est - msti
-        if math.isfinite(t_ss):
-            t1_hi = min(t1_lo + t_ss, t1_hi)
-        n_t1 = int(prm[P_NT1])
-        if t1_hi < t1_lo or t2r - t1_lo < msti:
-            continue
-        best = math.inf
-        b_t1 = 0.0
-        b_pen = 0.0
-        b_bits = 0
-        b_rp = 0.0
         b = buf[51:57]                                   # best dv1, dv2
-        for k in range(n_t1):
-            t1k = t1_lo + k * (t1_hi - t1_lo) / (n_t1 - 1)
-            if t2r - t1k < msti:
-                continue
-            kepler_one(rsi, vsi, t1k - t_s, mu, r1, v1)
-            lo_m, hi_m = _rev_window_between(t2r - t1k, t_ss, t_fly, win, cap)
-            st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr)
-            if st != LAMBERT_OK:
-                continue
-            e1x, e1y, e1z = vdep[0] - v1[0], vdep[1] - v1[1], vdep[2] - v1[2]
-            e2x, e2y, e2z = v2d[0] - varr[0], v2d[1] - varr[1], v2d[2] - varr[2]
-            n1 = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
-            n2 = math.sqrt(e2x * e2x + e2y * e2y + e2z * e2z)
-            rpk = min(perigee_radius_one(r1, vdep, mu), rp_final)
-            penk, bitsk = _penalty(n1, n2, rel_new, asl_new, rpk, prm)
-            cost = _fuel(n1 + n2, prm) + penk
-            if cost < best:
-                best = cost
-                b_t1 = t1k
-                b_pen = penk
-                b_bits = bitsk
-                b_rp = rpk
-                b[0], b[1], b[2], b[3], b[4], b[5] = e1x, e1y, e1z, e2x, e2y, e2z
+        best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new = tpc_sweep(
+            rsi, vsi, t_s, t_e, rfi, vnew, vti, si, normal, prm, w, buf[57:64], b)
         if not math.isfinite(best):
             continue                                      # no transfer: keep the original
+        t2r = t_e - prm[P_FINAL]
         o_status[i] = LEG_OK
         o_repaired[i] = True
         o_t1[i] = b_t1
