@@ -1,7 +1,39 @@
-# Default parameters of the msfi_planner node (installed to share/msfi_ros/config/planner.yaml).
-# Use: planner --ros-args --params-file $(prefix)/share/msfi_ros/config/planner.yaml
+# Default parameters of the msfi_planner node, generated from msfi_ros/params.py
+# (scripts/write-params-yaml). Installed to share/msfi_ros/config/planner.yaml.
 msfi_planner:
   ros__parameters:
-    record_directory: "~/.ros/msfi_runs"   # one MCAP file per plan request
-    trajectory_step: 60.0                   # s between trajectory samples
-    workers: 0                              # optimiser processes; 0 = one per core
+    method: "repair"  # Optimisation method: repair (HEGA with constraint repair) or nonrepair (penalties only)
+    population: 600  # GA population size
+    generations: 700  # GA generations
+    seed: -1  # Random seed; < 0: a fresh seed per request (recorded in the run's log)
+    time_limit: 0.0  # Wall-time limit of one run [s]; 0: none
+    runs: 1  # Independent runs per request, the best is kept
+    workers: 0  # Processes for independent runs; 0: one per core
+    p_crossover: 0.8  # Crossover probability
+    p_mutation: 0.7  # Mutation probability
+    tournament: 3  # Tournament size
+    penalty_dv: 1000000.0  # Penalty factor of the impulse cap [per m/s]
+    penalty_perigee: 100000.0  # Penalty factor of the perigee bound [per m]
+    penalty_asl: 10000000.0  # Penalty factor of the sun exclusion angle [per rad]
+    penalty_rel_vel: 10000.0  # Penalty factor of the relative speed bound [per m/s]
+    asl_min: 0.8726646259971648  # Minimum sun exclusion angle at each flyby [rad]
+    relative_speed_max: 10500.0  # Maximum relative speed at each flyby [m/s]; .inf: unbounded
+    delta_v_max: 1000.0  # Maximum magnitude of one impulse [m/s]
+    perigee_altitude_min: 200000.0  # Minimum perigee altitude of every coast arc [m]
+    leg_time_min: 7200.0  # Minimum duration of one inspection leg [s]
+    leg_time_max: 86400.0  # Maximum duration of one inspection leg [s]
+    initial_slide: 300.0  # Coast before the first impulse of a leg [s]
+    end_slide: 300.0  # Coast after the second impulse of a leg [s]
+    min_impulse_spacing: 300.0  # Minimum time between the two impulses of a leg [s]
+    gamma_min: 1.3089969389957472  # IC repair: lowest flyby flight-direction angle [rad]
+    gamma_max: 1.8325957145940461  # IC repair: highest flyby flight-direction angle [rad]
+    flyby_speed_min: 0.0  # IC repair: lowest flyby speed [m/s]
+    flyby_speed_max: 11200.0  # IC repair: highest flyby speed [m/s]
+    eccentricity_max: 0.7  # IC repair: highest eccentricity of the flyby orbit
+    t1_samples: 89  # TPC repair: number of first-impulse times swept
+    final_arc: 300.0  # TPC repair: coast from the second impulse to the flyby [s]
+    mass: 2000.0  # Servicer initial mass when the request gives 0 [kg]
+    specific_impulse: 290.82  # Engine specific impulse when the request gives 0 [s]
+    standard_gravity: 9.80665  # g0 of the propellant formula [m/s^2]
+    record_directory: "~/.ros/msfi_runs"  # Directory of the MCAP file written for every plan request
+    trajectory_step: 60.0  # Time step of the published trajectory samples [s]

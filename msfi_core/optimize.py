@@ -40,11 +40,11 @@ def resolve_seed(seed: int | None) -> int:
     return int(np.random.SeedSequence().entropy % (2 ** 63))
 
 
-def _one_run(scenario: Scenario, method: str, seed: int, threads: int | None, time_limit_s) -> GaResult:
+def _one_run(scenario: Scenario, method: str, seed: int, threads: int | None, time_limit_s, sun_at=None) -> GaResult:
     if threads:
         import numba
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-    problem = Problem(scenario, method=method)
+    problem = Problem(scenario, method=method, sun_at=sun_at)
     return run_ga(problem, scenario.optimizer, seed, time_limit_s=time_limit_s)
 
 
@@ -58,17 +58,23 @@ def _better(a: GaResult, b: GaResult | None) -> bool:
 
 def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, seed: int | None = None,
              workers: int | None = None, executor: cf.Executor | None = None, callback=None,
-             time_limit_s: float | None = None, verify: bool = True):
-    """Returns (plan, best GaResult, [RunSummary per run]). See the module docstring."""
+             time_limit_s: float | None = None, verify: bool = True, sun_at=None, inline: bool = False):
+    """Returns (plan, best GaResult, [(seed, GaResult) per run]). See the module docstring.
+    sun_at: a picklable sun model (default: the analytic ephemeris). inline: several runs one after
+    another in this process (each on every core), with the per-generation callback; a callback
+    returning False then stops all runs (the ROS node's cancel)."""
     method = method or scenario.optimizer.method
     base_seed = resolve_seed(seed if seed is not None else scenario.optimizer.seed)
     seeds = [base_seed + k for k in range(runs)]
     t0 = time.perf_counter()
     results: list[tuple[int, GaResult]] = []
-    if runs == 1 and executor is None:
-        problem = Problem(scenario, method=method)
-        res = run_ga(problem, scenario.optimizer, seeds[0], callback=callback, time_limit_s=time_limit_s)
-        results.append((seeds[0], res))
+    if (runs == 1 or inline) and executor is None:
+        problem = Problem(scenario, method=method, sun_at=sun_at)
+        for s in seeds:
+            res = run_ga(problem, scenario.optimizer, s, callback=callback, time_limit_s=time_limit_s)
+            results.append((s, res))
+            if res.stopped == "cancelled":
+                break
     else:
         own = executor is None
         n_workers = workers or os.cpu_count() or 1
@@ -76,7 +82,7 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
             executor = cf.ProcessPoolExecutor(max_workers=min(n_workers, runs), mp_context=mp.get_context("spawn"))
         threads = max(1, (os.cpu_count() or 1) // min(n_workers, runs))
         try:
-            futures = {executor.submit(_one_run, scenario, method, s, threads, time_limit_s): s for s in seeds}
+            futures = {executor.submit(_one_run, scenario, method, s, threads, time_limit_s, sun_at): s for s in seeds}
             for done, fut in enumerate(cf.as_completed(futures), start=1):
                 res = fut.result()
                 results.append((futures[fut], res))
@@ -90,7 +96,7 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
     for s, res in results:
         if _better(res, best):
             best_seed, best = s, res
-    problem = Problem(scenario, method=method)
+    problem = Problem(scenario, method=method, sun_at=sun_at)
     stats = {"evaluations": int(sum(r.evaluations for _, r in results)), "generations": best.generations,
              "wall_s": time.perf_counter() - t0, "first_feasible_generation": best.first_feasible_generation,
              "history": best.history, "runs": len(results), "stopped": best.stopped,
@@ -99,5 +105,5 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
     plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__
                     for s, r in results]
     if verify:
-        plan["verification"] = verify_plan(scenario, plan)
+        plan["verification"] = verify_plan(scenario, plan, sun_at=sun_at)
     return plan, best, results

@@ -40,3 +40,39 @@ def in_shadow(r, sun_unit, radius: float = R_EARTH):
     along = np.sum(r * s, axis=-1)
     perp = r - along[..., None] * s
     return (along < 0.0) & (np.sum(perp * perp, axis=-1) < radius * radius)
+
+
+class AnchoredSun:
+    """A sun model that agrees with a measured Earth-to-Sun unit vector s_ref at mission time t_ref:
+    the analytic direction rotated by the one rotation taking its value at t_ref onto s_ref (so the
+    sun keeps moving at the analytic rate). Callable: sun(t) -> (..., 3). Picklable."""
+
+    def __init__(self, clock, t_ref: float, s_ref):
+        self.clock = clock
+        self.t_ref = float(t_ref)
+        s_ref = np.asarray(s_ref, dtype=float)
+        self.s_ref = s_ref / np.linalg.norm(s_ref)
+        a = sun_direction(*clock.tt(np.array([self.t_ref])))[0]
+        axis = np.cross(a, self.s_ref)
+        sin_t = float(np.linalg.norm(axis))
+        cos_t = float(np.dot(a, self.s_ref))
+        if sin_t < 1e-15:
+            if cos_t > 0:
+                self.rot = np.eye(3)
+            else:
+                p = _any_perp(a)
+                self.rot = -np.eye(3) + 2.0 * np.outer(p, p)
+        else:
+            k = axis / sin_t
+            kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+            self.rot = np.eye(3) + sin_t * kx + (1 - cos_t) * kx @ kx
+
+    def __call__(self, t):
+        return sun_direction(*self.clock.tt(t)) @ self.rot.T
+
+
+def _any_perp(v):
+    p = np.cross(v, [1.0, 0.0, 0.0])
+    if np.linalg.norm(p) < 1e-6:
+        p = np.cross(v, [0.0, 1.0, 0.0])
+    return p / np.linalg.norm(p)

@@ -72,7 +72,9 @@ class _TargetStates:
         return r[0], v[0]
 
 
-def verify_plan(scenario: Scenario, plan: dict) -> dict:
+def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
+    """Check plan against scenario (module docstring). sun_at(t) -> Earth-to-Sun unit vectors:
+    the sun model the plan was made with (default: the analytic ephemeris)."""
     c = scenario.constraints
     sv = scenario.servicer
     clock = scenario.clock
@@ -136,7 +138,7 @@ def verify_plan(scenario: Scenario, plan: dict) -> dict:
             fail(k, f"misses the target by {miss:.3f} km (> {MISS_KM} km)")
         d = y[3:] - v_t
         rel = float(np.linalg.norm(d))
-        s = sun_direction(*clock.tt(t_e))
+        s = sun_at(np.array([t_e]))[0] if sun_at is not None else sun_direction(*clock.tt(t_e))
         asl = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(s, d) / rel)))))
         row.update(rel_vel_km_s=rel, asl_deg=asl, perigee_alt_min_km=min(perigees[1:]) - R_EARTH)
         if asl < c.asl_min_deg - TOL["asl_deg"]:

@@ -1,75 +1,349 @@
-"""The planner node ``msfi_planner`` (executable ``planner``)."""
+"""The planner node ``msfi_planner`` (executable ``planner``), modelled on Nav2's planner server:
+long work behind a service and an action that never block the node, results also published,
+parameters declared up front (msfi_ros/params.py, config/planner.yaml).
+
+- in ``targets/tle`` (TargetTleArray, reliable + transient local): merged into the catalogue by id;
+  a newer TLE epoch replaces an older one; a malformed TLE is rejected with a warning naming its id
+  and the problem, the rest of the batch is accepted.
+- in ``sun_vector`` (Vector3Stamped): Earth-to-Sun unit vector in GCRF at its stamp; the plan's sun
+  model is anchored to the latest one (msfi_core.sun.AnchoredSun); a zero, non-unit or non-finite
+  vector is rejected with a warning. None received: the analytic ephemeris, said in the response.
+- service and action ``plan_inspection``: one plan at a time, in a worker process; a request while
+  a plan runs gets BUSY at once. The action sends feedback every generation; cancel stops within
+  one generation and returns the best plan so far (CANCELED).
+- out ``impulse_schedule`` (ImpulseSchedule) and ``trajectory`` (nav_msgs/Path), transient local.
+- every request writes one MCAP file in ``record_directory`` (msfi_ros/recorder.py).
+"""
 from __future__ import annotations
 
+import math
+import multiprocessing as mp
+import os
+import queue
 import sys
+import threading
+import time
+from datetime import datetime, timezone
+from pathlib import Path as FsPath
 
 import rclpy
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.executors import ExternalShutdownException
+from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
-from msfi_msgs.msg import TargetTleArray
+from msfi_core.optimize import resolve_seed
+from msfi_core.scenario import ScenarioError, scenario_from_dict
+from msfi_core.sun import sun_direction
+from msfi_core.timescales import MissionClock
+from msfi_core.tle import TleError
+from msfi_core.trajectory import sample_plan
+from msfi_msgs.action import PlanInspection as PlanAction
+from msfi_msgs.msg import ImpulseSchedule, TargetTleArray
+from msfi_msgs.srv import PlanInspection
 
+from . import convert
+from .params import PARAMETERS
 from .qos import LATCHED, STREAM
+from .recorder import RunRecorder
+from .worker import run_job
+
+CODES = PlanInspection.Response
+T_REQUEST, T_FEEDBACK, T_RESPONSE = "plan_inspection/request", "plan_inspection/feedback", "plan_inspection/response"
+UNIT_TOL = 1e-3
+
+
+def _descriptor(name, default, desc, rng):
+    d = ParameterDescriptor(description=desc)
+    if rng is not None:
+        lo, hi = rng
+        if isinstance(default, bool):
+            pass
+        elif isinstance(default, int):
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi))]
+    return d
 
 
 class PlannerNode(Node):
-    """Keeps the target catalogue and the latest sun vector."""
-
     def __init__(self) -> None:
         super().__init__("msfi_planner")
-        self.declare_parameter(
-            "record_directory", "~/.ros/msfi_runs",
-            ParameterDescriptor(description="Directory of the MCAP file written for every plan request"),
-        )
-        self.declare_parameter(
-            "trajectory_step", 60.0,
-            ParameterDescriptor(
-                description="Time step of the published trajectory samples [s]",
-                floating_point_range=[FloatingPointRange(from_value=1.0, to_value=3600.0)],
-            ),
-        )
-        self.declare_parameter(
-            "workers", 0,
-            ParameterDescriptor(
-                description="Optimiser worker processes; 0 = one per core",
-                integer_range=[IntegerRange(from_value=0, to_value=256, step=1)],
-            ),
-        )
-        self.catalogue: dict[str, object] = {}
+        for name, (default, desc, rng) in PARAMETERS.items():
+            self.declare_parameter(name, default, _descriptor(name, default, desc, rng))
+        self.catalogue: dict = {}
+        self._epochs: dict[str, float] = {}
         self.sun_vector: Vector3Stamped | None = None
-        self.create_subscription(TargetTleArray, "targets/tle", self._on_tles, LATCHED)
-        self.create_subscription(Vector3Stamped, "sun_vector", self._on_sun, STREAM)
+        self._data_lock = threading.Lock()
+        self._busy = threading.Lock()
+        self._stopping = threading.Event()
+        self._idle = threading.Event()
+        self._idle.set()
+        self._runs = 0
+        self._ctx = mp.get_context("spawn")
+        subs = MutuallyExclusiveCallbackGroup()
+        work = ReentrantCallbackGroup()
+        self.create_subscription(TargetTleArray, "targets/tle", self._on_tles, LATCHED, callback_group=subs)
+        self.create_subscription(Vector3Stamped, "sun_vector", self._on_sun, STREAM, callback_group=subs)
+        self.schedule_pub = self.create_publisher(ImpulseSchedule, "impulse_schedule", LATCHED)
+        self.path_pub = self.create_publisher(Path, "trajectory", LATCHED)
+        self.create_service(PlanInspection, "plan_inspection", self._on_service, callback_group=work)
+        self._action = ActionServer(self, PlanAction, "plan_inspection", execute_callback=self._on_goal,
+                                    goal_callback=lambda _: GoalResponse.ACCEPT,
+                                    cancel_callback=lambda _: CancelResponse.ACCEPT, callback_group=work)
         # "ready" is said from inside the executor, once the node is really serving.
-        self._ready_timer = self.create_timer(0.0, self._say_ready)
+        self._ready_timer = self.create_timer(0.0, self._say_ready, callback_group=subs)
 
     def _say_ready(self) -> None:
         self._ready_timer.cancel()
         self.destroy_timer(self._ready_timer)
         self.get_logger().info("msfi_planner ready")
 
+    # ---- inputs --------------------------------------------------------------------------------
     def _on_tles(self, msg: TargetTleArray) -> None:
-        for target in msg.targets:
-            self.catalogue[target.id] = target
-        self.get_logger().info(
-            f"catalogue: {len(msg.targets)} TLEs received, {len(self.catalogue)} targets known"
-        )
+        accepted = 0
+        for t in msg.targets:
+            try:
+                tle = convert.check_tle(t)
+            except (TleError, ValueError) as exc:
+                self.get_logger().warning(f"rejected TLE id={t.id!r} ({t.name}): {exc}")
+                continue
+            epoch = convert.tle_epoch_jd(tle)
+            with self._data_lock:
+                if t.id in self._epochs and epoch < self._epochs[t.id]:
+                    self.get_logger().info(f"TLE id={t.id!r}: kept the newer epoch already in the catalogue")
+                    continue
+                self.catalogue[t.id] = t
+                self._epochs[t.id] = epoch
+            accepted += 1
+        self.get_logger().info(f"catalogue: {accepted} of {len(msg.targets)} TLEs accepted, "
+                               f"{len(self.catalogue)} targets known")
 
     def _on_sun(self, msg: Vector3Stamped) -> None:
-        self.sun_vector = msg
+        v = (msg.vector.x, msg.vector.y, msg.vector.z)
+        n = math.sqrt(sum(x * x for x in v)) if all(math.isfinite(x) for x in v) else math.nan
+        if not math.isfinite(n) or abs(n - 1.0) > UNIT_TOL:
+            self.get_logger().warning(f"rejected sun_vector {v}: not a finite unit vector (norm {n})")
+            return
+        if msg.header.frame_id and msg.header.frame_id.lower() != convert.FRAME:
+            self.get_logger().warning(f"rejected sun_vector in frame {msg.header.frame_id!r}: expected 'gcrf'")
+            return
+        with self._data_lock:
+            self.sun_vector = msg
+
+    def params(self) -> dict:
+        return {name: self.get_parameter(name).value for name in PARAMETERS}
+
+    # ---- service and action ------------------------------------------------------------------------
+    def _on_service(self, request, response):
+        out = self.plan(request, feedback=None, cancelled=lambda: False)
+        for k, v in out.items():
+            setattr(response, k, v)
+        return response
+
+    def _on_goal(self, goal_handle):
+        goal = goal_handle.request
+        request = PlanInspection.Request(servicer=goal.servicer, target_ids=list(goal.target_ids),
+                                         extra_targets=list(goal.extra_targets), settings=goal.settings)
+
+        def feedback(fb):
+            goal_handle.publish_feedback(fb)
+
+        out = self.plan(request, feedback=feedback, cancelled=lambda: goal_handle.is_cancel_requested)
+        result = PlanAction.Result()
+        for k, v in out.items():
+            setattr(result, k, v)
+        if out["error_code"] == CODES.CANCELED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif out["error_code"] in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN):
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
+
+    def _record_path(self) -> FsPath:
+        folder = FsPath(os.path.expanduser(self.get_parameter("record_directory").value))
+        self._runs += 1
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
+        return folder / f"msfi-run-{stamp}-{os.getpid()}-{self._runs:04d}.mcap"
+
+    def plan(self, request, feedback, cancelled) -> dict:
+        """The planning path of both interfaces: returns the response fields."""
+        path = self._record_path()
+        try:
+            recorder = RunRecorder(path)
+        except OSError as exc:
+            return self._response(CODES.INTERNAL_ERROR, f"cannot write the run log {path}: {exc}", None, "")
+        try:
+            if not self._busy.acquire(blocking=False):
+                recorder.write(T_REQUEST, request, LATCHED)
+                out = self._response(CODES.BUSY, "a plan is already running; try again when it has finished",
+                                     None, str(path))
+                recorder.write(T_RESPONSE, self._as_response(out), LATCHED)
+                return out
+            self._idle.clear()
+            try:
+                return self._plan_locked(request, feedback, cancelled, recorder, path)
+            finally:
+                self._idle.set()
+                self._busy.release()
+        finally:
+            recorder.close()
+
+    def _response(self, code, message, plan, record_path, trajectory=None):
+        schedule = ImpulseSchedule()
+        if plan is not None:
+            schedule = plan
+        return {"error_code": code, "message": message, "schedule": schedule,
+                "trajectory": trajectory if trajectory is not None else Path(), "record_path": record_path}
+
+    @staticmethod
+    def _as_response(out: dict):
+        resp = PlanInspection.Response()
+        for k, v in out.items():
+            setattr(resp, k, v)
+        return resp
+
+    def _plan_locked(self, request, feedback, cancelled, recorder, path):
+        params = self.params()
+        with self._data_lock:
+            catalogue = dict(self.catalogue)
+            sun = self.sun_vector
+        recorder.write("targets/tle", TargetTleArray(targets=list(catalogue.values())), LATCHED)
+        try:
+            sc_dict = convert.scenario_dict(request, catalogue, params)
+            if sc_dict["optimizer"]["seed"] is None:
+                sc_dict["optimizer"]["seed"] = resolve_seed(None)
+            request.settings.seed = int(sc_dict["optimizer"]["seed"])     # the log replays exactly
+            runs = sc_dict.pop("runs")
+            scenario = scenario_from_dict(sc_dict)
+        except convert.RequestError as exc:
+            recorder.write(T_REQUEST, request, LATCHED)
+            out = self._response(exc.code, str(exc), None, str(path))
+            recorder.write(T_RESPONSE, self._as_response(out), LATCHED)
+            return out
+        except ScenarioError as exc:
+            recorder.write(T_REQUEST, request, LATCHED)
+            out = self._response(CODES.INVALID_REQUEST, str(exc).replace("scenario key", "request field"),
+                                 None, str(path))
+            recorder.write(T_RESPONSE, self._as_response(out), LATCHED)
+            return out
+        recorder.write(T_REQUEST, request, LATCHED)
+        clock = MissionClock.from_iso(scenario.epoch)
+        if sun is not None:
+            t_ref = convert.time_seconds(sun.header.stamp) - convert.time_seconds(request.servicer.epoch)
+            if sun.header.stamp.sec == 0 and sun.header.stamp.nanosec == 0:
+                t_ref = 0.0
+            job_sun = {"t_ref": t_ref, "vector": [sun.vector.x, sun.vector.y, sun.vector.z]}
+            sun_note = "sun: anchored to the latest sun_vector"
+            recorder.write("sun_vector", sun, STREAM)
+        else:
+            job_sun = None
+            sun_note = "sun: analytic ephemeris (no sun_vector received)"
+            s = sun_direction(*clock.tt(0.0))
+            used = Vector3Stamped()
+            used.header.stamp = request.servicer.epoch
+            used.header.frame_id = convert.FRAME
+            used.vector.x, used.vector.y, used.vector.z = (float(x) for x in s)
+            recorder.write("sun_vector", used, STREAM)
+
+        job = {"scenario": sc_dict, "seed": sc_dict["optimizer"]["seed"], "runs": runs, "sun": job_sun}
+        progress_q, result_q = self._ctx.Queue(), self._ctx.Queue()
+        cancel_ev = self._ctx.Event()
+        proc = self._ctx.Process(target=run_job, args=(job, progress_q, cancel_ev, result_q), daemon=False)
+        proc.start()
+        result = None
+        try:
+            while result is None:
+                try:
+                    p = progress_q.get(timeout=0.1)
+                    fb = PlanAction.Feedback(generation=p["generation"], generations=p["generations"],
+                                             best_total_delta_v=float(p["best_total_delta_v"]),
+                                             feasible_fraction=float(p["feasible_fraction"]),
+                                             evaluations=int(p["evaluations"]), elapsed=float(p["elapsed"]))
+                    recorder.write(T_FEEDBACK, fb, STREAM)
+                    if feedback is not None:
+                        feedback(fb)
+                except queue.Empty:
+                    pass
+                if (cancelled() or self._stopping.is_set()) and not cancel_ev.is_set():
+                    cancel_ev.set()
+                try:
+                    result = result_q.get_nowait()
+                except queue.Empty:
+                    if not proc.is_alive() and result_q.empty():
+                        time.sleep(0.2)
+                        if result_q.empty():
+                            result = {"error": "internal", "message": f"the optimiser process ended ({proc.exitcode})"}
+        finally:
+            while True:                                        # progress still queued
+                try:
+                    p = progress_q.get_nowait()
+                except (queue.Empty, OSError, ValueError):
+                    break
+            proc.join(timeout=10)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(timeout=5)
+        if "error" in result:
+            code = CODES.INVALID_REQUEST if result["error"] == "invalid" else CODES.INTERNAL_ERROR
+            if code == CODES.INTERNAL_ERROR:
+                self.get_logger().error(f"plan failed: {result['message']}\n{result.get('traceback', '')}")
+            out = self._response(code, result["message"], None, str(path))
+            recorder.write(T_RESPONSE, self._as_response(out), LATCHED)
+            return out
+        plan = result["plan"]
+        schedule = convert.plan_to_schedule(plan, request.servicer.epoch)
+        t, r, _ = sample_plan(scenario.servicer.r0, scenario.servicer.v0, plan,
+                              step_s=float(params["trajectory_step"]))
+        trajectory = convert.samples_to_path(t, r, request.servicer.epoch)
+        if not self._stopping.is_set():
+            try:
+                self.schedule_pub.publish(schedule)
+                self.path_pub.publish(trajectory)
+            except Exception as exc:       # noqa: BLE001 - the context may be shutting down
+                self.get_logger().warning(f"could not publish the result: {exc}")
+        recorder.write("impulse_schedule", schedule, LATCHED)
+        recorder.write("trajectory", trajectory, LATCHED)
+        if result["stopped"] == "cancelled":
+            code, what = CODES.CANCELED, "cancelled: the best plan so far"
+        elif plan["feasible"]:
+            code, what = CODES.SUCCESS, "feasible plan"
+        else:
+            code, what = CODES.NO_FEASIBLE_PLAN, f"no feasible plan found ({len(plan['violations'])} violations)"
+        verified = "verified" if plan["verification"]["ok"] else "NOT verified"
+        message = (f"{what}: total dv {plan['total_dv_m_s']:.2f} m/s, {plan['fuel_kg']:.2f} kg, "
+                   f"{plan['mission_time_h']:.2f} h, sequence {','.join(plan['sequence'])}, {verified}, "
+                   f"seed {plan['seed']}; {sun_note}")
+        out = self._response(code, message, schedule, str(path), trajectory)
+        recorder.write(T_RESPONSE, self._as_response(out), LATCHED)
+        self.get_logger().info(message + f"; log {path}")
+        return out
+
+    def stop(self, timeout: float = 15.0) -> None:
+        """Cancel a running plan and wait until its log is finished."""
+        self._stopping.set()
+        self._idle.wait(timeout)
 
 
 def main(args: list[str] | None = None) -> int:
     """Run the node until SIGINT/SIGTERM; a signal at any point, start-up included, exits with 0."""
     rclpy.init(args=args)
     node = None
+    executor = MultiThreadedExecutor(num_threads=4)
     try:
         node = PlannerNode()
-        rclpy.spin(node)
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if node is not None:
+            node.stop()
+        executor.shutdown(timeout_sec=5.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The main job: set up if needed, start the planner node, wait until it reports ready, stop it with
-# SIGINT and check that it shut down cleanly (exit 0). Later stages plan the paper's example here.
+# The main job: set up if needed, start the planner node, publish the paper's example-2 targets as
+# TLEs and a sun vector, call plan_inspection with a modest budget, print the schedule and the
+# run's MCAP log, and shut everything down cleanly. Extra arguments go to msfi-demo
+# (e.g. --population 600 --generations 300).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -9,19 +11,4 @@ bash scripts/setup.sh
 . ./env.sh
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 PREFIX="$(python -c 'from ament_index_python.packages import get_package_prefix as g; print(g("msfi_ros"))')"
-PLANNER="$PREFIX/lib/msfi_ros/planner"
-LOG="$(mktemp)"
-"$PLANNER" --ros-args --params-file "$PREFIX/share/msfi_ros/config/planner.yaml" > "$LOG" 2>&1 &
-PID=$!
-for _ in $(seq 1 300); do
-  grep -q "msfi_planner ready" "$LOG" && break
-  kill -0 "$PID" 2>/dev/null || break
-  sleep 0.1
-done
-cat "$LOG"
-grep -q "msfi_planner ready" "$LOG" || { echo "[run] the planner did not report ready" >&2; kill "$PID" 2>/dev/null; exit 1; }
-kill -INT "$PID"
-set +e; wait "$PID"; rc=$?; set -e
-echo "[run] planner stopped with exit code $rc"
-rm -f "$LOG"
-exit "$rc"
+exec "$PREFIX/lib/msfi_ros/msfi-demo" --record-dir "${MSFI_RECORD_DIR:-$ROOT/records}" "$@"

@@ -109,3 +109,21 @@ def test_mission_clock_round_trip_and_leap_second():
 def test_bad_epochs_are_refused(text):
     with pytest.raises(ValueError, match="UTC"):
         parse_utc(text)
+
+
+def test_anchored_sun_matches_its_measurement_and_moves_at_the_analytic_rate():
+    import pickle
+    from msfi_core.sun import AnchoredSun
+    clock = MissionClock.from_iso("2021-07-31T20:00:00Z")
+    analytic = lambda t: sun_direction(*clock.tt(t))
+    s_ref = analytic(np.array([3600.0]))[0] + np.array([0.01, -0.02, 0.005])
+    s_ref /= np.linalg.norm(s_ref)
+    sun = pickle.loads(pickle.dumps(AnchoredSun(clock, 3600.0, s_ref)))
+    assert np.allclose(sun(np.array([3600.0]))[0], s_ref, atol=1e-12)
+    t = np.array([0.0, 86400.0, 3 * 86400.0])
+    moved = np.degrees(np.arccos(np.clip(np.sum(sun(t)[1:] * sun(t)[:-1], 1), -1, 1)))
+    ref = np.degrees(np.arccos(np.clip(np.sum(analytic(t)[1:] * analytic(t)[:-1], 1), -1, 1)))
+    assert np.allclose(moved, ref, atol=1e-6)
+    assert np.allclose(np.linalg.norm(sun(t), axis=1), 1.0)
+    same = AnchoredSun(clock, 100.0, analytic(np.array([100.0]))[0])
+    assert np.allclose(same(t), analytic(t), atol=1e-12)

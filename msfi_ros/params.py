@@ -1,0 +1,72 @@
+"""The planner node's parameters: one table of name, default, description and range, from which
+the node declares them and config/planner.yaml is written (scripts/write-params-yaml). SI units.
+"""
+from __future__ import annotations
+
+import math
+
+from msfi_core.constants import G0
+
+# name: (default, description, (from, to) or None)
+PARAMETERS = {
+    # optimiser
+    "method": ("repair", "Optimisation method: repair (HEGA with constraint repair) or nonrepair (penalties only)", None),
+    "population": (600, "GA population size", (4, 100000)),
+    "generations": (700, "GA generations", (1, 1000000)),
+    "seed": (-1, "Random seed; < 0: a fresh seed per request (recorded in the run's log)", (-1, 2 ** 62)),
+    "time_limit": (0.0, "Wall-time limit of one run [s]; 0: none", (0.0, 1e7)),
+    "runs": (1, "Independent runs per request, the best is kept", (1, 1000)),
+    "workers": (0, "Processes for independent runs; 0: one per core", (0, 256)),
+    "p_crossover": (0.8, "Crossover probability", (0.0, 1.0)),
+    "p_mutation": (0.7, "Mutation probability", (0.0, 1.0)),
+    "tournament": (3, "Tournament size", (1, 100)),
+    "penalty_dv": (1e6, "Penalty factor of the impulse cap [per m/s]", (0.0, 1e15)),
+    "penalty_perigee": (1e5, "Penalty factor of the perigee bound [per m]", (0.0, 1e15)),
+    "penalty_asl": (1e7, "Penalty factor of the sun exclusion angle [per rad]", (0.0, 1e15)),
+    "penalty_rel_vel": (1e4, "Penalty factor of the relative speed bound [per m/s]", (0.0, 1e15)),
+    # constraints
+    "asl_min": (math.radians(50.0), "Minimum sun exclusion angle at each flyby [rad]", (0.0, math.pi)),
+    "relative_speed_max": (10500.0, "Maximum relative speed at each flyby [m/s]; .inf: unbounded", (1.0, math.inf)),
+    "delta_v_max": (1000.0, "Maximum magnitude of one impulse [m/s]", (1e-3, 1e6)),
+    "perigee_altitude_min": (200000.0, "Minimum perigee altitude of every coast arc [m]", (-6.0e6, 1e8)),
+    "leg_time_min": (7200.0, "Minimum duration of one inspection leg [s]", (1.0, 1e7)),
+    "leg_time_max": (86400.0, "Maximum duration of one inspection leg [s]", (1.0, 1e7)),
+    "initial_slide": (300.0, "Coast before the first impulse of a leg [s]", (0.0, 1e6)),
+    "end_slide": (300.0, "Coast after the second impulse of a leg [s]", (0.0, 1e6)),
+    "min_impulse_spacing": (300.0, "Minimum time between the two impulses of a leg [s]", (0.0, 1e6)),
+    # repair
+    "gamma_min": (math.radians(75.0), "IC repair: lowest flyby flight-direction angle [rad]", (0.0, math.pi)),
+    "gamma_max": (math.radians(105.0), "IC repair: highest flyby flight-direction angle [rad]", (0.0, math.pi)),
+    "flyby_speed_min": (0.0, "IC repair: lowest flyby speed [m/s]", (0.0, 1e5)),
+    "flyby_speed_max": (11200.0, "IC repair: highest flyby speed [m/s]", (1.0, 1e5)),
+    "eccentricity_max": (0.7, "IC repair: highest eccentricity of the flyby orbit", (0.0, 0.999)),
+    "t1_samples": (89, "TPC repair: number of first-impulse times swept", (2, 10000)),
+    "final_arc": (300.0, "TPC repair: coast from the second impulse to the flyby [s]", (1.0, 1e6)),
+    # servicer defaults
+    "mass": (2000.0, "Servicer initial mass when the request gives 0 [kg]", (1e-3, 1e9)),
+    "specific_impulse": (290.82, "Engine specific impulse when the request gives 0 [s]", (1e-3, 1e5)),
+    "standard_gravity": (G0, "g0 of the propellant formula [m/s^2]", (1e-3, 100.0)),
+    # node
+    "record_directory": ("~/.ros/msfi_runs", "Directory of the MCAP file written for every plan request", None),
+    "trajectory_step": (60.0, "Time step of the published trajectory samples [s]", (1.0, 3600.0)),
+}
+
+
+def yaml_text() -> str:
+    """config/planner.yaml as generated from PARAMETERS."""
+    lines = ["# Default parameters of the msfi_planner node, generated from msfi_ros/params.py",
+             "# (scripts/write-params-yaml). Installed to share/msfi_ros/config/planner.yaml.",
+             "msfi_planner:", "  ros__parameters:"]
+    for name, (default, desc, _) in PARAMETERS.items():
+        if isinstance(default, str):
+            value = f'"{default}"'
+        elif isinstance(default, float) and math.isinf(default):
+            value = ".inf"
+        else:
+            value = repr(default)
+        lines.append(f"    {name}: {value}  # {desc}")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(yaml_text(), end="")

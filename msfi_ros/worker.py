@@ -1,0 +1,39 @@
+"""The optimisation of one plan request, in a process of its own (the node's threads stay free:
+the GIL would otherwise starve them). Talks to the node through multiprocessing queues:
+progress dicts per generation, one result dict at the end; a cancel event stops it after the
+current generation with the best plan so far."""
+from __future__ import annotations
+
+import traceback
+import warnings
+
+
+def run_job(job: dict, progress, cancel, result) -> None:
+    warnings.filterwarnings("ignore", message=".*dubious year.*")
+    try:
+        from msfi_core.optimize import optimize
+        from msfi_core.scenario import ScenarioError, scenario_from_dict
+        from msfi_core.sun import AnchoredSun
+
+        try:
+            sc = scenario_from_dict(job["scenario"])
+        except ScenarioError as exc:
+            result.put({"error": "invalid", "message": str(exc)})
+            return
+        sun = None
+        if job.get("sun") is not None:
+            sun = AnchoredSun(sc.clock, job["sun"]["t_ref"], job["sun"]["vector"])
+
+        def callback(info):
+            progress.put({"generation": info.generation, "generations": info.generations,
+                          "best_total_delta_v": info.best_dv_m_s, "feasible_fraction": info.feasible_fraction,
+                          "evaluations": info.evaluations, "elapsed": info.elapsed_s,
+                          "best_feasible": info.best_feasible})
+            return not cancel.is_set()
+
+        plan, best, _ = optimize(sc, runs=job.get("runs", 1), seed=job.get("seed"), callback=callback,
+                                 sun_at=sun, inline=True)
+        result.put({"plan": plan, "stopped": best.stopped})
+    except Exception as exc:        # noqa: BLE001 - reported to the caller as INTERNAL_ERROR
+        result.put({"error": "internal", "message": f"{type(exc).__name__}: {exc}",
+                    "traceback": traceback.format_exc()})

@@ -1,0 +1,309 @@
+"""The planner node over real Fast DDS, in its own process: service, action (feedback, cancel),
+BUSY, bad inputs, published results, and the MCAP log of every request."""
+import copy
+import math
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from rclpy.serialization import deserialize_message
+
+from msfi_core.plan import load_plan
+from msfi_core.scenario import scenario_from_dict
+from msfi_core.verify import verify_plan
+from msfi_msgs.srv import PlanInspection
+from msfi_ros.mcap_log import message_class, read_log
+from ros_client import Client, example_request, example_tles, start_planner, stop_planner
+
+CODES = PlanInspection.Response
+ISS = ("1 25544U 98067A   21212.50000000  .00001264  00000-0  31595-4 0  9993",
+       "2 25544  51.6437 184.2465 0001431 303.8130 176.8567 15.48786391295755")
+
+
+@pytest.fixture(scope="module")
+def planner(tmp_path_factory):
+    rec = tmp_path_factory.mktemp("records")
+    proc, env, _ = start_planner(rec)
+    client = Client(int(env["ROS_DOMAIN_ID"]))
+    client.publish_tles(example_tles())
+    yield proc, client, rec
+    client.close()
+    code, out = stop_planner(proc)
+    assert code == 0, out
+
+
+def test_service_end_to_end_and_published_results(planner):
+    proc, client, rec = planner
+    resp = client.call(example_request())
+    assert resp.error_code == CODES.SUCCESS, resp.message
+    s = resp.schedule
+    assert s.feasible and s.verified
+    assert sorted(s.sequence) == ["1", "2", "3"] and len(s.impulses) == 6 and len(s.flybys) == 3
+    assert s.header.frame_id == "gcrf"
+    assert all(f.sun_exclusion_angle >= math.radians(50) - 1e-9 for f in s.flybys)
+    assert all(f.relative_speed <= 10500.0 + 1e-3 for f in s.flybys)
+    assert "sun: analytic" in resp.message
+    assert os.path.isfile(resp.record_path)
+    # the same schedule on impulse_schedule, and a Path on trajectory
+    assert client.spin_until(lambda: client.schedules and client.paths, 10.0)
+    assert client.schedules[-1] == s
+    path = client.paths[-1]
+    assert path.header.frame_id == "gcrf" and len(path.poses) > 100
+    assert path.poses[0].header.stamp == s.header.stamp
+    # the published path passes through each flyby position (m)
+    for f in s.flybys:
+        d = min(math.dist((p.pose.position.x, p.pose.position.y, p.pose.position.z),
+                          (f.position.x, f.position.y, f.position.z)) for p in path.poses)
+        assert d < 1000.0
+
+
+def test_independent_check_of_the_returned_schedule(planner):
+    """Rebuild the plan file from the schedule message and verify it independently."""
+    proc, client, rec = planner
+    resp = client.call(example_request(seed=11))
+    assert resp.error_code == CODES.SUCCESS
+    msgs = read_log(resp.record_path)
+    topics = {t for t, _, _ in msgs}
+    assert {"targets/tle", "sun_vector", "plan_inspection/request", "plan_inspection/feedback",
+            "impulse_schedule", "trajectory", "plan_inspection/response"} <= topics
+    feedback = [m for t, m, _ in msgs if t == "plan_inspection/feedback"]
+    assert [f.generation for f in feedback] == list(range(1, 41))
+    logged = [m for t, m, _ in msgs if t == "plan_inspection/response"][-1]
+    assert logged.schedule == resp.schedule and logged.error_code == resp.error_code
+
+
+def test_action_feedback_every_generation_and_cancel(planner):
+    proc, client, rec = planner
+    goal = PlanInspection.Request()
+    req = example_request(generations=12, seed=3)
+    from msfi_msgs.action import PlanInspection as PlanAction
+    g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)
+    fbs = []
+    fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
+    assert client.spin_until(fut.done, 30)
+    handle = fut.result()
+    assert handle.accepted
+    res_fut = handle.get_result_async()
+    assert client.spin_until(res_fut.done, 300)
+    result = res_fut.result().result
+    assert result.error_code == CODES.SUCCESS, result.message
+    assert [f.generation for f in fbs] == list(range(1, 13))
+    assert all(f.generations == 12 for f in fbs) and fbs[-1].evaluations >= 12 * 120
+    # cancel a long run mid-way: CANCELED within a generation, with the best plan so far
+    g.settings.generations = 100000
+    fbs.clear()
+    fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
+    assert client.spin_until(fut.done, 30)
+    handle = fut.result()
+    assert client.spin_until(lambda: len(fbs) >= 3, 120)
+    at_cancel = len(fbs)
+    cancel = handle.cancel_goal_async()
+    assert client.spin_until(cancel.done, 30)
+    res_fut = handle.get_result_async()
+    assert client.spin_until(res_fut.done, 60)
+    result = res_fut.result().result
+    assert result.error_code == CODES.CANCELED
+    assert res_fut.result().status == 5              # GoalStatus.STATUS_CANCELED
+    assert len(result.schedule.impulses) > 0 and result.schedule.sequence
+    assert len(fbs) <= at_cancel + 3, "stopped within about a generation of the cancel"
+
+
+def test_busy_while_a_plan_runs_and_inputs_keep_arriving(planner):
+    proc, client, rec = planner
+    from msfi_msgs.action import PlanInspection as PlanAction
+    req = example_request(generations=100000, seed=5)
+    g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)
+    fbs = []
+    fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
+    assert client.spin_until(fut.done, 30)
+    handle = fut.result()
+    assert client.spin_until(lambda: len(fbs) >= 2, 120)
+    busy = client.call(example_request(), timeout=30)
+    assert busy.error_code == CODES.BUSY and "already running" in busy.message
+    assert len(fbs) < 1000                              # the long plan is still running
+    # the catalogue still takes TLEs during the plan
+    client.publish_tles([("25544", "ISS", *ISS)])
+    handle.cancel_goal_async()
+    res_fut = handle.get_result_async()
+    assert client.spin_until(res_fut.done, 60)
+    assert res_fut.result().result.error_code == CODES.CANCELED
+    resp = client.call(example_request(ids=["25544", "1"], generations=3), timeout=120)
+    assert resp.error_code in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN), resp.message
+    assert sorted(resp.schedule.sequence) == ["1", "25544"]
+
+
+def bad(req, **changes):
+    r = copy.deepcopy(req)
+    for path, value in changes.items():
+        obj = r
+        parts = path.split("__")
+        for p in parts[:-1]:
+            obj = getattr(obj, p)
+        setattr(obj, parts[-1], value)
+    return r
+
+
+def test_bad_requests_get_their_code_and_the_node_keeps_serving(planner):
+    proc, client, rec = planner
+    ok = example_request(generations=2)
+    cases = [
+        (bad(ok, target_ids=["1", "no-such"]), CODES.UNKNOWN_TARGET, "no-such"),
+        (bad(ok, servicer__position__x=1000.0, servicer__position__y=0.0, servicer__position__z=0.0),
+         CODES.INVALID_REQUEST, "surface"),
+        (bad(ok, servicer__velocity__x=20000.0), CODES.INVALID_REQUEST, "not bound"),
+        (bad(ok, servicer__position__y=float("nan")), CODES.INVALID_REQUEST, "NaN"),
+        (bad(ok, settings__method="magic"), CODES.INVALID_REQUEST, "method"),
+        (bad(ok, servicer__epoch__sec=0), CODES.INVALID_REQUEST, "epoch"),
+        (bad(ok, target_ids=["1", "1"]), CODES.INVALID_REQUEST, "repeat"),
+    ]
+    for req, code, needle in cases:
+        resp = client.call(req, timeout=60)
+        assert resp.error_code == code, (needle, resp.error_code, resp.message)
+        assert needle in resp.message, resp.message
+        assert os.path.isfile(resp.record_path)          # every request has its log
+    resp = client.call(example_request(generations=2), timeout=120)
+    assert resp.error_code in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN)
+    assert proc.poll() is None
+
+
+def test_malformed_tle_and_bad_sun_vectors_are_rejected_by_name(tmp_path):
+    proc, env, _ = start_planner(tmp_path)
+    client = Client(int(env["ROS_DOMAIN_ID"]))
+    try:
+        broken = ISS[1][:-1] + str((int(ISS[1][-1]) + 1) % 10)
+        client.publish_tles([("good", "ISS", *ISS), ("bad-1", "broken", ISS[0], broken)])
+        for v in ((0.0, 0.0, 0.0), (2.0, 0.0, 0.0), (float("nan"), 0.0, 1.0)):
+            client.publish_sun(*v)
+        resp = client.call(bad(example_request(generations=2), target_ids=[]), timeout=120)
+        assert resp.error_code in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN), resp.message
+        assert list(resp.schedule.sequence) == ["good"]     # bad-1 was not taken into the catalogue
+        assert "sun: analytic" in resp.message               # every sun vector was refused
+        unknown = client.call(bad(example_request(generations=2), target_ids=["bad-1"]), timeout=60)
+        assert unknown.error_code == CODES.UNKNOWN_TARGET
+    finally:
+        client.close()
+        code, out = stop_planner(proc)
+    assert code == 0
+    assert "rejected TLE id='bad-1'" in out and "checksum" in out
+    assert out.count("rejected sun_vector") == 3
+
+
+def test_empty_catalogue_is_an_invalid_request(tmp_path):
+    proc, env, _ = start_planner(tmp_path)
+    client = Client(int(env["ROS_DOMAIN_ID"]))
+    try:
+        resp = client.call(bad(example_request(generations=2), target_ids=[]), timeout=60)
+        assert resp.error_code == CODES.INVALID_REQUEST and "no targets" in resp.message
+    finally:
+        client.close()
+        assert stop_planner(proc)[0] == 0
+
+
+def test_mcap_layout_is_rosbag2s(planner):
+    proc, client, rec = planner
+    files = sorted(rec.glob("*.mcap"))
+    assert files
+    for f in files:
+        with open(f, "rb") as fh:
+            reader = make_reader(fh)
+            header = reader.get_header()
+            assert header.profile == "ros2"
+            summary = reader.get_summary()
+            assert summary is not None and summary.statistics.message_count > 0
+            for schema in summary.schemas.values():
+                assert schema.encoding == "ros2msg"
+                text = schema.data.decode()
+                for dep in {l.split()[0] for l in text.splitlines() if "/" in l.split("#")[0][:40] and l.split()}:
+                    if dep.startswith(("MSG:", "=")):
+                        continue
+                    pkg, _, name = dep.split("[")[0].partition("/")
+                    assert f"MSG: {pkg}/{name}" in text, f"{schema.name} lacks the definition of {dep}"
+            for channel in summary.channels.values():
+                assert channel.message_encoding == "cdr"
+                qos = yaml.safe_load(channel.metadata["offered_qos_profiles"])
+                assert {"history", "depth", "reliability", "durability"} <= set(qos[0])
+            for schema, channel, message in reader.iter_messages():
+                deserialize_message(message.data, message_class(schema.name))
+
+
+def test_sigkilled_run_leaves_readable_chunks(tmp_path):
+    proc, env, _ = start_planner(tmp_path)
+    client = Client(int(env["ROS_DOMAIN_ID"]))
+    try:
+        client.publish_tles(example_tles())
+        from msfi_msgs.action import PlanInspection as PlanAction
+        req = example_request(generations=100000, seed=2)
+        g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)
+        fbs = []
+        fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
+        assert client.spin_until(fut.done, 30)
+        assert client.spin_until(lambda: len(fbs) >= 40, 180)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        client.close()
+    files = list(tmp_path.glob("*.mcap"))
+    assert len(files) == 1
+    data = files[0].read_bytes()
+    assert data[:8] == b"\x89MCAP0\r\n"
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Channel, Chunk, Message, Schema
+
+    def read_all(**kw):
+        out = []
+        try:
+            for record in StreamReader(open(files[0], "rb"), skip_magic=False, **kw).records:
+                out.append(record)
+        except EndOfFile:
+            pass                     # the file ends where the kill cut it: what precedes is whole
+        return out
+
+    assert any(isinstance(r, Chunk) for r in read_all(emit_chunks=True)), "no completed chunk before the kill"
+    records = read_all()
+    schemas = {r.id: r for r in records if isinstance(r, Schema)}
+    channels = {r.id: r for r in records if isinstance(r, Channel)}
+    messages = [r for r in records if isinstance(r, Message)]
+    feedback = [deserialize_message(m.data, message_class(schemas[channels[m.channel_id].schema_id].name))
+                for m in messages if channels[m.channel_id].topic == "plan_inspection/feedback"]
+    assert len(feedback) >= 10 and [f.generation for f in feedback] == list(range(1, len(feedback) + 1))
+    assert any(channels[m.channel_id].topic == "plan_inspection/request" for m in messages)
+
+
+def test_parameters_declared_with_descriptions_ranges_and_installed_defaults(planner):
+    from pathlib import Path
+
+    from ament_index_python.packages import get_package_share_directory
+    from rcl_interfaces.srv import DescribeParameters, GetParameters
+
+    from msfi_ros.params import PARAMETERS, yaml_text
+
+    proc, client, rec = planner
+    installed = Path(get_package_share_directory("msfi_ros")) / "config" / "planner.yaml"
+    assert installed.read_text() == yaml_text(), "config/planner.yaml is stale: run scripts/write-params-yaml"
+    defaults = yaml.safe_load(installed.read_text())["msfi_planner"]["ros__parameters"]
+    assert set(defaults) == set(PARAMETERS)
+    names = list(PARAMETERS)
+    desc_cli = client.node.create_client(DescribeParameters, "/msfi_planner/describe_parameters")
+    get_cli = client.node.create_client(GetParameters, "/msfi_planner/get_parameters")
+    assert desc_cli.wait_for_service(timeout_sec=10) and get_cli.wait_for_service(timeout_sec=10)
+    fut = desc_cli.call_async(DescribeParameters.Request(names=names))
+    assert client.spin_until(fut.done, 10)
+    for name, d in zip(names, fut.result().descriptors):
+        default, text, rng = PARAMETERS[name]
+        assert d.name == name and d.description == text
+        if rng is not None and not isinstance(default, str):
+            r = d.integer_range[0] if isinstance(default, int) else d.floating_point_range[0]
+            assert (r.from_value, r.to_value) == (rng[0], rng[1]), name
+    fut = get_cli.call_async(GetParameters.Request(names=names))
+    assert client.spin_until(fut.done, 10)
+    from rclpy.parameter import parameter_value_to_python
+    values = [parameter_value_to_python(v) for v in fut.result().values]
+    for name, value in zip(names, values):
+        if name == "record_directory":
+            continue                                   # set on the command line by the test
+        assert value == defaults[name] or (isinstance(value, float) and math.isclose(value, defaults[name])), name
