@@ -3,7 +3,15 @@
 From the scenario's servicer state at the epoch, scipy's DOP853 (rtol 1e-12, atol 1e-12 km,
 km/s) integrates the two-body motion, adding each impulse of the plan at its time. Targets are
 re-derived from the scenario on their own: element targets by the same DOP853 integration from
-their epoch state, TLE targets by SGP4 (TEME -> GCRF). At each flyby it checks:
+their epoch state, TLE targets by SGP4 (TEME -> GCRF).
+
+Leg by leg: leg 1 starts from the scenario's servicer state; leg k+1 starts from leg k's verified
+flyby state, i.e. the target's position there and the plan's servicer velocity, which the check of
+leg k found within 1 km and 1 mm/s of the re-propagation. (A fixed sequence of impulses flown
+open-loop over days is ill-conditioned: along-track errors grow by about 3 n dt per leg, so the
+integrator's 1e-12 rounding reaches kilometres after several multi-revolution legs even for an
+exact plan. The open-loop miss of the whole chain is reported per leg as ``open_loop_miss_km``,
+for information; it is not part of the verdict.) At each flyby it checks:
 
 - miss: the servicer within 1 km of the target;
 - the reported flyby velocities and angles agree with the re-propagated ones;
@@ -31,7 +39,7 @@ from .targets import KeplerTarget
 
 MISS_KM = 1.0
 TOL = {"asl_deg": 1e-6, "rel_km_s": 1e-6, "dv_m_s": 1e-6, "perigee_km": 1e-3, "time_s": 1e-3,
-       "report_asl_deg": 1e-2, "report_rel_km_s": 1e-4, "report_v_km_s": 1e-3, "total_m_s": 1e-6,
+       "report_asl_deg": 1e-2, "report_rel_km_s": 1e-4, "report_v_km_s": 1e-6, "total_m_s": 1e-6,
        "fuel_kg": 1e-6}
 METHOD = "scipy DOP853 re-propagation, rtol 1e-12, atol 1e-12"
 
@@ -95,6 +103,7 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         fail(0, f"the plan reports {len(plan['violations'])} constraint violation(s)")
 
     y = np.concatenate([sv.r0, sv.v0])
+    y_open = y.copy()                 # the open-loop chain, for information
     t = 0.0
     total = 0.0
     max_miss = 0.0
@@ -116,9 +125,11 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
             fail(k, f"second impulse {t_e - t2:.1f} s before the flyby (< {c.end_slide_s} s)")
         perigees = [_perigee(y)]
         y = _coast(y, t, t1)
+        y_open = _coast(y_open, t, t1)
         for q, (imp, tq) in enumerate(((i1, t1), (i2, t2)), start=1):
             if q == 2:
                 y = _coast(y, t1, t2)
+                y_open = _coast(y_open, t1, t2)
             dv = np.asarray(imp["dv_m_s"], dtype=float)
             mag = float(np.linalg.norm(dv))
             total += mag
@@ -127,11 +138,15 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
                 fail(k, f"impulse {q} is {mag:.3f} m/s (> {c.dv_max_m_s} m/s)")
             y = y.copy()
             y[3:] += dv / 1000.0
+            y_open = y_open.copy()
+            y_open[3:] += dv / 1000.0
             perigees.append(_perigee(y))
         y = _coast(y, t2, t_e)
+        y_open = _coast(y_open, t2, t_e)
         t = t_e
         r_t, v_t = targets.at(leg["target"], t_e)
         miss = float(np.linalg.norm(y[:3] - r_t))
+        row["open_loop_miss_km"] = float(np.linalg.norm(y_open[:3] - r_t))
         max_miss = max(max_miss, miss)
         row["miss_km"] = miss
         if miss > MISS_KM:
@@ -162,6 +177,8 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         if np.linalg.norm(np.asarray(fb["r_km"]) - y[:3]) > MISS_KM:
             fail(k, "reported flyby position differs from the re-propagated one")
         rows.append(row)
+        # the next leg starts from this leg's verified flyby state
+        y = np.concatenate([r_t, np.asarray(fb["v_servicer_km_s"], dtype=float)])
 
     if abs(total - float(plan["total_dv_m_s"])) > TOL["total_m_s"] * max(1.0, total):
         fail(0, f"total dv reported {plan['total_dv_m_s']:.6f} m/s, impulses add to {total:.6f} m/s")
@@ -180,11 +197,11 @@ def format_report(report: dict) -> str:
     """A per-leg table and the verdict, for terminals."""
     lines = [f"verification: {report['method']}",
              f"{'leg':>3} {'target':>8} {'flyby h':>9} {'miss km':>9} {'dv1 m/s':>9} {'dv2 m/s':>9} "
-             f"{'rel km/s':>9} {'ASL deg':>8} {'rp alt km':>9} {'lit':>4}"]
+             f"{'rel km/s':>9} {'ASL deg':>8} {'rp alt km':>9} {'lit':>4} {'open-loop miss km':>18}"]
     for r in report["legs"]:
         lines.append(f"{r['leg']:>3} {r['target']:>8} {r['flyby_s'] / 3600:>9.3f} {r['miss_km']:>9.4f} "
                      f"{r['dv1_m_s']:>9.2f} {r['dv2_m_s']:>9.2f} {r['rel_vel_km_s']:>9.4f} {r['asl_deg']:>8.3f} "
-                     f"{r['perigee_alt_min_km']:>9.1f} {'yes' if r['lit'] else 'NO':>4}")
+                     f"{r['perigee_alt_min_km']:>9.1f} {'yes' if r['lit'] else 'NO':>4} {r['open_loop_miss_km']:>18.6f}")
     if report["failures"]:
         lines.append("FAILED:")
         lines.extend(f"  {f}" for f in report["failures"])

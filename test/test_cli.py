@@ -136,3 +136,20 @@ def test_plan_writer_never_leaves_half_a_file(tmp_path):
     assert path.read_text() == "previous content\n"
     assert [p.name for p in tmp_path.iterdir()] == ["plan.json"]
     assert json.loads(plan_to_json({"a": float("inf")}))["a"] is None       # never invalid JSON
+
+
+def test_verification_is_well_posed_for_an_ill_conditioned_exact_plan(capsys):
+    """A 9-target plan whose open-loop chain amplifies rounding to >1000 km (see
+    docs/MODEL-DECISIONS.md): every leg re-propagated from its verified start lands on its target."""
+    from msfi_core.plan import load_plan
+    from msfi_core.scenario import builtin_scenario
+    from msfi_core.verify import verify_plan
+    plan = load_plan(ROOT / "test" / "data" / "nonrepair-9-targets-ill-conditioned.json")
+    rep = verify_plan(builtin_scenario("paper_example2"), plan)
+    assert rep["ok"], rep["failures"]
+    assert max(r["miss_km"] for r in rep["legs"]) < 1e-3
+    assert rep["legs"][-1]["open_loop_miss_km"] > 100.0          # the sensitivity, reported
+    # still a real check: one impulse of leg 6 off by 1 cm/s misses leg 6's target
+    plan["legs"][5]["impulses"][1]["dv_m_s"][0] += 0.01
+    rep = verify_plan(builtin_scenario("paper_example2"), plan)
+    assert not rep["ok"] and any(f.startswith("leg 6:") for f in rep["failures"])
