@@ -41,11 +41,15 @@ def resolve_seed(seed: int | None) -> int:
 
 
 def _one_run(scenario: Scenario, method: str, seed: int, threads: int | None, time_limit_s, sun_at=None) -> GaResult:
+    """One run in a pool worker; it stops at the next generation if the process that started the
+    pool has died (a pool worker would otherwise go on computing for nobody)."""
     if threads:
         import numba
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     problem = Problem(scenario, method=method, sun_at=sun_at)
-    return run_ga(problem, scenario.optimizer, seed, time_limit_s=time_limit_s)
+    parent = os.getppid()
+    return run_ga(problem, scenario.optimizer, seed, time_limit_s=time_limit_s,
+                  callback=lambda _info: os.getppid() == parent)
 
 
 def _better(a: GaResult, b: GaResult | None) -> bool:

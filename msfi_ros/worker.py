@@ -1,15 +1,18 @@
 """The optimisation of one plan request, in a process of its own (the node's threads stay free:
 the GIL would otherwise starve them). Talks to the node through multiprocessing queues:
 progress dicts per generation, one result dict at the end; a cancel event stops it after the
-current generation with the best plan so far."""
+current generation with the best plan so far. If the node dies (even by SIGKILL), the worker sees
+its parent gone at the next generation and stops: no orphan keeps computing."""
 from __future__ import annotations
 
+import os
 import traceback
 import warnings
 
 
 def run_job(job: dict, progress, cancel, result) -> None:
     warnings.filterwarnings("ignore", message=".*dubious year.*")
+    parent = os.getppid()
     try:
         from msfi_core.optimize import optimize
         from msfi_core.scenario import ScenarioError, scenario_from_dict
@@ -25,6 +28,8 @@ def run_job(job: dict, progress, cancel, result) -> None:
             sun = AnchoredSun(sc.clock, job["sun"]["t_ref"], job["sun"]["vector"])
 
         def callback(info):
+            if os.getppid() != parent:
+                return False                    # the node is gone: stop
             progress.put({"generation": info.generation, "generations": info.generations,
                           "best_total_delta_v": info.best_dv_m_s, "feasible_fraction": info.feasible_fraction,
                           "evaluations": info.evaluations, "elapsed": info.elapsed_s,

@@ -231,6 +231,22 @@ def test_mcap_layout_is_rosbag2s(planner):
                 deserialize_message(message.data, message_class(schema.name))
 
 
+def children(pid):
+    out = []
+    for task in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{task}/children") as f:
+            out += [int(x) for x in f.read().split()]
+    return out
+
+
+def alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
 def test_sigkilled_run_leaves_readable_chunks(tmp_path):
     proc, env, _ = start_planner(tmp_path)
     client = Client(int(env["ROS_DOMAIN_ID"]))
@@ -243,8 +259,15 @@ def test_sigkilled_run_leaves_readable_chunks(tmp_path):
         fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
         assert client.spin_until(fut.done, 30)
         assert client.spin_until(lambda: len(fbs) >= 40, 180)
+        workers = children(proc.pid)
+        assert workers, "the plan runs in a worker process"
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
+        # the orphaned worker notices and stops within a generation or so
+        deadline = time.monotonic() + 30
+        while any(alive(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not any(alive(w) for w in workers), "a worker outlived its killed planner"
     finally:
         client.close()
     files = list(tmp_path.glob("*.mcap"))
