@@ -229,22 +229,16 @@ def _max_revs(big_t, lam, cap):
 
 
 @nb.njit(**_JIT)
-def _branch_x(big_t, lam, branch, x_start=math.nan):
-    """Solve the x of one branch index (0: zero-rev; 2m-1 / 2m: m-rev left / right), from Izzo's
-    initial guess or, when finite, from x_start (a nearby problem's solution on the same branch)."""
-    m = (branch + 1) // 2
-    tol = 1e-5 if branch == 0 else 1e-8
-    if math.isfinite(x_start):
-        x, conv = _householder(big_t, x_start, lam, m, tol)
-        if conv and (branch == 0 or -1.0 < x < 1.0):
-            return x, conv
+def _branch_x(big_t, lam, branch):
+    """Solve the x of one branch index (0: zero-rev; 2m-1 / 2m: m-rev left / right)."""
     if branch == 0:
-        return _householder(big_t, _x_guess_zero_rev(big_t, lam), lam, 0, tol)
+        return _householder(big_t, _x_guess_zero_rev(big_t, lam), lam, 0, 1e-5)
+    m = (branch + 1) // 2
     if branch % 2 == 1:
         tmp = ((m * math.pi + math.pi) / (8.0 * big_t)) ** (2.0 / 3.0)
     else:
         tmp = ((8.0 * big_t) / (m * math.pi)) ** (2.0 / 3.0)
-    return _householder(big_t, (tmp - 1.0) / (tmp + 1.0), lam, m, tol)
+    return _householder(big_t, (tmp - 1.0) / (tmp + 1.0), lam, m, 1e-8)
 
 
 @nb.njit(**_JIT)
@@ -293,14 +287,12 @@ def _solve_all(r1, r2, tof, nrm, mu, max_revs, v1, v2, status):
 
 
 @nb.njit(**_JIT)
-def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, out_v1, out_v2, x_warm=None):
+def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, out_v1, out_v2):
     """The least-cost branch of one problem (3-arrays in, out_v1/out_v2 written), compiled.
 
     Cost: |v1 - vref1|, plus |vref2 - v2| when use_ref2 (both impulses of a rendezvous-like arc).
     Only revolution counts in [rev_lo, rev_hi] are tried. Returns (status, branch, cost);
-    w is a scratch array of 18 floats. x_warm (optional, one float per branch index, NaN = none)
-    gives starting points, e.g. the solutions of a neighbouring problem in a sweep, and receives
-    this problem's solutions: the same solutions, in fewer iterations."""
+    w is a scratch array of 18 floats."""
     st, lam, big_t, rr1, rr2, c, s = _geometry_one(r1, r2, tof, nrm, mu, w)
     if st != OK:
         return st, -1, np.inf
@@ -315,11 +307,7 @@ def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, ou
     u1 = w[12:15]
     u2 = w[15:18]
     for bb in range(b_first, 2 * n_max + 1):
-        if x_warm is not None and bb < x_warm.shape[0]:
-            x, conv = _branch_x(big_t, lam, bb, x_warm[bb])
-            x_warm[bb] = x if conv else math.nan
-        else:
-            x, conv = _branch_x(big_t, lam, bb)
+        x, conv = _branch_x(big_t, lam, bb)
         if not conv:
             if status != OK:
                 status = NOT_CONVERGED
