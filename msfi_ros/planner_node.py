@@ -265,8 +265,11 @@ class PlannerNode(Node):
                                              feasible_fraction=float(p["feasible_fraction"]),
                                              evaluations=int(p["evaluations"]), elapsed=float(p["elapsed"]))
                     recorder.write(T_FEEDBACK, fb, STREAM)
-                    if feedback is not None:
-                        feedback(fb)
+                    if feedback is not None and not self._stopping.is_set():
+                        try:
+                            feedback(fb)
+                        except Exception as exc:   # noqa: BLE001 - the context may be shutting down
+                            self.get_logger().warning(f"could not send feedback: {exc}")
                 except queue.Empty:
                     pass
                 if (cancelled() or self._stopping.is_set()) and not cancel_ev.is_set():

@@ -330,3 +330,36 @@ def test_parameters_declared_with_descriptions_ranges_and_installed_defaults(pla
         if name == "record_directory":
             continue                                   # set on the command line by the test
         assert value == defaults[name] or (isinstance(value, float) and math.isclose(value, defaults[name])), name
+
+
+def test_sigint_during_a_plan_finishes_the_log_and_exits_cleanly(tmp_path):
+    proc, env, _ = start_planner(tmp_path)
+    client = Client(int(env["ROS_DOMAIN_ID"]))
+    try:
+        client.publish_tles(example_tles())
+        from msfi_msgs.action import PlanInspection as PlanAction
+        req = example_request(generations=100000, seed=4)
+        g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)
+        fbs = []
+        fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
+        assert client.spin_until(fut.done, 30)
+        assert client.spin_until(lambda: len(fbs) >= 3, 120)
+        workers = children(proc.pid)
+        code, out = stop_planner(proc, timeout=60)
+    finally:
+        client.close()
+    assert code == 0, out
+    deadline = time.monotonic() + 10       # multiprocessing's resource tracker leaves just after
+    while any(alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(alive(w) for w in workers)
+    files = list(tmp_path.glob("*.mcap"))
+    assert len(files) == 1
+    with open(files[0], "rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()                       # a finished file has its summary
+        assert summary is not None
+        topics = {c.topic for c in summary.channels.values()}
+    assert "plan_inspection/response" in topics and "impulse_schedule" in topics
+    resp = [m for t, m, _ in read_log(files[0]) if t == "plan_inspection/response"][-1]
+    assert resp.error_code == CODES.CANCELED and len(resp.schedule.impulses) > 0
