@@ -111,8 +111,10 @@ def main(argv=None):
         "independently (`msfi verify`'s DOP853 check); 'verified' counts the runs whose plan holds.",
         "",
         "These are honest figures of this project's model (docs/spec/MODEL.md, docs/MODEL-DECISIONS.md),",
-        "not tuned to the paper: the paper's targets 2021 TLEs are replaced by two-body elements, both",
+        "not tuned to the paper: example 1's 2021 TLEs (not available) are replaced by Table 1's two-body elements, both",
         "lit nodes are candidates, and the repair details differ where the paper's formulas do not hold.",
+        "An infeasible plan does not verify by definition; the last two columns show whether every",
+        "feasible plan also held under the independent check.",
         "",
         "| case | method | pop x gen | paper dv m/s | ours dv m/s | paper fuel kg | ours fuel kg | "
         "paper mission h | ours mission h | paper min | ours s per run | first feasible gen | feasible runs | verified runs | our sequence |",

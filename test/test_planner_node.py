@@ -115,14 +115,7 @@ def test_action_feedback_every_generation_and_cancel(planner):
 
 def test_busy_while_a_plan_runs_and_inputs_keep_arriving(planner):
     proc, client, rec = planner
-    from msfi_msgs.action import PlanInspection as PlanAction
-    req = example_request(generations=100000, seed=5)
-    g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)
-    fbs = []
-    fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
-    assert client.spin_until(fut.done, 30)
-    handle = fut.result()
-    assert client.spin_until(lambda: len(fbs) >= 2, 120)
+    handle, fbs = start_long_goal(client, seed=5, min_feedback=2)
     busy = client.call(example_request(), timeout=30)
     assert busy.error_code == CODES.BUSY and "already running" in busy.message
     assert len(fbs) < 1000                              # the long plan is still running
@@ -231,6 +224,19 @@ def test_mcap_layout_is_rosbag2s(planner):
                 deserialize_message(message.data, message_class(schema.name))
 
 
+def start_long_goal(client, seed, min_feedback):
+    """Send an action goal that would run 100000 generations; return (handle, feedback list) once
+    min_feedback generations have reported."""
+    from msfi_msgs.action import PlanInspection as PlanAction
+    req = example_request(generations=100000, seed=seed)
+    g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)
+    fbs = []
+    fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
+    assert client.spin_until(fut.done, 30)
+    assert client.spin_until(lambda: len(fbs) >= min_feedback, 180)
+    return fut.result(), fbs
+
+
 def children(pid):
     out = []
     for task in os.listdir(f"/proc/{pid}/task"):
@@ -252,13 +258,7 @@ def test_sigkilled_run_leaves_readable_chunks(tmp_path):
     client = Client(int(env["ROS_DOMAIN_ID"]))
     try:
         client.publish_tles(example_tles())
-        from msfi_msgs.action import PlanInspection as PlanAction
-        req = example_request(generations=100000, seed=2)
-        g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)
-        fbs = []
-        fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
-        assert client.spin_until(fut.done, 30)
-        assert client.spin_until(lambda: len(fbs) >= 40, 180)
+        start_long_goal(client, seed=2, min_feedback=40)
         workers = children(proc.pid)
         assert workers, "the plan runs in a worker process"
         proc.send_signal(signal.SIGKILL)
@@ -337,13 +337,7 @@ def test_sigint_during_a_plan_finishes_the_log_and_exits_cleanly(tmp_path):
     client = Client(int(env["ROS_DOMAIN_ID"]))
     try:
         client.publish_tles(example_tles())
-        from msfi_msgs.action import PlanInspection as PlanAction
-        req = example_request(generations=100000, seed=4)
-        g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)
-        fbs = []
-        fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
-        assert client.spin_until(fut.done, 30)
-        assert client.spin_until(lambda: len(fbs) >= 3, 120)
+        start_long_goal(client, seed=4, min_feedback=3)
         workers = children(proc.pid)
         code, out = stop_planner(proc, timeout=60)
     finally:
