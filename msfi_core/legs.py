@@ -215,8 +215,6 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
         varr = buf[33:36]
         x = buf[36:39]
         y = buf[39:42]
-        r2d = buf[42:45]
-        v2d = buf[45:48]
         vnew = buf[48:51]
         lo = np.empty(MAX_IV)
         hi = np.empty(MAX_IV)

@@ -72,6 +72,7 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
     seeds = [base_seed + k for k in range(runs)]
     t0 = time.perf_counter()
     results: list[tuple[int, GaResult]] = []
+    problem = None
     if (runs == 1 or inline) and executor is None:
         problem = Problem(scenario, method=method, sun_at=sun_at)
         for s in seeds:
@@ -100,7 +101,8 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
     for s, res in results:
         if _better(res, best):
             best_seed, best = s, res
-    problem = Problem(scenario, method=method, sun_at=sun_at)
+    if problem is None:
+        problem = Problem(scenario, method=method, sun_at=sun_at)
     stats = {"evaluations": int(sum(r.evaluations for _, r in results)), "generations": best.generations,
              "wall_s": time.perf_counter() - t0, "first_feasible_generation": best.first_feasible_generation,
              "history": best.history, "runs": len(results), "stopped": best.stopped,

@@ -3,7 +3,6 @@ flyby points, the convergence history (the paper's Fig. 6), and the servicer's s
 eccentricity, argument of perigee and cumulative dv over time (Fig. 7). Needs matplotlib."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np

@@ -193,11 +193,9 @@ class PlannerNode(Node):
         finally:
             recorder.close()
 
-    def _response(self, code, message, plan, record_path, trajectory=None):
-        schedule = ImpulseSchedule()
-        if plan is not None:
-            schedule = plan
-        return {"error_code": code, "message": message, "schedule": schedule,
+    def _response(self, code, message, schedule, record_path, trajectory=None):
+        return {"error_code": code, "message": message,
+                "schedule": schedule if schedule is not None else ImpulseSchedule(),
                 "trajectory": trajectory if trajectory is not None else Path(), "record_path": record_path}
 
     @staticmethod
@@ -255,23 +253,31 @@ class PlannerNode(Node):
         cancel_ev = self._ctx.Event()
         proc = self._ctx.Process(target=run_job, args=(job, progress_q, cancel_ev, result_q), daemon=False)
         proc.start()
+        def forward(p):
+            fb = PlanAction.Feedback(generation=p["generation"], generations=p["generations"],
+                                     best_total_delta_v=float(p["best_total_delta_v"]),
+                                     feasible_fraction=float(p["feasible_fraction"]),
+                                     evaluations=int(p["evaluations"]), elapsed=float(p["elapsed"]))
+            recorder.write(T_FEEDBACK, fb, STREAM)
+            if feedback is not None and not self._stopping.is_set():
+                try:
+                    feedback(fb)
+                except Exception as exc:   # noqa: BLE001 - the context may be shutting down
+                    self.get_logger().warning(f"could not send feedback: {exc}")
+
+        def drain(wait):
+            """Forward every progress message queued (waiting up to `wait` s for the first)."""
+            try:
+                forward(progress_q.get(timeout=wait) if wait else progress_q.get_nowait())
+                while True:
+                    forward(progress_q.get_nowait())
+            except (queue.Empty, OSError, ValueError):
+                pass
+
         result = None
         try:
             while result is None:
-                try:
-                    p = progress_q.get(timeout=0.1)
-                    fb = PlanAction.Feedback(generation=p["generation"], generations=p["generations"],
-                                             best_total_delta_v=float(p["best_total_delta_v"]),
-                                             feasible_fraction=float(p["feasible_fraction"]),
-                                             evaluations=int(p["evaluations"]), elapsed=float(p["elapsed"]))
-                    recorder.write(T_FEEDBACK, fb, STREAM)
-                    if feedback is not None and not self._stopping.is_set():
-                        try:
-                            feedback(fb)
-                        except Exception as exc:   # noqa: BLE001 - the context may be shutting down
-                            self.get_logger().warning(f"could not send feedback: {exc}")
-                except queue.Empty:
-                    pass
+                drain(0.1)
                 if (cancelled() or self._stopping.is_set()) and not cancel_ev.is_set():
                     cancel_ev.set()
                 try:
@@ -282,11 +288,7 @@ class PlannerNode(Node):
                         if result_q.empty():
                             result = {"error": "internal", "message": f"the optimiser process ended ({proc.exitcode})"}
         finally:
-            while True:                                        # progress still queued
-                try:
-                    p = progress_q.get_nowait()
-                except (queue.Empty, OSError, ValueError):
-                    break
+            drain(0)                                           # progress queued before the result
             proc.join(timeout=10)
             if proc.is_alive():
                 proc.terminate()

@@ -1,7 +1,6 @@
 """The core command line needs no ROS environment, and msfi_core imports no ROS."""
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 from conftest import ROOT

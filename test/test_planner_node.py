@@ -6,16 +6,12 @@ import os
 import signal
 import time
 
-import numpy as np
 import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from rclpy.serialization import deserialize_message
 
-from msfi_core.plan import load_plan
-from msfi_core.scenario import scenario_from_dict
-from msfi_core.verify import verify_plan
 from msfi_msgs.srv import PlanInspection
 from msfi_ros.mcap_log import message_class, read_log
 from ros_client import Client, example_request, example_tles, start_planner, stop_planner
@@ -79,7 +75,6 @@ def test_independent_check_of_the_returned_schedule(planner):
 
 def test_action_feedback_every_generation_and_cancel(planner):
     proc, client, rec = planner
-    goal = PlanInspection.Request()
     req = example_request(generations=12, seed=3)
     from msfi_msgs.action import PlanInspection as PlanAction
     g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)

@@ -1,6 +1,5 @@
 """Two real nodes in two processes over Fast DDS; the planner executable as `ros2 run` finds it."""
 import json
-import os
 import signal
 import stat
 import subprocess

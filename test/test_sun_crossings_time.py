@@ -57,7 +57,6 @@ def check_against_scan(target, normal, horizon, clock):
     assert len(flips) == len(c), "crossing count differs from a 10 s sign scan"
     assert np.all((c.t >= grid[flips]) & (c.t <= grid[flips + 1]))
     # lit flags: recomputed from an independent sun (astropy) with the same shadow geometry
-    import astropy.units as u
     from astropy.coordinates import get_sun
     from astropy.time import Time
     jd1, jd2 = clock.utc(c.t)
