@@ -72,6 +72,13 @@ def kepler_one(r0, v0, t, mu, out_r, out_v, tol=1e-13, max_iter=60):
         chi = sqmu * alpha * t
     else:
         chi = sqmu * t / rn0
+        if alpha < -1e-12 and t != 0.0:       # hyperbolic: the asymptotic guess (Vallado, Alg. 8)
+            sa = math.sqrt(-1.0 / alpha)
+            sg = math.copysign(1.0, t)
+            den = sigma0 * sqmu + sg * sqmu * sa * (1.0 - rn0 * alpha)
+            arg = -2.0 * mu * alpha * t / den if den != 0.0 else -1.0
+            if arg > 0.0:
+                chi = sg * sa * math.log(arg)
     one_m_ar = 1.0 - alpha * rn0
     k = 0
     for k in range(max_iter):              # Laguerre-Conway, n = 5: converges from any start

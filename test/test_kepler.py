@@ -57,6 +57,23 @@ def test_hyperbolic_within_1m(sign):
         assert np.linalg.norm(v - v_ref) < 1e-6
 
 
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["forward", "backward"])
+def test_fast_hyperbolas_over_long_spans(sign):
+    # escape at tens of km/s for up to a day (the optimiser meets such legs among its random
+    # individuals): a start chi = sqrt(mu) t / r0 overflowed sinh there and the iteration stalled
+    rng = np.random.default_rng(13)
+    for k in range(8):
+        rp = rng.uniform(6600, 9000)
+        e = rng.uniform(3.0, 15.0)
+        r0, v0 = kepler.elements_to_state(rp / (1 - e), e, rng.uniform(0, np.pi), rng.uniform(0, 2 * np.pi),
+                                          rng.uniform(0, 2 * np.pi), 0.0)
+        dt = sign * rng.uniform(3 * 3600.0, 86400.0)
+        r_ref, v_ref = integrate(r0, v0, dt)
+        r, v = kepler.propagate(r0, v0, dt)
+        assert np.linalg.norm(r - r_ref) < 1e-3 * max(1.0, np.linalg.norm(r_ref) / 1e5)
+        assert np.linalg.norm(v - v_ref) < 1e-6
+
+
 def test_batched_equals_one_by_one_and_broadcasts():
     rng = np.random.default_rng(3)
     states = random_states(rng, 20)
