@@ -105,7 +105,8 @@ def _derivatives(x, tof, lam):
 
 @nb.njit(**_JIT)
 def _householder(t_target, x, lam, m, tol):
-    """Solve T(x) = t_target from x; returns (x, converged)."""
+    """Solve T(x) = t_target from x; returns (x, converged, dT/dx at the last iterate before x)."""
+    dt = math.nan
     for _ in range(15):
         tof = _x2tof(x, lam, m)
         dt, ddt, dddt = _derivatives(x, tof, lam)
@@ -115,8 +116,8 @@ def _householder(t_target, x, lam, m, tol):
         err = abs(x - xn)
         x = xn
         if err < tol:
-            return x, math.isfinite(x)
-    return x, False
+            return x, math.isfinite(x), dt
+    return x, False, dt
 
 
 @nb.njit(**_JIT)
@@ -232,13 +233,35 @@ def _max_revs(big_t, lam, cap):
 def _branch_x(big_t, lam, branch):
     """Solve the x of one branch index (0: zero-rev; 2m-1 / 2m: m-rev left / right)."""
     if branch == 0:
-        return _householder(big_t, _x_guess_zero_rev(big_t, lam), lam, 0, 1e-5)
+        x, conv, _ = _householder(big_t, _x_guess_zero_rev(big_t, lam), lam, 0, 1e-5)
+        return x, conv
     m = (branch + 1) // 2
     if branch % 2 == 1:
         tmp = ((m * math.pi + math.pi) / (8.0 * big_t)) ** (2.0 / 3.0)
     else:
         tmp = ((8.0 * big_t) / (m * math.pi)) ** (2.0 / 3.0)
-    return _householder(big_t, (tmp - 1.0) / (tmp + 1.0), lam, m, 1e-8)
+    x, conv, _ = _householder(big_t, (tmp - 1.0) / (tmp + 1.0), lam, m, 1e-8)
+    return x, conv
+
+
+@nb.njit(**_JIT)
+def _branch_x_from(big_t, lam, branch, x_start):
+    """_branch_x started from x_start (a neighbouring problem's root of the same branch), with
+    Izzo's guess as the fallback. The start is kept only if it converges to this branch's own
+    root: x > -1 for zero revolutions (T(x) is monotonic there, the root is unique); for m
+    revolutions T(x) has one minimum on (-1, 1) and one root on each side of it, so the root
+    must lie in (-1, 1) with dT/dx < 0 (left branch) or > 0 (right branch). The result is then
+    the root the cold start finds, to the iteration's tolerance."""
+    if math.isfinite(x_start):
+        m = (branch + 1) // 2
+        x, conv, dt = _householder(big_t, x_start, lam, m, 1e-5 if branch == 0 else 1e-8)
+        if conv:
+            if branch == 0:
+                if x > -1.0:
+                    return x, True
+            elif -1.0 < x < 1.0 and ((dt < 0.0) if branch % 2 == 1 else (dt > 0.0)):
+                return x, True
+    return _branch_x(big_t, lam, branch)
 
 
 @nb.njit(**_JIT)
@@ -287,12 +310,15 @@ def _solve_all(r1, r2, tof, nrm, mu, max_revs, v1, v2, status):
 
 
 @nb.njit(**_JIT)
-def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, out_v1, out_v2):
+def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, out_v1, out_v2, x_warm=None):
     """The least-cost branch of one problem (3-arrays in, out_v1/out_v2 written), compiled.
 
     Cost: |v1 - vref1|, plus |vref2 - v2| when use_ref2 (both impulses of a rendezvous-like arc).
     Only revolution counts in [rev_lo, rev_hi] are tried. Returns (status, branch, cost);
-    w is a scratch array of 18 floats."""
+    w is a scratch array of 18 floats. x_warm (optional; 2 K floats, NaN: none; K >= 2 rev_hi + 1)
+    carries the roots of the two previous problems of a smooth sweep (x_warm[b]: the last,
+    x_warm[K + b]: the one before, per branch index b): their linear extrapolation is the start
+    (see _branch_x_from; a single root is used as it is), and this problem's roots are shifted in."""
     st, lam, big_t, rr1, rr2, c, s = _geometry_one(r1, r2, tof, nrm, mu, w)
     if st != OK:
         return st, -1, np.inf
@@ -307,7 +333,16 @@ def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, ou
     u1 = w[12:15]
     u2 = w[15:18]
     for bb in range(b_first, 2 * n_max + 1):
-        x, conv = _branch_x(big_t, lam, bb)
+        if x_warm is None:
+            x, conv = _branch_x(big_t, lam, bb)
+        else:
+            k_half = x_warm.shape[0] // 2
+            x_last = x_warm[bb]
+            x_prev = x_warm[k_half + bb]
+            x_start = 2.0 * x_last - x_prev if math.isfinite(x_prev) else x_last
+            x, conv = _branch_x_from(big_t, lam, bb, x_start)
+            x_warm[k_half + bb] = x_last
+            x_warm[bb] = x if conv else math.nan
         if not conv:
             if status != OK:
                 status = NOT_CONVERGED

@@ -130,3 +130,53 @@ def test_solve_best_is_the_cheapest_branch_in_the_window():
     has = np.isfinite(c2).any(axis=1)
     assert np.array_equal(br2[has], np.argmin(c2[has], axis=1))
     assert np.all(st2[~has] == lambert.NO_SOLUTION) and np.all(br2[~has] == -1)
+
+
+def test_warm_start_from_the_other_root_still_finds_its_own_branch():
+    # m-revolution families have two roots of T(x) = T; a start at the other root (the worst
+    # warm start a sweep can hand over) must still return this branch's root, as a cold start does
+    rng = np.random.default_rng(31)
+    r1, r2, tof, h = leo_geometries(rng, 40)
+    w = np.empty(18)
+    checked = 0
+    for k in range(40):
+        st, lam, big_t, *_ = lambert._geometry_one(r1[k], r2[k], tof[k] * 3.0, h[k], MU_EARTH, w)
+        assert st == lambert.OK
+        for m in range(1, lambert._max_revs(big_t, lam, 6) + 1):
+            x_left, ok_l = lambert._branch_x(big_t, lam, 2 * m - 1)
+            x_right, ok_r = lambert._branch_x(big_t, lam, 2 * m)
+            assert ok_l and ok_r and x_left < x_right
+            for start in (x_right, x_left, 0.0, -0.999, 0.999, np.nan):
+                xl, cl = lambert._branch_x_from(big_t, lam, 2 * m - 1, start)
+                xr, cr = lambert._branch_x_from(big_t, lam, 2 * m, start)
+                assert cl and cr
+                assert abs(xl - x_left) < 1e-9 and abs(xr - x_right) < 1e-9
+                checked += 1
+    assert checked > 100
+
+
+@pytest.mark.parametrize("tof_periods", [0.6, 2.3, 5.05])
+def test_sweep_with_warm_starts_equals_cold_starts(tof_periods):
+    # the TPC sweep's use: r1 moves along an orbit through a whole period (the transfer angle wraps
+    # through 0 / 2 pi), the time of flight shrinks, branches appear and vanish (T near T_min)
+    r0, v0 = kepler.elements_to_state(7000.0, 0.02, 0.9, 0.3, 0.2, 0.0)
+    per = kepler.period(7000.0)
+    r2, _ = kepler.elements_to_state(7300.0, 0.0, 0.9, 0.3, 0.0, 2.0)
+    h = np.cross(r0, v0)
+    h /= np.linalg.norm(h)
+    t_end = tof_periods * per + per
+    ts = np.linspace(0.0, per, 89)
+    r1s, v1s = kepler.propagate(r0, v0, ts)
+    x_warm = np.full(2 * 21, np.nan)
+    w = np.empty(18)
+    out = [np.empty(3) for _ in range(4)]
+    seen_branches = set()
+    for k in range(ts.size):
+        args = (r1s[k], r2, t_end - ts[k], h, v1s[k], v1s[k], False, MU_EARTH, 0, 10, w)
+        st_c, br_c, cost_c = lambert.best_one(*args, out[0], out[1])
+        st_w, br_w, cost_w = lambert.best_one(*args, out[2], out[3], x_warm)
+        assert (st_c, br_c) == (st_w, br_w)
+        assert abs(cost_c - cost_w) < 1e-9
+        assert np.allclose(out[0], out[2], atol=1e-9) and np.allclose(out[1], out[3], atol=1e-9)
+        seen_branches.add(br_c)
+    assert len(seen_branches) >= 2 or tof_periods < 1
