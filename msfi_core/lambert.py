@@ -43,7 +43,9 @@ STATUS_NAMES = {OK: "ok", NO_SOLUTION: "no_solution", SINGULAR: "singular", INVA
                 NOT_CONVERGED: "not_converged"}
 
 _PLANE_TOL = 1e-6
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+# fused multiply-add and reciprocal multiplication (each within an ulp or two); not the flags that
+# assume no NaN/inf (the statuses rely on them) nor reassociation. -16 % time for the TPC sweep.
+_JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath={"contract", "arcp"})
 
 
 @nb.njit(**_JIT)
