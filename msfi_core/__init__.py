@@ -6,3 +6,9 @@ rad; the inertial frame is GCRF.
 """
 
 __version__ = "0.1.0"
+
+from pathlib import Path as _Path
+
+from ._jit_cache import drop_stale_caches as _drop_stale_caches
+
+_drop_stale_caches(_Path(__file__).resolve().parent)
