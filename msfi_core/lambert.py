@@ -107,12 +107,18 @@ def _derivatives(x, tof, lam):
 
 @nb.njit(**_JIT)
 def _householder(t_target, x, lam, m, tol):
-    """Solve T(x) = t_target from x; returns (x, converged, dT/dx at the last iterate before x)."""
+    """Solve T(x) = t_target from x; returns (x, converged, dT/dx at the last iterate before x).
+
+    Stops when a step is below tol, or earlier when the time residual at an iterate is below
+    1e-13 of the previous slope, i.e. that iterate is within about 1e-13 of the root (this saves
+    the derivatives of a confirming step after a good start)."""
     dt = math.nan
-    for _ in range(15):
+    for it in range(15):
         tof = _x2tof(x, lam, m)
-        dt, ddt, dddt = _derivatives(x, tof, lam)
         delta = tof - t_target
+        if it > 0 and abs(delta) <= 1e-13 * abs(dt):
+            return x, math.isfinite(x), dt
+        dt, ddt, dddt = _derivatives(x, tof, lam)
         dt2 = dt * dt
         xn = x - delta * (dt2 - delta * ddt / 2.0) / (dt * (dt2 - delta * ddt) + dddt * delta * delta / 6.0)
         err = abs(x - xn)
