@@ -56,10 +56,33 @@ def _stumpff_all(z, c, s):
 
 
 @nb.njit(**_JIT)
-def kepler_one(r0, v0, t, mu, out_r, out_v, tol=1e-13, max_iter=60):
+def _laguerre(chi, t, alpha, sigma0, one_m_ar, rn0, sqmu, tol, max_iter):
+    """Solve the universal Kepler equation for chi from chi (Laguerre-Conway, n = 5).
+    Returns (chi, iterations, converged)."""
+    for k in range(max_iter):
+        z = alpha * chi * chi
+        c, s = _stumpff(z)
+        chi2 = chi * chi
+        f = sigma0 * chi2 * c + one_m_ar * chi2 * chi * s + rn0 * chi - sqmu * t
+        fp = sigma0 * chi * (1.0 - z * s) + one_m_ar * chi2 * c + rn0
+        fpp = sigma0 * (1.0 - z * c) + one_m_ar * chi * (1.0 - z * s)
+        disc = math.sqrt(abs(16.0 * fp * fp - 20.0 * f * fpp))
+        step = 5.0 * f / (fp + math.copysign(disc, fp))
+        chi -= step
+        if not abs(step) > tol * max(1.0, abs(chi)):
+            return chi, k + 1, math.isfinite(chi)
+    return chi, max_iter, False
+
+
+@nb.njit(**_JIT)
+def kepler_one(r0, v0, t, mu, out_r, out_v, tol=1e-13, max_iter=60, chi_warm=None):
     """Propagate one state (r0, v0: 3-arrays) by t seconds into out_r, out_v; returns iterations.
 
-    The compiled scalar kernel behind :func:`propagate`, callable from other compiled code."""
+    The compiled scalar kernel behind :func:`propagate`, callable from other compiled code.
+    chi_warm (optional, 2 floats, NaN: none) carries the solutions of the two previous calls of a
+    smooth sequence of spans from the same state (a sweep): their linear extrapolation is the
+    first start, the usual start the fallback if that does not converge; this call's solution is
+    shifted in."""
     sqmu = math.sqrt(mu)
     x, y, zz = r0[0], r0[1], r0[2]
     vx, vy, vz = v0[0], v0[1], v0[2]
@@ -80,19 +103,21 @@ def kepler_one(r0, v0, t, mu, out_r, out_v, tol=1e-13, max_iter=60):
             if arg > 0.0:
                 chi = sg * sa * math.log(arg)
     one_m_ar = 1.0 - alpha * rn0
-    k = 0
-    for k in range(max_iter):              # Laguerre-Conway, n = 5: converges from any start
-        z = alpha * chi * chi
-        c, s = _stumpff(z)
-        chi2 = chi * chi
-        f = sigma0 * chi2 * c + one_m_ar * chi2 * chi * s + rn0 * chi - sqmu * t
-        fp = sigma0 * chi * (1.0 - z * s) + one_m_ar * chi2 * c + rn0
-        fpp = sigma0 * (1.0 - z * c) + one_m_ar * chi * (1.0 - z * s)
-        disc = math.sqrt(abs(16.0 * fp * fp - 20.0 * f * fpp))
-        step = 5.0 * f / (fp + math.copysign(disc, fp))
-        chi -= step
-        if not abs(step) > tol * max(1.0, abs(chi)):
-            break
+    iterations = 0
+    solved = False
+    if chi_warm is not None:
+        c_last, c_prev = chi_warm[0], chi_warm[1]
+        c0 = 2.0 * c_last - c_prev if math.isfinite(c_prev) else c_last
+        if math.isfinite(c0):
+            cw, iterations, solved = _laguerre(c0, t, alpha, sigma0, one_m_ar, rn0, sqmu, tol, max_iter)
+            if solved:
+                chi = cw
+    if not solved:
+        chi, k, solved = _laguerre(chi, t, alpha, sigma0, one_m_ar, rn0, sqmu, tol, max_iter)
+        iterations += k
+    if chi_warm is not None:
+        chi_warm[1] = chi_warm[0]
+        chi_warm[0] = chi if solved else math.nan
     z = alpha * chi * chi
     c, s = _stumpff(z)
     chi2 = chi * chi
@@ -108,7 +133,7 @@ def kepler_one(r0, v0, t, mu, out_r, out_v, tol=1e-13, max_iter=60):
     out_v[0] = fdot * x + gdot * vx
     out_v[1] = fdot * y + gdot * vy
     out_v[2] = fdot * zz + gdot * vz
-    return k + 1
+    return iterations
 
 
 @nb.njit(**_JIT)

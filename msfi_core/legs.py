@@ -158,11 +158,12 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
     if t1_hi < t1_lo or t2r - t1_lo < msti:
         return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
     x_warm = np.full(2 * (2 * cap + 1), math.nan)   # each branch starts from the previous t1s' roots
+    chi_warm = np.full(2, math.nan)                 # and so does the propagation to t1
     for k in range(n_t1):
         t1k = t1_lo + k * (t1_hi - t1_lo) / (n_t1 - 1)
         if t2r - t1k < msti:
             continue
-        kepler_one(rs, vs, t1k - t_s, mu, r1, v1)
+        kepler_one(rs, vs, t1k - t_s, mu, r1, v1, 1e-13, 60, chi_warm)
         lo_m, hi_m = _rev_window_between(t2r - t1k, t_ss, t_fly, win, cap)
         st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr, x_warm)
         if st != LAMBERT_OK:

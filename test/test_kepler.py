@@ -128,3 +128,23 @@ def test_stumpff_continuous_across_series_switch():
 def test_perigee_radius():
     r, v = kepler.elements_to_state(8000.0, 0.1, 0.5, 0.1, 0.2, 2.0)
     assert np.isclose(kepler.perigee_radius(r, v), 8000.0 * 0.9, rtol=1e-12)
+
+
+@pytest.mark.parametrize("e", [0.0, 0.3, 0.8, 2.5], ids=["circular", "e0.3", "e0.8", "hyperbolic"])
+def test_warm_started_sweep_equals_cold_calls(e):
+    # the TPC sweep propagates one state to evenly spaced times, each call started from the
+    # previous calls' solutions; across a period boundary (the span is reduced modulo the
+    # period, so the start is then far off) the fallback must still give the same states
+    a = 7200.0 / (1 - e) if e < 1 else 7200.0 / (1 - e)
+    r0, v0 = kepler.elements_to_state(a, e, 0.7, 0.1, 0.4, 0.3)
+    span = kepler.period(a) * 1.3 if e < 1 else 4 * 3600.0
+    chi = np.full(2, np.nan)
+    r_c, v_c, r_w, v_w = (np.empty(3) for _ in range(4))
+    iters_cold = iters_warm = 0
+    for t in np.linspace(-0.1 * span, span, 120):
+        iters_cold += kepler.kepler_one(r0, v0, t, MU_EARTH, r_c, v_c)
+        iters_warm += kepler.kepler_one(r0, v0, t, MU_EARTH, r_w, v_w, 1e-13, 60, chi)
+        assert np.linalg.norm(r_w - r_c) < 1e-8 and np.linalg.norm(v_w - v_c) < 1e-11
+    assert np.isfinite(chi).all()
+    # the point: fewer iterations on eccentric and hyperbolic orbits (circular ones start exact)
+    assert iters_warm < (0.9 * iters_cold if e > 0 else iters_cold + 5)
