@@ -22,8 +22,8 @@ from .repair import MAX_IV, clamp_to_set, gamma_interval, speed_set
 
 (P_MU, P_IST, P_EST, P_MSTI, P_DVMAX, P_RELMAX, P_ASLMIN, P_RPMIN, P_GMIN, P_GMAX, P_VMIN, P_VMAX,
  P_EMAX, P_NT1, P_FINAL, P_REVWIN, P_PEN_DV, P_PEN_REL, P_PEN_ASL, P_PEN_RP, P_M0, P_VEXH, P_REPAIR,
- P_REVCAP) = range(24)
-N_PARAMS = 24
+ P_REVCAP, P_WARM) = range(25)
+N_PARAMS = 25
 
 # status of a leg
 LEG_OK, LEG_FAILED, LEG_SKIPPED = 0, 1, 2
@@ -157,15 +157,22 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
     b_rp = math.nan
     if t1_hi < t1_lo or t2r - t1_lo < msti:
         return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
-    x_warm = np.full(2 * (2 * cap + 1), math.nan)   # each branch starts from the previous t1s' roots
-    chi_warm = np.full(2, math.nan)                 # and so does the propagation to t1
+    # each branch starts from the previous t1s' roots, and so does the propagation to t1; P_WARM 0
+    # gives the cold-started reference (the same results to the iterations' tolerance, slower)
+    warm = prm[P_WARM] != 0.0
+    x_warm = np.full(2 * (2 * cap + 1), math.nan)
+    chi_warm = np.full(2, math.nan)
     for k in range(n_t1):
         t1k = t1_lo + k * (t1_hi - t1_lo) / (n_t1 - 1)
         if t2r - t1k < msti:
             continue
-        kepler_one(rs, vs, t1k - t_s, mu, r1, v1, 1e-13, 60, chi_warm)
         lo_m, hi_m = _rev_window_between(t2r - t1k, t_ss, t_fly, win, cap)
-        st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr, x_warm)
+        if warm:
+            kepler_one(rs, vs, t1k - t_s, mu, r1, v1, 1e-13, 60, chi_warm)
+            st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr, x_warm)
+        else:
+            kepler_one(rs, vs, t1k - t_s, mu, r1, v1)
+            st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr)
         if st != LAMBERT_OK:
             continue
         e1x, e1y, e1z = vdep[0] - v1[0], vdep[1] - v1[1], vdep[2] - v1[2]

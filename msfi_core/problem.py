@@ -128,6 +128,7 @@ class Problem:
         prm[legs.P_VEXH] = sv.isp_s * sv.g0_m_s2
         prm[legs.P_REPAIR] = 1.0 if self.method == "repair" else 0.0
         prm[legs.P_REVCAP] = 60
+        prm[legs.P_WARM] = 1.0
         return prm
 
     def fuel(self, dv_km_s):

@@ -87,6 +87,23 @@ def test_repair_leaves_feasible_legs_alone_and_fixes_violating_ones(problems):
     assert np.array_equal(e_rep.t_flyby[rep_legs, 0], e_non.t_flyby[rep_legs, 0])
 
 
+def test_warm_started_sweep_gives_the_cold_started_evaluation():
+    # the TPC sweep starts each Lambert branch and the propagation to t1 from the previous t1
+    # samples; with P_WARM 0 everything starts cold: both must evaluate a population alike
+    sc = builtin_scenario("paper_example2")
+    warm = Problem(sc, method="repair")
+    cold = Problem(sc, method="repair")
+    cold.prm[legs.P_WARM] = 0.0
+    perm, genes = random_population(warm.n, 200, seed=9)
+    e_w = warm.evaluate(perm, genes, detail=True)
+    e_c = cold.evaluate(perm, genes, detail=True)
+    assert e_w.details.repaired.sum() > 200                   # plenty of swept legs
+    assert np.array_equal(e_w.details.repaired, e_c.details.repaired)
+    assert np.array_equal(e_w.feasible, e_c.feasible)
+    assert np.allclose(e_w.cost, e_c.cost, rtol=1e-9, atol=1e-9)
+    assert np.allclose(e_w.details.t1, e_c.details.t1, equal_nan=True, atol=1e-6)
+
+
 def _known_feasible_scheme(pb, k_grid=30, t_e=6 * 3600.0, dv1=(0.010, 0.040, 0.0), dv2=(0.0, -0.025, 0.004)):
     """A two-impulse scheme flown by hand from the servicer's start: t1 on TPC repair's grid,
     t2 = t_e - 300 s. Returns the flyby state and its fuel."""
