@@ -70,6 +70,23 @@ def one_run(scenario_name, ids, constraints, method, pop, gens, seed):
                 first_feasible=res.first_feasible_generation)
 
 
+def relaxation_remarks(rows, args):
+    """A relaxed case whose best plan costs more than the fully constrained case's: say what it is."""
+    full = next(((c, b) for c, _, _, b in rows if c["name"] == "ex2 {1..9}" and c["method"] == "repair"), None)
+    out = []
+    if full is None or not full[1]["feasible"]:
+        return out
+    for case, _, _, best in rows:
+        if case["constraints"] and best["feasible"] and best["dv"] > full[1]["dv"]:
+            out.append(
+                f"Note: {case['name']} ({best['dv']:.2f} m/s) came out above the case with all constraints "
+                f"({full[1]['dv']:.2f} m/s). Dropping a constraint cannot raise the optimum (every plan feasible "
+                f"with it stays feasible without it), so the gap is the search falling short on this case in "
+                f"{args.seeds} runs at {args.fraction:g} of the paper's generations (see the column of all runs), "
+                "not the model's optimum.")
+    return [""] + out if out else out
+
+
 def fmt(x, nd=2):
     return "-" if x is None else f"{x:.{nd}f}"
 
@@ -117,19 +134,23 @@ def main(argv=None):
         "feasible plan also held under the independent check.",
         "",
         "| case | method | pop x gen | paper dv m/s | ours dv m/s | paper fuel kg | ours fuel kg | "
-        "paper mission h | ours mission h | paper min | ours s per run | first feasible gen | feasible runs | verified runs | our sequence |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "paper mission h | ours mission h | paper min | ours s per run | first feasible gen | feasible runs | verified runs | "
+        "all runs dv m/s | our sequence |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for case, gens, runs, best in rows:
         p = case["paper"]
         walls = [r["wall_s"] for r in runs]
         ff = [r["first_feasible"] for r in runs if r["first_feasible"] is not None]
+        all_dv = ", ".join(f"{r['dv']:.0f}" for r in runs)
         lines.append(
             f"| {case['name']} | {case['method']} | {case['pop']}x{gens} | {p['dv_m_s']:.2f} | "
             f"{best['dv']:.2f}{'' if best['feasible'] else ' (infeasible)'} | {p['fuel_kg']:.2f} | {best['fuel']:.2f} | "
             f"{p['mission_h']:.2f} | {best['mission_h']:.2f} | {fmt(p.get('compute_min'))} | "
             f"{min(walls):.0f}-{max(walls):.0f} | {min(ff) if ff else '-'} | {sum(r['feasible'] for r in runs)}/{len(runs)} | "
-            f"{sum(r['verified'] for r in runs)}/{len(runs)} | {','.join(best['sequence'])} |")
+            f"{sum(r['verified'] for r in runs)}/{len(runs)} | {all_dv} | "
+            f"{','.join(best['sequence'])} |")
+    lines += relaxation_remarks(rows, args)
     lines += ["", "Paper sequences: " + "; ".join(
         f"{r['case']}: {{{','.join(map(str, r['sequence']))}}}" for r in REF["example2_table7"]), ""]
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
