@@ -43,6 +43,8 @@ STATUS_NAMES = {OK: "ok", NO_SOLUTION: "no_solution", SINGULAR: "singular", INVA
                 NOT_CONVERGED: "not_converged"}
 
 _PLANE_TOL = 1e-6
+_X_TOL_ZERO_REV = 1e-5      # Householder step tolerances in x (Izzo's), cold and warm starts alike
+_X_TOL_MULTI_REV = 1e-8
 # fused multiply-add and reciprocal multiplication (each within an ulp or two); not the flags that
 # assume no NaN/inf (the statuses rely on them) nor reassociation. -16 % time for the TPC sweep.
 _JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath={"contract", "arcp"})
@@ -241,14 +243,14 @@ def _max_revs(big_t, lam, cap):
 def _branch_x(big_t, lam, branch):
     """Solve the x of one branch index (0: zero-rev; 2m-1 / 2m: m-rev left / right)."""
     if branch == 0:
-        x, conv, _ = _householder(big_t, _x_guess_zero_rev(big_t, lam), lam, 0, 1e-5)
+        x, conv, _ = _householder(big_t, _x_guess_zero_rev(big_t, lam), lam, 0, _X_TOL_ZERO_REV)
         return x, conv
     m = (branch + 1) // 2
     if branch % 2 == 1:
         tmp = ((m * math.pi + math.pi) / (8.0 * big_t)) ** (2.0 / 3.0)
     else:
         tmp = ((8.0 * big_t) / (m * math.pi)) ** (2.0 / 3.0)
-    x, conv, _ = _householder(big_t, (tmp - 1.0) / (tmp + 1.0), lam, m, 1e-8)
+    x, conv, _ = _householder(big_t, (tmp - 1.0) / (tmp + 1.0), lam, m, _X_TOL_MULTI_REV)
     return x, conv
 
 
@@ -262,7 +264,7 @@ def _branch_x_from(big_t, lam, branch, x_start):
     the root the cold start finds, to the iteration's tolerance."""
     if math.isfinite(x_start):
         m = (branch + 1) // 2
-        x, conv, dt = _householder(big_t, x_start, lam, m, 1e-5 if branch == 0 else 1e-8)
+        x, conv, dt = _householder(big_t, x_start, lam, m, _X_TOL_ZERO_REV if branch == 0 else _X_TOL_MULTI_REV)
         if conv:
             if branch == 0:
                 if x > -1.0:
