@@ -17,6 +17,8 @@ import numpy as np
 from . import legs
 from .constants import R_EARTH
 from .problem import Problem
+from .scenario import show
+from .timescales import MissionClock
 
 
 class PlanError(ValueError):
@@ -162,9 +164,17 @@ def load_plan(source) -> dict:
         except json.JSONDecodeError as exc:
             raise PlanError(f"plan file {path}: not valid JSON at line {exc.lineno}, column {exc.colno}: "
                             f"{exc.msg}") from None
+        except RecursionError:
+            raise PlanError(f"plan file {path}: nested too deeply to be a plan") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise PlanError(f"plan file {path}: cannot be read ({exc})") from None
     if not isinstance(plan, dict):
         raise PlanError("plan: expected a JSON object")
     _check(plan, _REQUIRED, "")
+    try:
+        MissionClock.from_iso(plan["epoch"])
+    except ValueError:
+        raise PlanError(f"plan key 'epoch': expected an ISO 8601 UTC time, got {show(plan['epoch'])}") from None
     if plan["frame"] != "GCRF":
         raise PlanError(f"plan key 'frame': only GCRF is supported, got {plan['frame']!r}")
     for k, leg in enumerate(plan["legs"]):
@@ -176,7 +186,35 @@ def load_plan(source) -> dict:
         if len(leg["impulses"]) != 2:
             raise PlanError(f"plan key '{where}impulses': expected two impulses")
         for q, imp in enumerate(leg["impulses"]):
-            if not isinstance(imp, dict) or not isinstance(imp.get("t_s"), (int, float)) \
-                    or not (isinstance(imp.get("dv_m_s"), list) and len(imp["dv_m_s"]) == 3):
-                raise PlanError(f"plan key '{where}impulses[{q}]': expected {{t_s, dv_m_s: [x, y, z]}}")
+            if not isinstance(imp, dict) or not _is_number(imp.get("t_s")) \
+                    or not (isinstance(imp.get("dv_m_s"), list) and len(imp["dv_m_s"]) == 3
+                            and all(_is_number(x) for x in imp["dv_m_s"])):
+                raise PlanError(f"plan key '{where}impulses[{q}]': expected {{t_s, dv_m_s: [x, y, z]}} "
+                                f"with finite numbers")
+            if abs(imp["t_s"]) > MAX_TIME_S or any(abs(x) > MAX_DV_M_S for x in imp["dv_m_s"]):
+                raise PlanError(f"plan key '{where}impulses[{q}]': time or impulse out of range "
+                                f"(|t_s| <= {MAX_TIME_S:g} s, |dv| <= {MAX_DV_M_S:g} m/s)")
+        for key in ("t_start_s", "flyby_s"):
+            if not _is_number(leg[key]) or abs(leg[key]) > MAX_TIME_S:
+                raise PlanError(f"plan key '{where}{key}': expected a finite time within {MAX_TIME_S:g} s "
+                                f"of the epoch, got {show(leg[key])}")
+        fb = leg["flyby"]
+        for key in ("r_km", "v_servicer_km_s", "v_target_km_s"):
+            if len(fb[key]) != 3 or not all(_is_number(x) for x in fb[key]):
+                raise PlanError(f"plan key '{where}flyby.{key}': expected three finite numbers")
+        for key in ("asl_deg", "rel_vel_km_s"):
+            if not _is_number(fb[key]):
+                raise PlanError(f"plan key '{where}flyby.{key}': expected a finite number, got {show(fb[key])}")
+    for key in ("total_dv_m_s", "fuel_kg", "mission_time_h"):
+        if not _is_number(plan[key]):
+            raise PlanError(f"plan key '{key}': expected a finite number, got {show(plan[key])}")
     return plan
+
+
+#: a plan's times lie within ten years of its epoch, its impulses below 100 km/s (else the file is bad)
+MAX_TIME_S = 10 * 365.25 * 86400.0
+MAX_DV_M_S = 1e5
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

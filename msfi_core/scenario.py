@@ -149,6 +149,22 @@ class Scenario:
 # ---------------------------------------------------------------------------------------------
 # loading
 
+#: bounds on the size of one problem (the node's parameters use the same numbers)
+MAX_POPULATION = 100_000
+MAX_GENERATIONS = 1_000_000
+MAX_TARGETS = 100
+MAX_LEG_HOURS = 240.0
+
+
+def show(value, limit: int = 60) -> str:
+    """value as JSON for an error message, cut to limit characters (never echo a huge input whole)."""
+    try:
+        text = json.dumps(value)
+    except (TypeError, ValueError, RecursionError):
+        text = repr(type(value).__name__)
+    return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
+
+
 def _num(d: dict, key: str, path: str, default, lo=None, hi=None, lo_open=False, integer=False,
          allow_null=False):
     if key not in d:
@@ -158,7 +174,7 @@ def _num(d: dict, key: str, path: str, default, lo=None, hi=None, lo_open=False,
     if value is None and allow_null:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"scenario key '{where}': expected a number, got {json.dumps(value)}")
+        raise ScenarioError(f"scenario key '{where}': expected a number, got {show(value)}")
     if integer and (not float(value).is_integer()):
         raise ScenarioError(f"scenario key '{where}': expected a whole number, got {value}")
     if not math.isfinite(value):
@@ -175,7 +191,7 @@ def _section(raw: dict, key: str) -> dict:
     if value is None:
         return {}
     if not isinstance(value, dict):
-        raise ScenarioError(f"scenario key '{key}': expected an object, got {json.dumps(value)[:60]}")
+        raise ScenarioError(f"scenario key '{key}': expected an object, got {show(value)}")
     return value
 
 
@@ -230,15 +246,17 @@ def _servicer(raw: dict) -> ServicerSpec:
     else:
         raise ScenarioError("scenario key 'servicer': missing 'elements' or 'state'")
     return ServicerSpec(np.asarray(r0, dtype=float), np.asarray(v0, dtype=float),
-                        _num(s, "mass_kg", "servicer", 2000.0, lo=0.0, lo_open=True),
-                        _num(s, "isp_s", "servicer", 290.82, lo=0.0, lo_open=True),
-                        _num(s, "g0_m_s2", "servicer", G0, lo=0.0, lo_open=True))
+                        _num(s, "mass_kg", "servicer", 2000.0, lo=0.0, lo_open=True, hi=1e9),
+                        _num(s, "isp_s", "servicer", 290.82, lo=0.0, lo_open=True, hi=1e5),
+                        _num(s, "g0_m_s2", "servicer", G0, lo=0.0, lo_open=True, hi=100.0))
 
 
 def _targets(raw: dict) -> tuple[TargetSpec, ...]:
     items = raw.get("targets")
     if not isinstance(items, list) or not items:
         raise ScenarioError("scenario key 'targets': expected a non-empty list")
+    if len(items) > MAX_TARGETS:
+        raise ScenarioError(f"scenario key 'targets': {len(items)} targets, at most {MAX_TARGETS} in one plan")
     out, seen = [], set()
     for k, t in enumerate(items):
         path = f"targets[{k}]"
@@ -279,8 +297,10 @@ def _constraints(raw: dict) -> Constraints:
         rel_vel_max_km_s=math.inf if rel is None else rel,
         dv_max_m_s=_num(c, "dv_max_m_s", "constraints", d.dv_max_m_s, lo=0.0, lo_open=True),
         perigee_alt_min_km=_num(c, "perigee_alt_min_km", "constraints", d.perigee_alt_min_km, lo=-R_EARTH),
-        leg_time_min_h=_num(c, "leg_time_min_h", "constraints", d.leg_time_min_h, lo=0.0, lo_open=True),
-        leg_time_max_h=_num(c, "leg_time_max_h", "constraints", d.leg_time_max_h, lo=0.0, lo_open=True),
+        leg_time_min_h=_num(c, "leg_time_min_h", "constraints", d.leg_time_min_h, lo=0.0, lo_open=True,
+                            hi=MAX_LEG_HOURS),
+        leg_time_max_h=_num(c, "leg_time_max_h", "constraints", d.leg_time_max_h, lo=0.0, lo_open=True,
+                            hi=MAX_LEG_HOURS),
         initial_slide_s=_num(c, "initial_slide_s", "constraints", d.initial_slide_s, lo=0.0),
         end_slide_s=_num(c, "end_slide_s", "constraints", d.end_slide_s, lo=0.0),
         min_impulse_spacing_s=_num(c, "min_impulse_spacing_s", "constraints", d.min_impulse_spacing_s, lo=0.0),
@@ -323,20 +343,20 @@ def _optimizer(raw: dict) -> OptimizerSettings:
                        for k in ("dv", "perigee", "asl", "rel_vel")})
     method = o.get("method", d.method)
     if method not in ("repair", "nonrepair"):
-        raise ScenarioError(f"scenario key 'optimizer.method': expected \"repair\" or \"nonrepair\", got {json.dumps(method)}")
+        raise ScenarioError(f"scenario key 'optimizer.method': expected \"repair\" or \"nonrepair\", got {show(method)}")
     seed = _num(o, "seed", "optimizer", None, lo=0, integer=True, allow_null=True)
     lam = o.get("lamarckian", d.lamarckian)
     if not isinstance(lam, bool):
         raise ScenarioError("scenario key 'optimizer.lamarckian': expected true or false")
     return OptimizerSettings(
-        population=_num(o, "population", "optimizer", d.population, lo=4, hi=1_000_000, integer=True),
-        generations=_num(o, "generations", "optimizer", d.generations, lo=1, hi=1_000_000, integer=True),
+        population=_num(o, "population", "optimizer", d.population, lo=4, hi=MAX_POPULATION, integer=True),
+        generations=_num(o, "generations", "optimizer", d.generations, lo=1, hi=MAX_GENERATIONS, integer=True),
         p_crossover=_num(o, "p_crossover", "optimizer", d.p_crossover, lo=0.0, hi=1.0),
         p_mutation=_num(o, "p_mutation", "optimizer", d.p_mutation, lo=0.0, hi=1.0),
         tournament=_num(o, "tournament", "optimizer", d.tournament, lo=1, hi=100, integer=True),
         penalties=pen,
         seed=seed,
-        time_limit_s=_num(o, "time_limit_s", "optimizer", None, lo=0.0, lo_open=True, allow_null=True),
+        time_limit_s=_num(o, "time_limit_s", "optimizer", None, lo=0.0, lo_open=True, hi=1e7, allow_null=True),
         method=method,
         elite=_num(o, "elite", "optimizer", d.elite, lo=0, integer=True),
         lamarckian=lam,
@@ -382,6 +402,8 @@ def load_scenario(source) -> Scenario:
     except json.JSONDecodeError as exc:
         raise ScenarioError(f"scenario file {path}: not valid JSON at line {exc.lineno}, column {exc.colno}: "
                             f"{exc.msg}") from None
+    except RecursionError:
+        raise ScenarioError(f"scenario file {path}: nested too deeply to be a scenario") from None
     return scenario_from_dict(raw)
 
 

@@ -16,16 +16,17 @@ DAY = 86400.0
 
 def parse_utc(text: str) -> tuple[float, float]:
     """ISO 8601 UTC text ('2021-07-31T20:00:00Z') to a two-part UTC Julian date (ERFA quasi-JD)."""
-    m = _ISO.match(text.strip()) if isinstance(text, str) else None
+    m = _ISO.match(text.strip()) if isinstance(text, str) and len(text) < 64 else None
     if not m:
-        raise ValueError(f"{text!r} is not an ISO 8601 UTC time such as 2021-07-31T20:00:00Z")
+        shown = repr(text) if len(repr(text)) <= 64 else repr(text)[:64] + "..."
+        raise ValueError(f"{shown} is not an ISO 8601 UTC time such as 2021-07-31T20:00:00Z")
     y, mo, d, h, mi = (int(m.group(k)) for k in range(1, 6))
     s = float(m.group(6))
     try:
         with np.errstate(all="ignore"):
             u1, u2 = erfa.dtf2d("UTC", y, mo, d, h, mi, s)
     except (erfa.ErfaError, ValueError) as exc:
-        raise ValueError(f"{text!r} is not a valid UTC time ({exc})") from None
+        raise ValueError(f"{text.strip()!r} is not a valid UTC time ({exc})") from None
     return float(u1), float(u2)
 
 

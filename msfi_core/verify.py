@@ -34,6 +34,7 @@ from scipy.integrate import solve_ivp
 
 from .constants import MU_EARTH, R_EARTH
 from .scenario import Scenario
+from .timescales import MissionClock
 from .sun import in_shadow, sun_direction
 from .targets import KeplerTarget
 
@@ -80,6 +81,15 @@ class _TargetStates:
         return r[0], v[0]
 
 
+def _epoch_gap_s(text, clock) -> float | None:
+    """|plan epoch - scenario epoch| in s, None if the plan's epoch is not a UTC time."""
+    try:
+        other = MissionClock.from_iso(text)
+    except (ValueError, TypeError):
+        return None
+    return abs((other.tt1 - clock.tt1) + (other.tt2 - clock.tt2)) * 86400.0
+
+
 def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     """Check plan against scenario (module docstring). sun_at(t) -> Earth-to-Sun unit vectors:
     the sun model the plan was made with (default: the analytic ephemeris)."""
@@ -96,7 +106,12 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
 
     unknown = [leg["target"] for leg in plan["legs"] if leg["target"] not in targets.by_id]
     if unknown:
-        return {"ok": False, "method": METHOD, "legs": [], "failures": [f"unknown target(s) {unknown}"]}
+        return {"ok": False, "method": METHOD, "legs": [], "failures": [f"unknown target(s) {unknown[:10]}"]}
+    epoch_gap = _epoch_gap_s(plan.get("epoch"), clock)
+    if epoch_gap is None or epoch_gap > TOL["time_s"]:
+        what = "is not a UTC time" if epoch_gap is None else f"is {epoch_gap:.3f} s from the scenario's"
+        return {"ok": False, "method": METHOD, "legs": [],
+                "failures": [f"the plan's epoch {str(plan.get('epoch'))[:40]!r} {what} ({scenario.epoch})"]}
     if len(plan["legs"]) != len(scenario.targets) or sorted(plan["sequence"]) != sorted(scenario.target_ids()):
         fail(0, f"the plan visits {len(plan['legs'])} of the scenario's {len(scenario.targets)} targets")
     if plan.get("violations"):
@@ -123,6 +138,10 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
             fail(k, f"impulses {t2 - t1:.1f} s apart (< {c.min_impulse_spacing_s} s)")
         if t_e - t2 < c.end_slide_s - TOL["time_s"]:
             fail(k, f"second impulse {t_e - t2:.1f} s before the flyby (< {c.end_slide_s} s)")
+        if not (t_s <= t1 <= t2 <= t_e) or dur > c.leg_time_max_h * 3600 + TOL["time_s"] \
+                or abs(t_s - t) > TOL["time_s"]:
+            fail(k, "its times are out of order or outside the leg window: not propagated further")
+            break
         perigees = [_perigee(y)]
         y = _coast(y, t, t1)
         y_open = _coast(y_open, t, t1)

@@ -55,11 +55,13 @@ fi
 # 3. msfi_core in the venv, and the `msfi` command -------------------------------------------
 SITE="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
 ln -sfn "$ROOT/msfi_core" "$SITE/msfi_core"
+# The __main__ guard matters: process pools spawn workers that import the main module again.
 cat > "$VENV/bin/msfi" <<PYEOF
 #!$VENV/bin/python
 import sys
 from msfi_core.cli import main
-sys.exit(main())
+if __name__ == "__main__":
+    sys.exit(main())
 PYEOF
 chmod +x "$VENV/bin/msfi"
 
