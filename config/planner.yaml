@@ -35,5 +35,9 @@ msfi_planner:
     mass: 2000.0  # Servicer initial mass when the request gives 0 [kg]
     specific_impulse: 290.82  # Engine specific impulse when the request gives 0 [s]
     standard_gravity: 9.80665  # g0 of the propellant formula [m/s^2]
-    record_directory: "~/.ros/msfi_runs"  # Directory of the MCAP file written for every plan request
+    record_directory: "~/.ros/msfi_runs"  # Directory of the MCAP file written for every plan request (not empty)
     trajectory_step: 60.0  # Time step of the published trajectory samples [s]
+    service_deadline: 600.0  # Wall-time deadline of a plan_inspection service call [s]: the best plan so far is returned then (the action has cancel instead)
+    max_plan_time: 3600.0  # Requests whose estimated run time exceeds this are refused with INVALID_REQUEST and the estimate [s]
+    max_targets: 50  # Most targets in one request (an empty target_ids means the whole catalogue, which must not be larger)
+    portable_kernels: True  # Compile the optimiser's kernels for a generic x86-64/aarch64 CPU (NUMBA_CPU_NAME=generic, about 5 % slower) so that a seed gives the same plan on every machine; recorded in the run log

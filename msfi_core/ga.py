@@ -24,6 +24,8 @@ from .problem import N_GENES, Problem
 from .scenario import OptimizerSettings
 
 ETA_C, ETA_M = 15.0, 20.0
+#: individuals evaluated between two looks at ``interrupt`` (about 0.1 s of repair on 2 cores)
+CHUNK = 512
 
 
 @dataclass
@@ -107,11 +109,31 @@ def _mutate_perm(rng, perm, which):
             perm[k, i:j + 1] = perm[k, i:j + 1][::-1].copy()
 
 
+def _evaluate(problem: Problem, perm, genes, interrupt):
+    """problem.evaluate, in chunks of CHUNK individuals when ``interrupt`` is given, asking it
+    between chunks. Returns (Evaluation, rows evaluated): fewer rows than given only when
+    interrupted. Individuals are evaluated independently, so chunks change no result."""
+    p = perm.shape[0]
+    if interrupt is None or p <= CHUNK:
+        return problem.evaluate(perm, genes), p
+    parts = []
+    for a in range(0, p, CHUNK):
+        if parts and interrupt():
+            break
+        parts.append(problem.evaluate(perm[a:a + CHUNK], genes[a:a + CHUNK]))
+    cat = lambda name: np.concatenate([getattr(e, name) for e in parts])   # noqa: E731
+    ev = type(parts[0])(cat("cost"), cat("fuel"), cat("dv"), cat("penalty"), cat("feasible"),
+                        cat("repaired_genes"))
+    return ev, ev.cost.shape[0]
+
+
 def run_ga(problem: Problem, settings: OptimizerSettings, seed: int, callback=None,
-           time_limit_s: float | None = None) -> GaResult:
+           time_limit_s: float | None = None, interrupt=None) -> GaResult:
     """Optimise problem with settings; callback(GenerationInfo) -> False stops after that
-    generation (cancel). time_limit_s (or settings.time_limit_s) stops at the first generation end
-    past the limit. Returns the best individual found (the elite is never lost)."""
+    generation (cancel). interrupt() -> True stops within a generation (checked every CHUNK
+    evaluations; the result is the best of the last whole generation). time_limit_s (or
+    settings.time_limit_s) stops at the first generation end past the limit. Returns the best
+    individual found (the elite is never lost)."""
     rng = np.random.default_rng(seed)
     pop = settings.population
     gens = settings.generations
@@ -124,7 +146,12 @@ def run_ga(problem: Problem, settings: OptimizerSettings, seed: int, callback=No
 
     perm = np.argsort(rng.random((pop, n)), axis=1)
     genes = rng.random((pop, n, N_GENES))
-    ev = problem.evaluate(perm, genes)
+    ev, done = _evaluate(problem, perm, genes, interrupt)
+    if done < pop:                       # interrupted in the initial population: its evaluated part
+        perm, genes = perm[:done], genes[:done]
+        best = int(np.argmin(ev.cost))
+        return GaResult(perm[best].copy(), genes[best].copy(), float(ev.cost[best]), float(ev.dv[best] * 1000.0),
+                        bool(ev.feasible[best]), 0, done, time.perf_counter() - t0, None, [], "cancelled")
     if lamarck:
         genes = _write_back(genes, ev.repaired_genes)
     cost = ev.cost
@@ -163,7 +190,12 @@ def run_ga(problem: Problem, settings: OptimizerSettings, seed: int, callback=No
             c_genes = _polynomial_mutation(rng, flat, mask).reshape(pop, n, N_GENES)
             _mutate_perm(rng, c_perm, mutate & (rng.random(pop) < 0.5))
         # --- evaluation and survivor selection ---
-        c_ev = problem.evaluate(c_perm, c_genes)
+        c_ev, done = _evaluate(problem, c_perm, c_genes, interrupt)
+        if done < pop:                   # interrupted: the last whole generation stands
+            evaluations += done
+            stopped = "cancelled"
+            g -= 1
+            break
         if lamarck:
             c_genes = _write_back(c_genes, c_ev.repaired_genes)
         evaluations += pop

@@ -62,11 +62,13 @@ def _better(a: GaResult, b: GaResult | None) -> bool:
 
 def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, seed: int | None = None,
              workers: int | None = None, executor: cf.Executor | None = None, callback=None,
-             time_limit_s: float | None = None, verify: bool = True, sun_at=None, inline: bool = False):
+             time_limit_s: float | None = None, verify: bool = True, sun_at=None, inline: bool = False,
+             interrupt=None):
     """Returns (plan, best GaResult, [(seed, GaResult) per run]). See the module docstring.
     sun_at: a picklable sun model (default: the analytic ephemeris). inline: several runs one after
     another in this process (each on every core), with the per-generation callback; a callback
-    returning False then stops all runs (the ROS node's cancel)."""
+    returning False then stops all runs (the ROS node's cancel); interrupt() -> True stops them
+    within a generation (in-process runs only)."""
     method = method or scenario.optimizer.method
     base_seed = resolve_seed(seed if seed is not None else scenario.optimizer.seed)
     seeds = [base_seed + k for k in range(runs)]
@@ -76,7 +78,8 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
     if (runs == 1 or inline) and executor is None:
         problem = Problem(scenario, method=method, sun_at=sun_at)
         for s in seeds:
-            res = run_ga(problem, scenario.optimizer, s, callback=callback, time_limit_s=time_limit_s)
+            res = run_ga(problem, scenario.optimizer, s, callback=callback, time_limit_s=time_limit_s,
+                         interrupt=interrupt)
             results.append((s, res))
             if res.stopped == "cancelled":
                 break

@@ -16,8 +16,11 @@ from geometry_msgs.msg import Point, PoseStamped, Vector3
 from nav_msgs.msg import Path
 from std_msgs.msg import Header
 
+from msfi_core.scenario import show
 from msfi_core.tle import TleError, parse_tle
 from msfi_msgs.msg import FlybyReport, Impulse, ImpulseSchedule, TargetTle
+
+from .params import PARAMETERS
 
 FRAME = "gcrf"
 _EPOCH0 = datetime(1970, 1, 1, tzinfo=timezone.utc)
@@ -76,25 +79,36 @@ def scenario_dict(request, catalogue: dict, params: dict) -> dict:
     sv = request.servicer
     if sv.epoch.sec == 0 and sv.epoch.nanosec == 0:
         raise RequestError(codes.INVALID_REQUEST, "servicer.epoch is not set")
+    if not 0 <= sv.epoch.nanosec < 1_000_000_000:
+        raise RequestError(codes.INVALID_REQUEST, f"servicer.epoch.nanosec must be below 1e9, got {sv.epoch.nanosec}")
     pos = np.array([sv.position.x, sv.position.y, sv.position.z]) / 1000.0
     vel = np.array([sv.velocity.x, sv.velocity.y, sv.velocity.z]) / 1000.0
     if not _finite(*pos, *vel, sv.mass, sv.specific_impulse):
         raise RequestError(codes.INVALID_REQUEST, "servicer state has a NaN or infinite value")
     if sv.mass < 0 or sv.specific_impulse < 0:
         raise RequestError(codes.INVALID_REQUEST, "servicer mass and specific impulse must not be negative")
+    if sv.mass:
+        _in_range("servicer.mass", sv.mass, "mass")
+    if sv.specific_impulse:
+        _in_range("servicer.specific_impulse", sv.specific_impulse, "specific_impulse")
     targets = dict(catalogue)
     for t in request.extra_targets:
         try:
             check_tle(t)
         except (TleError, ValueError) as exc:
-            raise RequestError(codes.INVALID_REQUEST, f"extra target {t.id!r}: {exc}") from None
+            raise RequestError(codes.INVALID_REQUEST, f"extra target {show(t.id)}: {exc}") from None
         targets[t.id] = t
     ids = list(request.target_ids) if len(request.target_ids) else sorted(targets)
     if not ids:
         raise RequestError(codes.INVALID_REQUEST, "no targets: the catalogue is empty and the request names none")
+    if len(ids) > params["max_targets"]:
+        what = "the request names" if len(request.target_ids) else "target_ids is empty and the catalogue has"
+        raise RequestError(codes.INVALID_REQUEST, f"{what} {len(ids)} targets, more than max_targets = "
+                           f"{params['max_targets']}: name at most that many in target_ids")
     unknown = [i for i in ids if i not in targets]
     if unknown:
-        raise RequestError(codes.UNKNOWN_TARGET, f"unknown target id(s): {', '.join(unknown)}")
+        shown = ", ".join(show(i, 40) for i in unknown[:10]) + (f" and {len(unknown) - 10} more" if len(unknown) > 10 else "")
+        raise RequestError(codes.UNKNOWN_TARGET, f"unknown target id(s): {shown}")
     if len(set(ids)) != len(ids):
         raise RequestError(codes.INVALID_REQUEST, "target_ids repeat")
     st = request.settings
@@ -115,10 +129,15 @@ def scenario_dict(request, catalogue: dict, params: dict) -> dict:
 
     method = pick(st.method, "method")
     if method not in ("repair", "nonrepair"):
-        raise RequestError(codes.INVALID_REQUEST, f"settings.method must be repair or nonrepair, got {method!r}")
+        raise RequestError(codes.INVALID_REQUEST, f"settings.method must be repair or nonrepair, got {show(method)}")
     rel = pick(st.relative_speed_max, "relative_speed_max")
     seed = int(st.seed) if st.seed >= 0 else int(params["seed"])
     limit = pick(st.time_limit, "time_limit")
+    for field, name in (("population", "population"), ("generations", "generations"), ("runs", "runs"),
+                        ("time_limit", "time_limit"), ("asl_min", "asl_min"),
+                        ("relative_speed_max", "relative_speed_max"), ("delta_v_max", "delta_v_max"),
+                        ("perigee_altitude_min", "perigee_altitude_min")):
+        _in_range(f"settings.{field}", pick(getattr(st, field), name), name)
     return {
         "name": "ros-request",
         "epoch": time_to_iso(sv.epoch),
@@ -153,6 +172,18 @@ def scenario_dict(request, catalogue: dict, params: dict) -> dict:
         },
         "runs": int(pick(st.runs, "runs")),
     }
+
+
+def _in_range(field: str, value, name: str) -> None:
+    """value within the range of the node parameter `name` (msfi_ros/params.py), else RequestError."""
+    from msfi_msgs.srv import PlanInspection
+    rng = PARAMETERS[name][2]
+    if rng is None:
+        return
+    lo, hi = rng
+    if not (lo <= value <= hi):
+        raise RequestError(PlanInspection.Response.INVALID_REQUEST,
+                           f"{field} must be within [{lo:g}, {hi:g}], got {value:g}")
 
 
 def _vec3(values, scale=1.0) -> Vector3:

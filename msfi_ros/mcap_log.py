@@ -28,6 +28,21 @@ def read_log(path):
     return out
 
 
+def same_topic(recorded: str, topic: str) -> bool:
+    """Whether a recorded topic name is `topic` (relative, as the node declares it): logs name
+    topics fully qualified ('/ns/targets/tle'); logs of earlier versions relative ('targets/tle')."""
+    return recorded == topic or recorded.endswith("/" + topic.lstrip("/"))
+
+
 def last(messages, topic):
-    found = [m for t, m, _ in messages if t == topic]
+    found = [m for t, m, _ in messages if same_topic(t, topic)]
     return found[-1] if found else None
+
+
+def kernels(path) -> dict:
+    """The log's ``msfi`` metadata record (how its kernels were compiled), {} if it has none."""
+    with open(path, "rb") as f:
+        for record in make_reader(f).iter_metadata():
+            if record.name == "msfi":
+                return dict(record.metadata)
+    return {}

@@ -47,9 +47,28 @@ PARAMETERS = {
     "specific_impulse": (290.82, "Engine specific impulse when the request gives 0 [s]", (1e-3, 1e5)),
     "standard_gravity": (G0, "g0 of the propellant formula [m/s^2]", (1e-3, 100.0)),
     # node
-    "record_directory": ("~/.ros/msfi_runs", "Directory of the MCAP file written for every plan request", None),
+    "record_directory": ("~/.ros/msfi_runs", "Directory of the MCAP file written for every plan request (not empty)", None),
     "trajectory_step": (60.0, "Time step of the published trajectory samples [s]", (1.0, 3600.0)),
+    "service_deadline": (600.0, "Wall-time deadline of a plan_inspection service call [s]: the best plan so far is returned then (the action has cancel instead)", (1.0, 1e6)),
+    "max_plan_time": (3600.0, "Requests whose estimated run time exceeds this are refused with INVALID_REQUEST and the estimate [s]", (1.0, 1e7)),
+    "max_targets": (50, "Most targets in one request (an empty target_ids means the whole catalogue, which must not be larger)", (1, 100)),
+    "portable_kernels": (True, "Compile the optimiser's kernels for a generic x86-64/aarch64 CPU (NUMBA_CPU_NAME=generic, about 5 % slower) so that a seed gives the same plan on every machine; recorded in the run log", None),
 }
+
+#: conservative leg evaluations per second on 2 cores (bench/optimizer.py: about 4,900 repair and
+#: 74,000 nonrepair 9-leg individuals per second), for the up-front cost estimate of a request
+LEG_RATE = {"repair": 30_000.0, "nonrepair": 400_000.0}
+
+
+def estimate_seconds(method: str, population: int, generations: int, runs: int, targets: int,
+                     time_limit: float | None) -> float:
+    """Rough wall time of a request (s): every run evaluates (generations + 1) populations of
+    `targets` legs, or stops at the first generation end past its time limit."""
+    generation = population * targets / LEG_RATE.get(method, LEG_RATE["repair"])
+    run = (generations + 1) * generation
+    if time_limit:
+        run = min(run, time_limit + generation)
+    return runs * run
 
 
 def yaml_text() -> str:

@@ -20,6 +20,7 @@ import math
 import multiprocessing as mp
 import os
 import queue
+import signal
 import sys
 import threading
 import time
@@ -31,9 +32,13 @@ from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import GoalEvent
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rcl_interfaces.msg import SetParametersResult
 
 from msfi_core.optimize import resolve_seed
 from msfi_core.scenario import ScenarioError, scenario_from_dict
@@ -46,14 +51,16 @@ from msfi_msgs.msg import ImpulseSchedule, TargetTleArray
 from msfi_msgs.srv import PlanInspection
 
 from . import convert
-from .params import PARAMETERS
-from .qos import LATCHED, STREAM
+from .params import PARAMETERS, estimate_seconds
+from .qos import LATCHED, SERVICE, STREAM
 from .recorder import RunRecorder
 from .worker import run_job
 
 CODES = PlanInspection.Response
 T_REQUEST, T_FEEDBACK, T_RESPONSE = "plan_inspection/request", "plan_inspection/feedback", "plan_inspection/response"
 UNIT_TOL = 1e-3
+SHUTDOWN_WAIT_S = 30.0       # longest wait for running plans at shutdown (cancel acts within ~0.1 s)
+RESULT_GRACE_S = 1.0         # spinning after the last plan, so action clients get their results
 
 
 def _descriptor(name, default, desc, rng):
@@ -82,7 +89,20 @@ class PlannerNode(Node):
         self._stopping = threading.Event()
         self._idle = threading.Event()
         self._idle.set()
+        self._inflight = 0
+        self._inflight_cv = threading.Condition()
         self._runs = 0
+        self.add_on_set_parameters_callback(self._check_parameters)
+        if not self.get_parameter("record_directory").value.strip():
+            self.get_logger().error("record_directory is empty: using the default "
+                                    f"{PARAMETERS['record_directory'][0]}")
+            self.set_parameters([Parameter("record_directory", value=PARAMETERS["record_directory"][0])])
+        # the worker processes inherit this: generic kernels give the same plan on every CPU
+        self.kernels = {"numba_cpu_name": "generic" if self.get_parameter("portable_kernels").value else "host"}
+        if self.kernels["numba_cpu_name"] == "generic":
+            os.environ["NUMBA_CPU_NAME"] = "generic"
+        else:
+            os.environ.pop("NUMBA_CPU_NAME", None)
         self._ctx = mp.get_context("spawn")
         subs = MutuallyExclusiveCallbackGroup()
         work = ReentrantCallbackGroup()
@@ -90,10 +110,14 @@ class PlannerNode(Node):
         self.create_subscription(Vector3Stamped, "sun_vector", self._on_sun, STREAM, callback_group=subs)
         self.schedule_pub = self.create_publisher(ImpulseSchedule, "impulse_schedule", LATCHED)
         self.path_pub = self.create_publisher(Path, "trajectory", LATCHED)
-        self.create_service(PlanInspection, "plan_inspection", self._on_service, callback_group=work)
+        # deep service queues: a burst of calls is answered (BUSY is an answer), none dropped
+        self.create_service(PlanInspection, "plan_inspection", self._on_service, qos_profile=SERVICE,
+                            callback_group=work)
         self._action = ActionServer(self, PlanAction, "plan_inspection", execute_callback=self._on_goal,
                                     goal_callback=lambda _: GoalResponse.ACCEPT,
-                                    cancel_callback=lambda _: CancelResponse.ACCEPT, callback_group=work)
+                                    cancel_callback=lambda _: CancelResponse.ACCEPT, callback_group=work,
+                                    goal_service_qos_profile=SERVICE, result_service_qos_profile=SERVICE,
+                                    cancel_service_qos_profile=SERVICE)
         # "ready" is said from inside the executor, once the node is really serving.
         self._ready_timer = self.create_timer(0.0, self._say_ready, callback_group=subs)
 
@@ -137,32 +161,66 @@ class PlannerNode(Node):
     def params(self) -> dict:
         return {name: self.get_parameter(name).value for name in PARAMETERS}
 
+    @staticmethod
+    def _check_parameters(params) -> SetParametersResult:
+        for p in params:
+            if p.name == "record_directory" and not str(p.value).strip():
+                return SetParametersResult(successful=False, reason="record_directory must not be empty")
+        return SetParametersResult(successful=True)
+
+    # ---- in-flight plan callbacks (the shutdown waits for them) -------------------------------------
+    def _enter(self) -> None:
+        with self._inflight_cv:
+            self._inflight += 1
+
+    def _leave(self) -> None:
+        with self._inflight_cv:
+            self._inflight -= 1
+            self._inflight_cv.notify_all()
+
+    def in_flight(self) -> int:
+        with self._inflight_cv:
+            return self._inflight
+
     # ---- service and action ------------------------------------------------------------------------
     def _on_service(self, request, response):
-        out = self.plan(request, feedback=None, cancelled=lambda: False)
-        for k, v in out.items():
-            setattr(response, k, v)
-        return response
+        self._enter()
+        try:
+            out = self.plan(request, feedback=None, cancelled=lambda: False,
+                            deadline_s=float(self.get_parameter("service_deadline").value))
+            for k, v in out.items():
+                setattr(response, k, v)
+            return response
+        finally:
+            self._leave()
 
     def _on_goal(self, goal_handle):
-        goal = goal_handle.request
-        request = PlanInspection.Request(servicer=goal.servicer, target_ids=list(goal.target_ids),
-                                         extra_targets=list(goal.extra_targets), settings=goal.settings)
+        self._enter()
+        try:
+            goal = goal_handle.request
+            request = PlanInspection.Request(servicer=goal.servicer, target_ids=list(goal.target_ids),
+                                             extra_targets=list(goal.extra_targets), settings=goal.settings)
 
-        def feedback(fb):
-            goal_handle.publish_feedback(fb)
+            def feedback(fb):
+                goal_handle.publish_feedback(fb)
 
-        out = self.plan(request, feedback=feedback, cancelled=lambda: goal_handle.is_cancel_requested)
-        result = PlanAction.Result()
-        for k, v in out.items():
-            setattr(result, k, v)
-        if out["error_code"] == CODES.CANCELED and goal_handle.is_cancel_requested:
-            goal_handle.canceled()
-        elif out["error_code"] in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN):
-            goal_handle.succeed()
-        else:
-            goal_handle.abort()
-        return result
+            out = self.plan(request, feedback=feedback, cancelled=lambda: goal_handle.is_cancel_requested)
+            result = PlanAction.Result()
+            for k, v in out.items():
+                setattr(result, k, v)
+            if out["error_code"] == CODES.CANCELED:
+                if not goal_handle.is_cancel_requested:
+                    # cancelled by the node's shutdown: the goal still ends CANCELED, not ABORTED
+                    # (rclpy has no public server-side cancel; this is the event a cancel request sends)
+                    goal_handle._update_state(GoalEvent.CANCEL_GOAL)
+                goal_handle.canceled()
+            elif out["error_code"] in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN):
+                goal_handle.succeed()
+            else:
+                goal_handle.abort()
+            return result
+        finally:
+            self._leave()
 
     def _record_path(self) -> FsPath:
         folder = FsPath(os.path.expanduser(self.get_parameter("record_directory").value))
@@ -170,28 +228,37 @@ class PlannerNode(Node):
         stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
         return folder / f"msfi-run-{stamp}-{os.getpid()}-{self._runs:04d}.mcap"
 
-    def plan(self, request, feedback, cancelled) -> dict:
-        """The planning path of both interfaces: returns the response fields."""
+    def topic(self, name: str) -> str:
+        """A graph name as recorded in the run logs: fully qualified, as rosbag2 records it."""
+        return self.resolve_topic_name(name)
+
+    def plan(self, request, feedback, cancelled, deadline_s: float | None = None) -> dict:
+        """The planning path of both interfaces: returns the response fields. A run log that
+        cannot be written never costs the answer: the message says so."""
         path = self._record_path()
+        recorder = RunRecorder(path, kernels=self.kernels)
+        out = None
         try:
-            recorder = RunRecorder(path)
-        except OSError as exc:
-            return self._response(CODES.INTERNAL_ERROR, f"cannot write the run log {path}: {exc}", None, "")
-        try:
-            if not self._busy.acquire(blocking=False):
-                recorder.write(T_REQUEST, request, LATCHED)
-                out = self._response(CODES.BUSY, "a plan is already running; try again when it has finished",
-                                     None, str(path))
-                recorder.write(T_RESPONSE, self._as_response(out), LATCHED)
+            if self._stopping.is_set() or not self._busy.acquire(blocking=False):
+                recorder.write(self.topic(T_REQUEST), request, LATCHED)
+                why = ("the planner is shutting down" if self._stopping.is_set()
+                       else "a plan is already running; try again when it has finished")
+                out = self._response(CODES.BUSY, why, None, str(path))
+                recorder.write(self.topic(T_RESPONSE), self._as_response(out), LATCHED)
                 return out
             self._idle.clear()
             try:
-                return self._plan_locked(request, feedback, cancelled, recorder, path)
+                out = self._plan_locked(request, feedback, cancelled, recorder, path, deadline_s)
+                return out
             finally:
                 self._idle.set()
                 self._busy.release()
         finally:
             recorder.close()
+            if recorder.error is not None and out is not None:
+                note = f"run log FAILED ({recorder.error.strerror or recorder.error}): {path} is incomplete or missing"
+                out["message"] = f"{out['message']}; {note}"
+                self.get_logger().error(note)
 
     def _response(self, code, message, schedule, record_path, trajectory=None):
         return {"error_code": code, "message": message,
@@ -205,12 +272,19 @@ class PlannerNode(Node):
             setattr(resp, k, v)
         return resp
 
-    def _plan_locked(self, request, feedback, cancelled, recorder, path):
+    def _refuse(self, recorder, request, path, code, message) -> dict:
+        recorder.write(self.topic(T_REQUEST), request, LATCHED)
+        out = self._response(code, message, None, str(path))
+        recorder.write(self.topic(T_RESPONSE), self._as_response(out), LATCHED)
+        return out
+
+    def _plan_locked(self, request, feedback, cancelled, recorder, path, deadline_s=None):
+        t_start = time.monotonic()
         params = self.params()
         with self._data_lock:
             catalogue = dict(self.catalogue)
             sun = self.sun_vector
-        recorder.write("targets/tle", TargetTleArray(targets=list(catalogue.values())), LATCHED)
+        recorder.write(self.topic("targets/tle"), TargetTleArray(targets=list(catalogue.values())), LATCHED)
         try:
             sc_dict = convert.scenario_dict(request, catalogue, params)
             if sc_dict["optimizer"]["seed"] is None:
@@ -219,17 +293,19 @@ class PlannerNode(Node):
             runs = sc_dict.pop("runs")
             scenario = scenario_from_dict(sc_dict)
         except convert.RequestError as exc:
-            recorder.write(T_REQUEST, request, LATCHED)
-            out = self._response(exc.code, str(exc), None, str(path))
-            recorder.write(T_RESPONSE, self._as_response(out), LATCHED)
-            return out
+            return self._refuse(recorder, request, path, exc.code, str(exc))
         except ScenarioError as exc:
-            recorder.write(T_REQUEST, request, LATCHED)
-            out = self._response(CODES.INVALID_REQUEST, str(exc).replace("scenario key", "request field"),
-                                 None, str(path))
-            recorder.write(T_RESPONSE, self._as_response(out), LATCHED)
-            return out
-        recorder.write(T_REQUEST, request, LATCHED)
+            return self._refuse(recorder, request, path, CODES.INVALID_REQUEST,
+                                str(exc).replace("scenario key", "request field"))
+        o = sc_dict["optimizer"]
+        estimate = estimate_seconds(o["method"], o["population"], o["generations"], runs, len(scenario.targets),
+                                    o["time_limit_s"])
+        if estimate > params["max_plan_time"]:
+            return self._refuse(recorder, request, path, CODES.INVALID_REQUEST,
+                                f"the request would run about {estimate:.0f} s, more than max_plan_time = "
+                                f"{params['max_plan_time']:g} s: lower population, generations or runs, "
+                                f"or set settings.time_limit")
+        recorder.write(self.topic(T_REQUEST), request, LATCHED)
         clock = MissionClock.from_iso(scenario.epoch)
         if sun is not None:
             t_ref = convert.time_seconds(sun.header.stamp) - convert.time_seconds(request.servicer.epoch)
@@ -237,7 +313,7 @@ class PlannerNode(Node):
                 t_ref = 0.0
             job_sun = {"t_ref": t_ref, "vector": [sun.vector.x, sun.vector.y, sun.vector.z]}
             sun_note = "sun: anchored to the latest sun_vector"
-            recorder.write("sun_vector", sun, STREAM)
+            recorder.write(self.topic("sun_vector"), sun, STREAM)
         else:
             job_sun = None
             sun_note = "sun: analytic ephemeris (no sun_vector received)"
@@ -246,7 +322,7 @@ class PlannerNode(Node):
             used.header.stamp = request.servicer.epoch
             used.header.frame_id = convert.FRAME
             used.vector.x, used.vector.y, used.vector.z = (float(x) for x in s)
-            recorder.write("sun_vector", used, STREAM)
+            recorder.write(self.topic("sun_vector"), used, STREAM)
 
         job = {"scenario": sc_dict, "seed": sc_dict["optimizer"]["seed"], "runs": runs, "sun": job_sun}
         progress_q, result_q = self._ctx.Queue(), self._ctx.Queue()
@@ -258,7 +334,7 @@ class PlannerNode(Node):
                                      best_total_delta_v=float(p["best_total_delta_v"]),
                                      feasible_fraction=float(p["feasible_fraction"]),
                                      evaluations=int(p["evaluations"]), elapsed=float(p["elapsed"]))
-            recorder.write(T_FEEDBACK, fb, STREAM)
+            recorder.write(self.topic(T_FEEDBACK), fb, STREAM)
             if feedback is not None and not self._stopping.is_set():
                 try:
                     feedback(fb)
@@ -275,10 +351,13 @@ class PlannerNode(Node):
                 pass
 
         result = None
+        deadline_hit = False
         try:
             while result is None:
                 drain(0.1)
-                if (cancelled() or self._stopping.is_set()) and not cancel_ev.is_set():
+                late = deadline_s is not None and time.monotonic() - t_start > deadline_s
+                if (cancelled() or self._stopping.is_set() or late) and not cancel_ev.is_set():
+                    deadline_hit = late and not (cancelled() or self._stopping.is_set())
                     cancel_ev.set()
                 try:
                     result = result_q.get_nowait()
@@ -298,7 +377,7 @@ class PlannerNode(Node):
             if code == CODES.INTERNAL_ERROR:
                 self.get_logger().error(f"plan failed: {result['message']}\n{result.get('traceback', '')}")
             out = self._response(code, result["message"], None, str(path))
-            recorder.write(T_RESPONSE, self._as_response(out), LATCHED)
+            recorder.write(self.topic(T_RESPONSE), self._as_response(out), LATCHED)
             return out
         plan = result["plan"]
         schedule = convert.plan_to_schedule(plan, request.servicer.epoch)
@@ -311,9 +390,13 @@ class PlannerNode(Node):
                 self.path_pub.publish(trajectory)
             except Exception as exc:       # noqa: BLE001 - the context may be shutting down
                 self.get_logger().warning(f"could not publish the result: {exc}")
-        recorder.write("impulse_schedule", schedule, LATCHED)
-        recorder.write("trajectory", trajectory, LATCHED)
-        if result["stopped"] == "cancelled":
+        recorder.write(self.topic("impulse_schedule"), schedule, LATCHED)
+        recorder.write(self.topic("trajectory"), trajectory, LATCHED)
+        if result["stopped"] == "cancelled" and deadline_hit:
+            code = CODES.SUCCESS if plan["feasible"] else CODES.NO_FEASIBLE_PLAN
+            what = (f"stopped at the service deadline ({deadline_s:g} s), the best plan so far is "
+                    f"{'feasible' if plan['feasible'] else 'not feasible'}")
+        elif result["stopped"] == "cancelled":
             code, what = CODES.CANCELED, "cancelled: the best plan so far"
         elif plan["feasible"]:
             code, what = CODES.SUCCESS, "feasible plan"
@@ -324,34 +407,62 @@ class PlannerNode(Node):
                    f"{plan['mission_time_h']:.2f} h, sequence {','.join(plan['sequence'])}, {verified}, "
                    f"seed {plan['seed']}; {sun_note}")
         out = self._response(code, message, schedule, str(path), trajectory)
-        recorder.write(T_RESPONSE, self._as_response(out), LATCHED)
+        recorder.write(self.topic(T_RESPONSE), self._as_response(out), LATCHED)
         self.get_logger().info(message + f"; log {path}")
         return out
 
-    def stop(self, timeout: float = 15.0) -> None:
-        """Cancel a running plan and wait until its log is finished."""
+    def begin_shutdown(self) -> None:
+        """Stop taking plans: a running one is cancelled (its worker stops within a chunk of the
+        population) and ends with its log finished and its answer sent."""
         self._stopping.set()
-        self._idle.wait(timeout)
+
+
+def _spin_while(executor, condition, limit_s: float) -> None:
+    end = time.monotonic() + limit_s
+    while condition() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the node until SIGINT/SIGTERM; a signal at any point, start-up included, exits with 0."""
-    rclpy.init(args=args)
+    """Run the node until SIGINT or SIGTERM, then shut down in order: stop taking plans, cancel
+    the running one, keep spinning until its callback has answered (and action clients got their
+    result), join the executor's threads, destroy the action server and the node, shut the
+    context. A signal at any point, start-up included, exits with 0."""
+    stop = threading.Event()
+
+    def on_signal(signum, frame):             # noqa: ARG001 - signal handler signature
+        stop.set()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = MultiThreadedExecutor(num_threads=4)
     try:
-        node = PlannerNode()
-        executor.add_node(node)
-        executor.spin()
+        if not stop.is_set():
+            node = PlannerNode()
+            executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        if node is not None:
+            node.begin_shutdown()
+            _spin_while(executor, lambda: node.in_flight() > 0, SHUTDOWN_WAIT_S)
+            if node.in_flight() > 0:
+                node.get_logger().error(f"a plan callback did not end within {SHUTDOWN_WAIT_S:g} s of the shutdown")
+            _spin_while(executor, lambda: True, RESULT_GRACE_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.stop()
         executor.shutdown(timeout_sec=5.0)
+        # rclpy 7.1.6's shutdown() does not wait for running callbacks; join its pool ourselves
+        pool = getattr(executor, "_executor", None)
+        if pool is not None:
+            pool.shutdown(wait=True)
         if node is not None:
+            node._action.destroy()
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0
 
 

@@ -1,18 +1,18 @@
 """QoS profiles of the planner's graph names (spec/ROS.md)."""
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+
+
+def _reliable(depth: int, durability: DurabilityPolicy) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=durability, liveliness=LivelinessPolicy.AUTOMATIC)
+
 
 #: targets/tle, impulse_schedule, trajectory: late joiners still get the last batch.
-LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+LATCHED = _reliable(10, DurabilityPolicy.TRANSIENT_LOCAL)
 
 #: sun_vector: a stream; the newest sample is what counts.
-STREAM = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+STREAM = _reliable(10, DurabilityPolicy.VOLATILE)
+
+#: plan_inspection service and action services: deep queues, so that a burst of calls is queued
+#: and answered (one plan runs, the rest get BUSY) instead of overflowing the default depth of 10
+SERVICE = _reliable(1000, DurabilityPolicy.VOLATILE)

@@ -17,7 +17,7 @@ from msfi_msgs.msg import TargetTleArray
 from msfi_msgs.srv import PlanInspection
 from geometry_msgs.msg import Vector3Stamped
 
-from .mcap_log import last, read_log
+from .mcap_log import kernels, last, read_log
 from .qos import LATCHED, STREAM
 
 
@@ -43,6 +43,7 @@ def compare_schedules(a, b, time_tol_s=1e-3, dv_tol=1e-6) -> list[str]:
 def replay(path, timeout: float = 300.0, node_name: str = "msfi_replay"):
     """Returns (ok, text)."""
     msgs = read_log(path)
+    compiled = kernels(path).get("numba_cpu_name", "host")
     request = last(msgs, "plan_inspection/request")
     recorded = last(msgs, "plan_inspection/response")
     if request is None or recorded is None:
@@ -73,7 +74,10 @@ def replay(path, timeout: float = 300.0, node_name: str = "msfi_replay"):
         if new.error_code != recorded.error_code:
             diffs.append(f"error code {new.error_code} != recorded {recorded.error_code}")
         diffs += compare_schedules(recorded.schedule, new.schedule)
-        text = (f"recorded: {recorded.message}\nreplayed: {new.message}\nnew log: {new.record_path}\n" +
+        note = ("" if compiled == "generic" else
+                "note: the log was recorded with kernels compiled for its host CPU: the same plan is "
+                "expected only on the same CPU model (portable_kernels makes logs portable)\n")
+        text = (f"recorded: {recorded.message}\nreplayed: {new.message}\nnew log: {new.record_path}\n" + note +
                 ("same plan" if not diffs else "DIFFERENT:\n  " + "\n  ".join(diffs)))
         return not diffs, text
     finally:

@@ -1,7 +1,7 @@
 """The optimisation of one plan request, in a process of its own (the node's threads stay free:
 the GIL would otherwise starve them). Talks to the node through multiprocessing queues:
 progress dicts per generation, one result dict at the end; a cancel event stops it after the
-current generation with the best plan so far. If the node dies (even by SIGKILL), the worker sees
+current chunk of the population's evaluation with the best plan of the last whole generation. If the node dies (even by SIGKILL), the worker sees
 its parent gone at the next generation and stops: no orphan keeps computing."""
 from __future__ import annotations
 
@@ -36,8 +36,11 @@ def run_job(job: dict, progress, cancel, result) -> None:
                           "best_feasible": info.best_feasible})
             return not cancel.is_set()
 
+        def interrupt():
+            return cancel.is_set() or os.getppid() != parent
+
         plan, best, _ = optimize(sc, runs=job.get("runs", 1), seed=job.get("seed"), callback=callback,
-                                 sun_at=sun, inline=True)
+                                 sun_at=sun, inline=True, interrupt=interrupt)
         result.put({"plan": plan, "stopped": best.stopped})
     except Exception as exc:        # noqa: BLE001 - reported to the caller as INTERNAL_ERROR
         result.put({"error": "internal", "message": f"{type(exc).__name__}: {exc}",

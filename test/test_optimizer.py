@@ -214,3 +214,27 @@ def test_cancel_and_time_limit_stop_early(scenario):
     assert res.stopped == "cancelled" and res.generations == 3 and seen == [1, 2, 3]
     res = run_ga(pb, sc.optimizer, 1, time_limit_s=0.5)
     assert res.stopped == "time_limit" and res.generations < 500
+
+
+def test_chunked_evaluation_gives_the_same_run_and_interrupt_stops_inside_a_generation(scenario):
+    """With an interrupt, the population is evaluated in chunks of ga.CHUNK (the node's cancel
+    inside a generation): the run is the same as unchunked; an interrupt stops mid-generation."""
+    from msfi_core import ga
+    sc = scenario.with_overrides(optimizer=dict(population=2 * ga.CHUNK + 37, generations=3))
+    pb = Problem(sc)
+    whole = ga.run_ga(pb, sc.optimizer, 9)
+    asked = []
+    chunked = ga.run_ga(pb, sc.optimizer, 9, interrupt=lambda: asked.append(1) and False)
+    assert len(asked) == 2 * 4                          # between the 3 chunks of each of 4 populations
+    assert np.array_equal(whole.perm, chunked.perm) and np.array_equal(whole.genes, chunked.genes)
+    assert whole.cost == chunked.cost and whole.history == chunked.history
+    # interrupted after the first chunk of generation 2: generation 1 stands, mid-generation work stops
+    calls = []
+    res = ga.run_ga(pb, sc.optimizer, 9, interrupt=lambda: calls.append(1) or len(calls) > 4)
+    pop = sc.optimizer.population
+    assert res.stopped == "cancelled" and res.generations == 1
+    assert res.evaluations == 2 * pop + ga.CHUNK
+    # interrupted in the initial population: the best of its evaluated part
+    res = ga.run_ga(pb, sc.optimizer, 9, interrupt=lambda: True)
+    assert res.stopped == "cancelled" and res.generations == 0 and res.evaluations == ga.CHUNK
+    assert sorted(res.perm) == [0, 1, 2]

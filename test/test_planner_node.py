@@ -65,11 +65,11 @@ def test_independent_check_of_the_returned_schedule(planner):
     assert resp.error_code == CODES.SUCCESS
     msgs = read_log(resp.record_path)
     topics = {t for t, _, _ in msgs}
-    assert {"targets/tle", "sun_vector", "plan_inspection/request", "plan_inspection/feedback",
-            "impulse_schedule", "trajectory", "plan_inspection/response"} <= topics
-    feedback = [m for t, m, _ in msgs if t == "plan_inspection/feedback"]
+    assert {"/targets/tle", "/sun_vector", "/plan_inspection/request", "/plan_inspection/feedback",
+            "/impulse_schedule", "/trajectory", "/plan_inspection/response"} <= topics   # as rosbag2 names them
+    feedback = [m for t, m, _ in msgs if t == "/plan_inspection/feedback"]
     assert [f.generation for f in feedback] == list(range(1, 41))
-    logged = [m for t, m, _ in msgs if t == "plan_inspection/response"][-1]
+    logged = [m for t, m, _ in msgs if t == "/plan_inspection/response"][-1]
     assert logged.schedule == resp.schedule and logged.error_code == resp.error_code
 
 
@@ -213,10 +213,65 @@ def test_mcap_layout_is_rosbag2s(planner):
                     assert f"MSG: {pkg}/{name}" in text, f"{schema.name} lacks the definition of {dep}"
             for channel in summary.channels.values():
                 assert channel.message_encoding == "cdr"
+                assert channel.topic.startswith("/"), "fully qualified, as rosbag2 records"
                 qos = yaml.safe_load(channel.metadata["offered_qos_profiles"])
                 assert {"history", "depth", "reliability", "durability"} <= set(qos[0])
+                # Jazzy's string form (metadata version 9), e.g. reliable / transient_local
+                assert qos[0]["reliability"] in ("reliable", "best_effort")
+                assert qos[0]["durability"] in ("transient_local", "volatile")
+                assert qos[0]["history"] == "keep_last" and qos[0]["liveliness"] == "automatic"
+                schema = summary.schemas[channel.schema_id]
+                assert channel.metadata["topic_type_hash"] == installed_type_hash(schema.name)
+            metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+            assert metadata["rosbag2"] == {"ROS_DISTRO": "jazzy"}
+            assert metadata["msfi"]["numba_cpu_name"] == "generic"
             for schema, channel, message in reader.iter_messages():
                 deserialize_message(message.data, message_class(schema.name))
+
+
+def installed_type_hash(type_name):
+    """The RIHS01 hash of a type, read independently from the rosidl type description JSON."""
+    import json
+    from pathlib import Path
+
+    from ament_index_python.packages import get_package_share_directory
+    pkg, kind, name = type_name.split("/")
+    base = name.rpartition("_")[0] if kind != "msg" else name
+    desc = json.loads((Path(get_package_share_directory(pkg)) / kind / f"{base}.json").read_text())
+    (hit,) = [h["hash_string"] for h in desc["type_hashes"] if h["type_name"] == type_name]
+    assert hit.startswith("RIHS01_") and len(hit) == 7 + 64
+    return hit
+
+
+def rosbags_messages(path):
+    """Every message of a run log decoded by rosbags, as the README says a reader does it: the
+    srv and action part types are registered from the log's own schemas under their names."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    out = []
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for c in reader.connections:
+            if c.msgtype not in reader.typestore.fielddefs:
+                pkg, _, name = c.msgtype.split("/")
+                types = get_types_from_msg(c.msgdef.data, f"{pkg}/msg/{name}")
+                types[c.msgtype] = types[f"{pkg}/msg/{name}"]
+                reader.typestore.register(types)
+        for c, _, raw in reader.messages():
+            out.append((c.topic, reader.deserialize(raw, c.msgtype)))
+    return out
+
+
+def test_rosbags_decodes_every_message_of_a_log(planner):
+    proc, client, rec = planner
+    path = sorted(rec.glob("*.mcap"))[0]
+    ours = read_log(path)
+    theirs = rosbags_messages(path)
+    assert [t for t, _ in theirs] == [t for t, _, _ in ours]
+    for (t, a, _), (_, b) in zip(ours, theirs):
+        if t.endswith("plan_inspection/response"):
+            assert a.error_code == b.error_code and list(a.schedule.sequence) == list(b.schedule.sequence)
+            assert a.schedule.total_delta_v == b.schedule.total_delta_v
 
 
 def start_long_goal(client, seed, min_feedback):
@@ -268,28 +323,19 @@ def test_sigkilled_run_leaves_readable_chunks(tmp_path):
     files = list(tmp_path.glob("*.mcap"))
     assert len(files) == 1
     data = files[0].read_bytes()
-    assert data[:8] == b"\x89MCAP0\r\n"
-    from mcap.exceptions import EndOfFile
-    from mcap.records import Channel, Chunk, Message, Schema
-
-    def read_all(**kw):
-        out = []
-        try:
-            for record in StreamReader(open(files[0], "rb"), skip_magic=False, **kw).records:
-                out.append(record)
-        except EndOfFile:
-            pass                     # the file ends where the kill cut it: what precedes is whole
-        return out
-
-    assert any(isinstance(r, Chunk) for r in read_all(emit_chunks=True)), "no completed chunk before the kill"
-    records = read_all()
-    schemas = {r.id: r for r in records if isinstance(r, Schema)}
-    channels = {r.id: r for r in records if isinstance(r, Channel)}
-    messages = [r for r in records if isinstance(r, Message)]
-    feedback = [deserialize_message(m.data, message_class(schemas[channels[m.channel_id].schema_id].name))
-                for m in messages if channels[m.channel_id].topic == "plan_inspection/feedback"]
-    assert len(feedback) >= 10 and [f.generation for f in feedback] == list(range(1, len(feedback) + 1))
-    assert any(channels[m.channel_id].topic == "plan_inspection/request" for m in messages)
+    assert data[:8] == b"\x89MCAP0\r\n" and data[-8:] == b"\x89MCAP0\r\n"
+    # the standard reader reads the killed file in full, up to the last completed message
+    with open(files[0], "rb") as fh:
+        reader = make_reader(fh)
+        assert reader.get_summary() is None                    # no summary: the run never closed it
+        messages = [(channel.topic, deserialize_message(message.data, message_class(schema.name)))
+                    for schema, channel, message in reader.iter_messages()]
+    feedback = [m for t, m in messages if t == "/plan_inspection/feedback"]
+    assert len(feedback) >= 40 and [f.generation for f in feedback] == list(range(1, len(feedback) + 1))
+    assert any(t == "/plan_inspection/request" for t, _ in messages)
+    # and so does a stream reader, record by record, to the file's end
+    records = list(StreamReader(open(files[0], "rb"), skip_magic=False).records)
+    assert sum(1 for r in records if type(r).__name__ == "Message") == len(messages)
 
 
 def test_parameters_declared_with_descriptions_ranges_and_installed_defaults(planner):
@@ -349,6 +395,6 @@ def test_sigint_during_a_plan_finishes_the_log_and_exits_cleanly(tmp_path):
         summary = reader.get_summary()                       # a finished file has its summary
         assert summary is not None
         topics = {c.topic for c in summary.channels.values()}
-    assert "plan_inspection/response" in topics and "impulse_schedule" in topics
-    resp = [m for t, m, _ in read_log(files[0]) if t == "plan_inspection/response"][-1]
+    assert "/plan_inspection/response" in topics and "/impulse_schedule" in topics
+    resp = [m for t, m, _ in read_log(files[0]) if t == "/plan_inspection/response"][-1]
     assert resp.error_code == CODES.CANCELED and len(resp.schedule.impulses) > 0

@@ -1,0 +1,101 @@
+"""The run-log writer on its own: a failing disk never raises out of it and leaves what was
+written readable; a process killed at any moment leaves a file that mcap's standard reader reads
+in full, up to the last completed message."""
+import errno
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import String
+
+from msfi_ros import recorder as rec_mod
+from msfi_ros.mcap_log import message_class
+from msfi_ros.qos import LATCHED
+from msfi_ros.recorder import RunRecorder
+
+
+def read_all(path):
+    with open(path, "rb") as f:
+        return [deserialize_message(m.data, message_class(s.name)).data
+                for s, _, m in make_reader(f).iter_messages()]
+
+
+def test_a_failing_disk_is_kept_not_raised_and_the_file_stays_readable(tmp_path, monkeypatch):
+    path = tmp_path / "run.mcap"
+    r = RunRecorder(path, kernels={"numba_cpu_name": "generic"})
+    for k in range(5):
+        r.write("/t", String(data=f"m{k}"), LATCHED)
+    real = os.pwrite
+    calls = []
+
+    def full(fd, data, offset):
+        calls.append(len(data))
+        if len(data) > len(RunRecorder.TAIL):        # records do not fit; the small tail still does
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(fd, data, offset)
+
+    monkeypatch.setattr(rec_mod.os, "pwrite", full)
+    r.write("/t", String(data="x" * 10000), LATCHED)      # fails: kept, not raised
+    r.write("/t", String(data="after"), LATCHED)          # ignored once failed
+    r.close()
+    r.close()
+    assert isinstance(r.error, OSError) and r.error.errno == errno.ENOSPC
+    monkeypatch.setattr(rec_mod.os, "pwrite", real)
+    assert read_all(path) == [f"m{k}" for k in range(5)]
+
+
+def test_an_unwritable_directory_is_kept_not_raised(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    r = RunRecorder(blocker / "sub" / "run.mcap")
+    r.write("/t", String(data="m"), LATCHED)
+    r.close()
+    assert isinstance(r.error, OSError)
+
+
+def test_a_finished_log_has_its_summary(tmp_path):
+    path = tmp_path / "run.mcap"
+    r = RunRecorder(path)
+    for k in range(3):
+        r.write("/a" if k % 2 else "/b", String(data=str(k)), LATCHED)
+    r.close()
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == 3 and len(summary.channels) == 2
+        assert {m.name for m in reader.iter_metadata()} == {"rosbag2"}
+    assert read_all(path) == ["0", "1", "2"]
+
+
+WRITER = r"""
+import sys
+from std_msgs.msg import String
+from msfi_ros.qos import LATCHED
+from msfi_ros.recorder import RunRecorder
+r = RunRecorder(sys.argv[1])
+k = 0
+while True:
+    r.write("/t", String(data=str(k) * (1 + k % 3000)), LATCHED)
+    print(k, flush=True)
+    k += 1
+"""
+
+
+def test_killed_at_any_moment_the_standard_reader_reads_every_completed_message(tmp_path):
+    for trial, delay in enumerate((0.3, 0.55, 0.8, 1.1, 1.4)):
+        path = tmp_path / f"killed{trial}.mcap"
+        proc = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stdout=subprocess.PIPE, text=True)
+        first = proc.stdout.readline()                      # started writing
+        assert first.strip() == "0"
+        time.sleep(delay)
+        proc.send_signal(signal.SIGKILL)
+        out = first + proc.stdout.read()
+        proc.wait()
+        reported = len(out.split())                         # messages whose write() had returned
+        got = read_all(path)
+        assert len(got) >= reported and len(got) <= reported + 1, (len(got), reported)
+        assert got == [str(k) * (1 + k % 3000) for k in range(len(got))]
