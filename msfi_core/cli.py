@@ -127,7 +127,8 @@ def cmd_plan(args) -> int:
     ids = [i.strip() for i in args.targets.split(",")] if args.targets else None
     if ids is not None and any(not i for i in ids):
         raise UsageError("--targets: empty id in the list")
-    sc = sc.with_overrides(constraints=constraints, optimizer=optimizer, target_ids=ids)
+    repair = {"angle_search": True} if args.angle_search else None
+    sc = sc.with_overrides(constraints=constraints, optimizer=optimizer, target_ids=ids, repair=repair)
     method = args.method or sc.optimizer.method
     out = Path(args.output)
     if out.exists() and out.is_dir():
@@ -199,6 +200,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--targets", metavar="ID,ID,...", help="plan for these targets only")
     p.add_argument("--asl-min", type=_angle, metavar="DEG", help="sun exclusion angle lower bound")
     p.add_argument("--rel-vel-max", type=_speed_or_inf, metavar="KM_S|inf", help="relative speed bound")
+    p.add_argument("--angle-search", action="store_true",
+                   help="IC repair moves to the nearest flight-direction angle with feasible speeds "
+                        "(default: the paper's repair, the gene's angle only)")
     p.set_defaults(func=cmd_plan)
 
     v = sub.add_parser("verify", help="check a plan independently (DOP853 re-propagation)")

@@ -18,12 +18,12 @@ import numpy as np
 from .kepler import kepler_one, perigee_radius_one
 from .lambert import OK as LAMBERT_OK
 from .lambert import best_one
-from .repair import MAX_IV, clamp_to_set, gamma_interval, speed_set
+from .repair import MAX_IV, clamp_to_set, gamma_interval, nearest_feasible_angle, speed_set
 
 (P_MU, P_IST, P_EST, P_MSTI, P_DVMAX, P_RELMAX, P_ASLMIN, P_RPMIN, P_GMIN, P_GMAX, P_VMIN, P_VMAX,
  P_EMAX, P_NT1, P_FINAL, P_REVWIN, P_PEN_DV, P_PEN_REL, P_PEN_ASL, P_PEN_RP, P_M0, P_VEXH, P_REPAIR,
- P_REVCAP, P_WARM) = range(25)
-N_PARAMS = 25
+ P_REVCAP, P_WARM, P_ANGLE) = range(26)
+N_PARAMS = 26
 
 # status of a leg
 LEG_OK, LEG_FAILED, LEG_SKIPPED = 0, 1, 2
@@ -296,8 +296,13 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
             g = g0
             if not (glo <= g0 <= ghi):
                 g = glo + (th1 / (2.0 * math.pi)) * (ghi - glo)
-            n_iv = speed_set(g, rfi, vti, si, normal, mu, prm[P_RELMAX], prm[P_ASLMIN], prm[P_EMAX],
-                             prm[P_RPMIN], prm[P_VMIN], prm[P_VMAX], lo, hi)
+            if prm[P_ANGLE] != 0.0:                       # the nearest angle whose speed set is not empty
+                g, n_iv = nearest_feasible_angle(g, glo, ghi, rfi, vti, si, normal, mu, prm[P_RELMAX],
+                                                 prm[P_ASLMIN], prm[P_EMAX], prm[P_RPMIN], prm[P_VMIN],
+                                                 prm[P_VMAX], lo, hi)
+            else:                                         # the paper's repair: this angle only
+                n_iv = speed_set(g, rfi, vti, si, normal, mu, prm[P_RELMAX], prm[P_ASLMIN], prm[P_EMAX],
+                                 prm[P_RPMIN], prm[P_VMIN], prm[P_VMAX], lo, hi)
             if n_iv == 0:
                 continue                                  # repair fails: keep the original
             v = clamp_to_set(v0, lo, hi, n_iv)

@@ -129,6 +129,7 @@ class Problem:
         prm[legs.P_REPAIR] = 1.0 if self.method == "repair" else 0.0
         prm[legs.P_REVCAP] = 60
         prm[legs.P_WARM] = 1.0
+        prm[legs.P_ANGLE] = 1.0 if r.angle_search else 0.0
         return prm
 
     def fuel(self, dv_km_s):

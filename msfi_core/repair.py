@@ -237,6 +237,39 @@ def speed_set(gamma, rvec, vt, s, n, mu, rel_max, asl_min, e_max, rp_min, v_min,
     return nc
 
 
+#: angles of the scan grid over the feasible gamma interval (30 deg: 0.125 deg apart)
+ANGLE_SCAN = 241
+
+
+@nb.njit(**_JIT)
+def nearest_feasible_angle(g, glo, ghi, rvec, vt, s, n, mu, rel_max, asl_min, e_max, rp_min, v_min, v_max,
+                           olo, ohi):
+    """Angle search of IC repair: the angle nearest to g, among g itself and the ANGLE_SCAN evenly
+    spaced angles of [glo, ghi], whose speed set is not empty; returns (angle, interval count)
+    with the set in olo/ohi, or (nan, 0) when no angle of the grid has one."""
+    m = speed_set(g, rvec, vt, s, n, mu, rel_max, asl_min, e_max, rp_min, v_min, v_max, olo, ohi)
+    if m > 0:
+        return g, m
+    if not (ghi > glo):
+        return math.nan, 0
+    step = (ghi - glo) / (ANGLE_SCAN - 1)
+    k0 = int(math.floor((g - glo) / step))          # grid angles k0 and k0 + 1 bracket g
+    lo_k, hi_k = k0, k0 + 1                         # next candidates below and above g
+    while lo_k >= 0 or hi_k < ANGLE_SCAN:
+        below = min(glo + lo_k * step, ghi) if lo_k >= 0 else -INF
+        above = min(glo + hi_k * step, ghi) if hi_k < ANGLE_SCAN else INF
+        if hi_k >= ANGLE_SCAN or (lo_k >= 0 and g - below <= above - g):
+            a = below
+            lo_k -= 1
+        else:
+            a = above
+            hi_k += 1
+        m = speed_set(a, rvec, vt, s, n, mu, rel_max, asl_min, e_max, rp_min, v_min, v_max, olo, ohi)
+        if m > 0:
+            return a, m
+    return math.nan, 0
+
+
 _INSIDE = 1e-9      # km/s: a clamped speed is put this far inside its interval (rounding margin)
 
 
@@ -269,3 +302,15 @@ def feasible_speeds(gamma, r, v_target, sun, normal, *, rel_max=10.5, asl_min=np
                   np.asarray(normal, float), float(mu), float(rel_max), float(asl_min), float(e_max),
                   float(rp_min), float(v_min), float(v_max), lo, hi)
     return [(float(lo[i]), float(hi[i])) for i in range(n)]
+
+
+def nearest_feasible(gamma, gamma_lo, gamma_hi, r, v_target, sun, normal, *, rel_max=10.5,
+                     asl_min=np.radians(50.0), e_max=0.7, rp_min=6578.137, v_min=0.0, v_max=11.2, mu=MU_EARTH):
+    """Python view of :func:`nearest_feasible_angle`: (angle or nan, [(lo, hi) km/s])."""
+    lo = np.empty(MAX_IV)
+    hi = np.empty(MAX_IV)
+    a, n = nearest_feasible_angle(float(gamma), float(gamma_lo), float(gamma_hi), np.asarray(r, float),
+                                  np.asarray(v_target, float), np.asarray(sun, float), np.asarray(normal, float),
+                                  float(mu), float(rel_max), float(asl_min), float(e_max), float(rp_min),
+                                  float(v_min), float(v_max), lo, hi)
+    return float(a), [(float(lo[i]), float(hi[i])) for i in range(n)]

@@ -48,6 +48,7 @@ class RepairSettings:
     e_max: float = 0.7
     t1_samples: int = 89
     final_arc_s: float = 300.0
+    angle_search: bool = False          # IC repair searches the angle (off: the paper's repair)
 
 
 @dataclass(frozen=True)
@@ -125,9 +126,11 @@ class Scenario:
         return out
 
     def with_overrides(self, constraints: dict | None = None, optimizer: dict | None = None,
-                       target_ids: list[str] | None = None) -> "Scenario":
-        """A copy with some constraint/optimizer values replaced and/or a subset of targets."""
+                       target_ids: list[str] | None = None, repair: dict | None = None) -> "Scenario":
+        """A copy with some constraint/optimizer/repair values replaced and/or a subset of targets."""
         sc = self
+        if repair:
+            sc = replace(sc, repair=replace(sc.repair, **repair))
         if constraints:
             sc = replace(sc, constraints=replace(sc.constraints, **constraints))
         if optimizer:
@@ -184,6 +187,13 @@ def _num(d: dict, key: str, path: str, default, lo=None, hi=None, lo_open=False,
     if hi is not None and value > hi:
         raise ScenarioError(f"scenario key '{where}': must be <= {hi}, got {value}")
     return int(value) if integer else float(value)
+
+
+def _flag(d: dict, key: str, path: str, default: bool) -> bool:
+    value = d.get(key, default)
+    if not isinstance(value, bool):
+        raise ScenarioError(f"scenario key '{path}.{key}': expected true or false, got {show(value)}")
+    return value
 
 
 def _section(raw: dict, key: str) -> dict:
@@ -325,6 +335,7 @@ def _repair(raw: dict) -> RepairSettings:
         e_max=_num(r, "e_max", "repair", d.e_max, lo=0.0, hi=0.999),
         t1_samples=_num(r, "t1_samples", "repair", d.t1_samples, lo=2, hi=10000, integer=True),
         final_arc_s=_num(r, "final_arc_s", "repair", d.final_arc_s, lo=0.0, lo_open=True),
+        angle_search=_flag(r, "angle_search", "repair", d.angle_search),
     )
     if out.gamma_max_deg <= out.gamma_min_deg:
         raise ScenarioError("scenario key 'repair.gamma_max_deg': must exceed gamma_min_deg")

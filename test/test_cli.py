@@ -51,6 +51,7 @@ BAD_SCENARIOS = [
     (mutated(["optimizer", "method"], "magic"), "optimizer.method"),
     (mutated(["optimizer", "population"], 2.5), "optimizer.population"),
     (mutated(["repair", "gamma_max_deg"], 10.0), "repair.gamma_max_deg"),
+    (mutated(["repair", "angle_search"], "yes"), "repair.angle_search"),
     (mutated(["servicer"], {"state": {"r_km": [7000, 0, 0], "v_km_s": [0, 12, 0]}}), "not bound"),
     (mutated(["servicer"], {"state": {"r_km": [6000, 0, 0], "v_km_s": [0, 7.5, 0]}}), "surface"),
     (mutated(["targets", 0], {"id": "x", "name": "x", "tle": [
@@ -153,3 +154,24 @@ def test_verification_is_well_posed_for_an_ill_conditioned_exact_plan(capsys):
     plan["legs"][5]["impulses"][1]["dv_m_s"][0] += 0.01
     rep = verify_plan(builtin_scenario("paper_example2"), plan)
     assert not rep["ok"] and any(f.startswith("leg 6:") for f in rep["failures"])
+
+
+def test_angle_search_plans_are_verified_and_repair_more_legs(tmp_path, capsys):
+    """--angle-search: the plan holds under the independent check; on a random population it
+    makes at least as many legs feasible as the paper's repair (bench/repair_share.py measures how many)."""
+    import numpy as np
+    from msfi_core.problem import Problem
+    from msfi_core.scenario import builtin_scenario
+    out = tmp_path / "plan.json"
+    code, _, err = run_cli(["plan", "paper_example2", "--targets", "1,2,3", "--population", "60",
+                            "--generations", "10", "--seed", "2", "--angle-search", "-o", str(out)], capsys)
+    assert code == 0, err
+    plan = json.loads(out.read_text())
+    assert plan["verification"]["ok"] == plan["feasible"], plan["verification"]["failures"]
+    sc = builtin_scenario("paper_example2")
+    rng = np.random.default_rng(5)
+    perm, genes = np.argsort(rng.random((300, 9)), axis=1), rng.random((300, 9, 5))
+    paper = Problem(sc, method="repair").evaluate(perm, genes, detail=True).details
+    search = Problem(sc.with_overrides(repair={"angle_search": True}), method="repair").evaluate(
+        perm, genes, detail=True).details
+    assert (search.pen[:, 0] == 0).sum() > (paper.pen[:, 0] == 0).sum()
