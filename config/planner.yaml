@@ -32,6 +32,7 @@ msfi_planner:
     eccentricity_max: 0.7  # IC repair: highest eccentricity of the flyby orbit
     t1_samples: 89  # TPC repair: number of first-impulse times swept
     final_arc: 300.0  # TPC repair: coast from the second impulse to the flyby [s]
+    angle_search: True  # IC repair moves to the nearest flight-direction angle whose speed set is not empty (false: the paper's repair, the gene's angle only)
     mass: 2000.0  # Servicer initial mass when the request gives 0 [kg]
     specific_impulse: 290.82  # Engine specific impulse when the request gives 0 [s]
     standard_gravity: 9.80665  # g0 of the propellant formula [m/s^2]

@@ -160,6 +160,7 @@ def scenario_dict(request, catalogue: dict, params: dict) -> dict:
             "gamma_min_deg": math.degrees(params["gamma_min"]), "gamma_max_deg": math.degrees(params["gamma_max"]),
             "v_min_km_s": params["flyby_speed_min"] / 1000.0, "v_max_km_s": params["flyby_speed_max"] / 1000.0,
             "e_max": params["eccentricity_max"], "t1_samples": params["t1_samples"], "final_arc_s": params["final_arc"],
+            "angle_search": bool(params["angle_search"]),
         },
         "optimizer": {
             "population": pick(st.population, "population"), "generations": pick(st.generations, "generations"),

@@ -42,6 +42,7 @@ PARAMETERS = {
     "eccentricity_max": (0.7, "IC repair: highest eccentricity of the flyby orbit", (0.0, 0.999)),
     "t1_samples": (89, "TPC repair: number of first-impulse times swept", (2, 10000)),
     "final_arc": (300.0, "TPC repair: coast from the second impulse to the flyby [s]", (1.0, 1e6)),
+    "angle_search": (True, "IC repair moves to the nearest flight-direction angle whose speed set is not empty (false: the paper's repair, the gene's angle only)", None),
     # servicer defaults
     "mass": (2000.0, "Servicer initial mass when the request gives 0 [kg]", (1e-3, 1e9)),
     "specific_impulse": (290.82, "Engine specific impulse when the request gives 0 [s]", (1e-3, 1e5)),
@@ -56,8 +57,9 @@ PARAMETERS = {
 }
 
 #: conservative leg evaluations per second on 2 cores (bench/optimizer.py: about 4,900 repair and
-#: 74,000 nonrepair 9-leg individuals per second), for the up-front cost estimate of a request
-LEG_RATE = {"repair": 30_000.0, "nonrepair": 400_000.0}
+#: 74,000 nonrepair 9-leg individuals per second on random populations; the angle search repairs
+#: more legs and about halves the repair rate), for the up-front cost estimate of a request
+LEG_RATE = {"repair": 15_000.0, "nonrepair": 400_000.0}
 
 
 def estimate_seconds(method: str, population: int, generations: int, runs: int, targets: int,

@@ -39,4 +39,7 @@ if __name__ == "__main__":
     record("nonrepair-3-targets-sun-vector",
            example_request(ids=("2", "4", "6"), population=200, generations=15, seed=8, method="nonrepair"),
            sun=tuple(x / n for x in s))
+    record("nonrepair-9-targets-no-feasible-plan",
+           example_request(ids=tuple(str(k) for k in range(1, 10)), population=20, generations=2, seed=3,
+                           method="nonrepair"))
     record("unknown-target", example_request(ids=("1", "77"), generations=2, seed=1))

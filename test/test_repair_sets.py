@@ -55,6 +55,15 @@ def unit(rng_vec):
     return v / np.linalg.norm(v)
 
 
+def geometry(rdir, ndir, vtdir, sdir, radius, vt_speed):
+    """(r, plane normal, target velocity, sun) of a random flyby, or None if the plane is degenerate."""
+    r = unit(rdir) * radius
+    n = np.cross(r, unit(ndir))
+    if np.linalg.norm(n) < 1e-3:
+        return None
+    return r, unit(n), unit(vtdir) * vt_speed, unit(sdir)
+
+
 vectors = st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 3).filter(lambda t: sum(x * x for x in t) > 0.05)
 
 
@@ -67,13 +76,10 @@ vectors = st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 3).filter(lambda t: s
        rp_alt=st.floats(-100.0, 1500.0), v_max=st.floats(5.0, 16.0))
 def test_speed_set_equals_direct_evaluation(rdir, ndir, vtdir, sdir, radius, vt_speed, gamma, rel_max,
                                             asl_min_deg, e_max, rp_alt, v_max):
-    r = unit(rdir) * radius
-    n = np.cross(r, unit(ndir))
-    if np.linalg.norm(n) < 1e-3:
+    geo = geometry(rdir, ndir, vtdir, sdir, radius, vt_speed)
+    if geo is None:
         return
-    n = unit(n)
-    vt = unit(vtdir) * vt_speed
-    s = unit(sdir)
+    r, n, vt, s = geo
     rp_min = R_EARTH + rp_alt
     args = dict(rel_max=rel_max, asl_min=math.radians(asl_min_deg), e_max=e_max, rp_min=rp_min,
                 v_min=0.0, v_max=v_max)
@@ -193,13 +199,10 @@ def test_angle_search_against_the_dense_grid(rdir, ndir, vtdir, sdir, radius, vt
     nearer to the gene's angle is feasible (brute force); a feasible angle of a 2x denser grid is
     never missed by more than one scan step."""
     from msfi_core.repair import ANGLE_SCAN, clamp_to_set, nearest_feasible
-    r = unit(rdir) * radius
-    n = np.cross(r, unit(ndir))
-    if np.linalg.norm(n) < 1e-3:
+    geo = geometry(rdir, ndir, vtdir, sdir, radius, vt_speed)
+    if geo is None:
         return
-    n = unit(n)
-    vt = unit(vtdir) * vt_speed
-    s = unit(sdir)
+    r, n, vt, s = geo
     rp_min = R_EARTH + rp_alt
     e_max = 0.7
     glo, ghi = gamma_interval(radius, rp_min, math.radians(75), math.radians(105), e_max)
