@@ -454,9 +454,10 @@ def main(args: list[str] | None = None) -> int:
     finally:
         executor.shutdown(timeout_sec=5.0)
         # rclpy 7.1.6's shutdown() does not wait for running callbacks; join its pool ourselves
+        # (not if a plan callback is still stuck after SHUTDOWN_WAIT_S: exiting beats hanging)
         pool = getattr(executor, "_executor", None)
         if pool is not None:
-            pool.shutdown(wait=True)
+            pool.shutdown(wait=node is None or node.in_flight() == 0)
         if node is not None:
             node._action.destroy()
             node.destroy_node()
