@@ -356,9 +356,7 @@ def _optimizer(raw: dict) -> OptimizerSettings:
     if method not in ("repair", "nonrepair"):
         raise ScenarioError(f"scenario key 'optimizer.method': expected \"repair\" or \"nonrepair\", got {show(method)}")
     seed = _num(o, "seed", "optimizer", None, lo=0, integer=True, allow_null=True)
-    lam = o.get("lamarckian", d.lamarckian)
-    if not isinstance(lam, bool):
-        raise ScenarioError("scenario key 'optimizer.lamarckian': expected true or false")
+    lam = _flag(o, "lamarckian", "optimizer", d.lamarckian)
     return OptimizerSettings(
         population=_num(o, "population", "optimizer", d.population, lo=4, hi=MAX_POPULATION, integer=True),
         generations=_num(o, "generations", "optimizer", d.generations, lo=1, hi=MAX_GENERATIONS, integer=True),

@@ -133,11 +133,9 @@ def scenario_dict(request, catalogue: dict, params: dict) -> dict:
     rel = pick(st.relative_speed_max, "relative_speed_max")
     seed = int(st.seed) if st.seed >= 0 else int(params["seed"])
     limit = pick(st.time_limit, "time_limit")
-    for field, name in (("population", "population"), ("generations", "generations"), ("runs", "runs"),
-                        ("time_limit", "time_limit"), ("asl_min", "asl_min"),
-                        ("relative_speed_max", "relative_speed_max"), ("delta_v_max", "delta_v_max"),
-                        ("perigee_altitude_min", "perigee_altitude_min")):
-        _in_range(f"settings.{field}", pick(getattr(st, field), name), name)
+    for name in ("population", "generations", "runs", "time_limit", "asl_min", "relative_speed_max",
+                 "delta_v_max", "perigee_altitude_min"):        # settings fields named as their parameters
+        _in_range(f"settings.{name}", pick(getattr(st, name), name), name)
     return {
         "name": "ros-request",
         "epoch": time_to_iso(sv.epoch),

@@ -6,13 +6,14 @@ from __future__ import annotations
 import math
 
 from msfi_core.constants import G0
+from msfi_core.scenario import MAX_GENERATIONS, MAX_POPULATION, MAX_TARGETS
 
 # name: (default, description, (from, to) or None)
 PARAMETERS = {
     # optimiser
     "method": ("repair", "Optimisation method: repair (HEGA with constraint repair) or nonrepair (penalties only)", None),
-    "population": (600, "GA population size", (4, 100000)),
-    "generations": (700, "GA generations", (1, 1000000)),
+    "population": (600, "GA population size", (4, MAX_POPULATION)),
+    "generations": (700, "GA generations", (1, MAX_GENERATIONS)),
     "seed": (-1, "Random seed; < 0: a fresh seed per request (recorded in the run's log)", (-1, 2 ** 62)),
     "time_limit": (0.0, "Wall-time limit of one run [s]; 0: none", (0.0, 1e7)),
     "runs": (1, "Independent runs per request, the best is kept", (1, 1000)),
@@ -52,7 +53,7 @@ PARAMETERS = {
     "trajectory_step": (60.0, "Time step of the published trajectory samples [s]", (1.0, 3600.0)),
     "service_deadline": (600.0, "Wall-time deadline of a plan_inspection service call [s]: the best plan so far is returned then (the action has cancel instead)", (1.0, 1e6)),
     "max_plan_time": (3600.0, "Requests whose estimated run time exceeds this are refused with INVALID_REQUEST and the estimate [s]", (1.0, 1e7)),
-    "max_targets": (50, "Most targets in one request (an empty target_ids means the whole catalogue, which must not be larger)", (1, 100)),
+    "max_targets": (50, "Most targets in one request (an empty target_ids means the whole catalogue, which must not be larger)", (1, MAX_TARGETS)),
     "portable_kernels": (True, "Compile the optimiser's kernels for a generic x86-64/aarch64 CPU (NUMBA_CPU_NAME=generic, about 5 % slower) so that a seed gives the same plan on every machine; recorded in the run log", None),
 }
 

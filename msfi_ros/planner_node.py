@@ -30,7 +30,7 @@ from pathlib import Path as FsPath
 import rclpy
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import GoalEvent
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -38,7 +38,6 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
-from rcl_interfaces.msg import SetParametersResult
 
 from msfi_core.optimize import resolve_seed
 from msfi_core.scenario import ScenarioError, scenario_from_dict
@@ -87,8 +86,6 @@ class PlannerNode(Node):
         self._data_lock = threading.Lock()
         self._busy = threading.Lock()
         self._stopping = threading.Event()
-        self._idle = threading.Event()
-        self._idle.set()
         self._inflight = 0
         self._inflight_cv = threading.Condition()
         self._runs = 0
@@ -246,12 +243,10 @@ class PlannerNode(Node):
                 out = self._response(CODES.BUSY, why, None, str(path))
                 recorder.write(self.topic(T_RESPONSE), self._as_response(out), LATCHED)
                 return out
-            self._idle.clear()
             try:
                 out = self._plan_locked(request, feedback, cancelled, recorder, path, deadline_s)
                 return out
             finally:
-                self._idle.set()
                 self._busy.release()
         finally:
             recorder.close()

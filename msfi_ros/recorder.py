@@ -202,7 +202,6 @@ class RunRecorder:
         self.closed = False
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
-        self._counts: dict[str, int] = {}
         self._seq = 0
         self._lock = threading.Lock()
         self._file = None
@@ -254,7 +253,6 @@ class RunRecorder:
                 self._writer.add_message(self._channels[topic], log_time=now, data=serialize_message(msg),
                                          publish_time=now, sequence=self._seq)
                 self._file.commit(self.TAIL)
-                self._counts[topic] = self._counts.get(topic, 0) + 1
             except OSError as exc:
                 self._fail(exc)
 

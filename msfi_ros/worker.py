@@ -1,8 +1,9 @@
 """The optimisation of one plan request, in a process of its own (the node's threads stay free:
 the GIL would otherwise starve them). Talks to the node through multiprocessing queues:
-progress dicts per generation, one result dict at the end; a cancel event stops it after the
-current chunk of the population's evaluation with the best plan of the last whole generation. If the node dies (even by SIGKILL), the worker sees
-its parent gone at the next generation and stops: no orphan keeps computing."""
+progress dicts per generation, one result dict at the end; a cancel event stops it within a chunk
+of the population's evaluation, with the best plan of the last whole generation. If the node dies
+(even by SIGKILL), the worker sees its parent gone at the next chunk and stops: no orphan keeps
+computing."""
 from __future__ import annotations
 
 import os
