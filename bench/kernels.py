@@ -23,8 +23,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from msfi_core import kepler, lambert  # noqa: E402
-from msfi_core.constants import MU_EARTH  # noqa: E402
+from msfi_core.astro import kepler, lambert  # noqa: E402
+from msfi_core.astro.constants import MU_EARTH  # noqa: E402
 
 
 def geometries(n, seed=1):

@@ -1,6 +1,6 @@
-"""Baseline for bench/kernels.py only: the same Izzo algorithm as msfi_core.lambert written as
+"""Baseline for bench/kernels.py only: the same Izzo algorithm as msfi_core.astro.lambert written as
 whole-array numpy operations (no compiled loop). It exists to show, side by side, what the
-compiled kernel buys; the product uses msfi_core.lambert.
+compiled kernel buys; the product uses msfi_core.astro.lambert.
 
 Original module doc follows.
 

@@ -20,9 +20,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from msfi_core import legs  # noqa: E402
-from msfi_core.problem import Problem  # noqa: E402
-from msfi_core.scenario import builtin_scenario, scenario_from_dict  # noqa: E402
+from msfi_core.model import legs  # noqa: E402
+from msfi_core.model.problem import Problem  # noqa: E402
+from msfi_core.model.scenario import builtin_scenario, scenario_from_dict  # noqa: E402
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 

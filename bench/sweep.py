@@ -19,10 +19,10 @@ import numpy as np
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
-from msfi_core import legs  # noqa: E402
-from msfi_core.ga import run_ga  # noqa: E402
-from msfi_core.problem import Problem  # noqa: E402
-from msfi_core.scenario import builtin_scenario  # noqa: E402
+from msfi_core.model import legs  # noqa: E402
+from msfi_core.search.hega import run_ga  # noqa: E402
+from msfi_core.model.problem import Problem  # noqa: E402
+from msfi_core.model.scenario import builtin_scenario  # noqa: E402
 
 
 def main(argv=None):

@@ -9,6 +9,6 @@ __version__ = "0.1.0"
 
 from pathlib import Path as _Path
 
-from ._jit_cache import drop_stale_caches as _drop_stale_caches
+from msfi_core.jit import drop_stale_caches as _drop_stale_caches
 
 _drop_stale_caches(_Path(__file__).resolve().parent)

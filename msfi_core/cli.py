@@ -27,7 +27,7 @@ class UsageError(Exception):
 
 
 def _scenario(arg: str):
-    from .scenario import builtin_scenario, load_scenario
+    from msfi_core.model.scenario import builtin_scenario, load_scenario
     if not Path(arg).exists() and arg in ("paper_example1", "paper_example2"):
         return builtin_scenario(arg)
     return load_scenario(arg)
@@ -108,9 +108,9 @@ class _Progress:
 
 
 def cmd_plan(args) -> int:
-    from .optimize import optimize
-    from .plan import write_plan
-    from .verify import format_report
+    from msfi_core.search.runner import optimize
+    from msfi_core.plans.plan import write_plan
+    from msfi_core.plans.verify import format_report
 
     sc = _scenario(args.scenario)
     constraints = {}
@@ -150,8 +150,8 @@ def cmd_plan(args) -> int:
 
 
 def cmd_verify(args) -> int:
-    from .plan import load_plan
-    from .verify import format_report, verify_plan
+    from msfi_core.plans.plan import load_plan
+    from msfi_core.plans.verify import format_report, verify_plan
 
     sc = _scenario(args.scenario)
     plan = load_plan(args.plan)
@@ -168,8 +168,8 @@ def cmd_verify(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .plan import load_plan
-    from .report import write_report
+    from msfi_core.plans.plan import load_plan
+    from msfi_core.plans.report import write_report
 
     plan = load_plan(args.plan)
     sc = _scenario(args.scenario) if args.scenario else None
@@ -219,8 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .plan import PlanError
-    from .scenario import ScenarioError
+    from msfi_core.plans.plan import PlanError
+    from msfi_core.model.scenario import ScenarioError
 
     parser = build_parser()
     args = parser.parse_args(argv)

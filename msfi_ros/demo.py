@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from msfi_core.constants import MU_EARTH
-from msfi_core.scenario import builtin_scenario
-from msfi_core.timescales import MissionClock
+from msfi_core.astro.constants import MU_EARTH
+from msfi_core.model.scenario import builtin_scenario
+from msfi_core.astro.timescales import MissionClock
 
 
 def elements_to_tle(satnum: int, name: str, elements: dict, epoch_iso: str) -> tuple[str, str]:
@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.node import Node
 
-    from msfi_core.sun import sun_direction
+    from msfi_core.astro.sun import sun_direction
     from msfi_msgs.msg import PlannerSettings, ServicerState, TargetTle, TargetTleArray
     from msfi_msgs.srv import PlanInspection
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import math
 
-from msfi_core.constants import G0
-from msfi_core.scenario import MAX_GENERATIONS, MAX_POPULATION, MAX_TARGETS
+from msfi_core.astro.constants import G0
+from msfi_core.model.scenario import MAX_GENERATIONS, MAX_POPULATION, MAX_TARGETS
 
 # name: (default, description, (from, to) or None)
 PARAMETERS = {

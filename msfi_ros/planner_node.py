@@ -6,7 +6,7 @@ parameters declared up front (msfi_ros/params.py, config/planner.yaml).
   a newer TLE epoch replaces an older one; a malformed TLE is rejected with a warning naming its id
   and the problem, the rest of the batch is accepted.
 - in ``sun_vector`` (Vector3Stamped): Earth-to-Sun unit vector in GCRF at its stamp; the plan's sun
-  model is anchored to the latest one (msfi_core.sun.AnchoredSun); a zero, non-unit or non-finite
+  model is anchored to the latest one (msfi_core.astro.sun.AnchoredSun); a zero, non-unit or non-finite
   vector is rejected with a warning. None received: the analytic ephemeris, said in the response.
 - service and action ``plan_inspection``: one plan at a time, in a worker process; a request while
   a plan runs gets BUSY at once. The action sends feedback every generation; cancel stops within
@@ -39,12 +39,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from msfi_core.optimize import resolve_seed
-from msfi_core.scenario import ScenarioError, scenario_from_dict
-from msfi_core.sun import sun_direction
-from msfi_core.timescales import MissionClock
-from msfi_core.tle import TleError
-from msfi_core.trajectory import sample_plan
+from msfi_core.search.runner import resolve_seed
+from msfi_core.model.scenario import ScenarioError, scenario_from_dict
+from msfi_core.astro.sun import sun_direction
+from msfi_core.astro.timescales import MissionClock
+from msfi_core.astro.tle import TleError
+from msfi_core.plans.trajectory import sample_plan
 from msfi_msgs.action import PlanInspection as PlanAction
 from msfi_msgs.msg import ImpulseSchedule, TargetTleArray
 from msfi_msgs.srv import PlanInspection

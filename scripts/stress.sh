@@ -7,4 +7,4 @@ cd "$ROOT"
 bash scripts/setup.sh
 # shellcheck disable=SC1091
 . ./env.sh
-exec python test/stress_shutdown.py "${1:-50}"
+exec python test/ros/stress_shutdown.py "${1:-50}"

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PROCS = Path(__file__).resolve().parent / "procs"
+PROCS = Path(__file__).resolve().parent / "ros" / "procs"
 _domain_ids = itertools.count((os.getpid() * 7) % 90 + 1)
 
 

@@ -1,0 +1,345 @@
+"""One leg of the mission for a whole population at once (compiled, parallel over individuals).
+
+``evaluate_leg`` takes, per individual, the servicer state at the leg start, the chosen flyby
+(time, target state, sun direction) and the leg's real genes (dv1 magnitude, theta1, tau1, tau2)
+and returns the impulses, the flyby velocity, the constraint values and the penalty. With the
+repair method, a leg whose constraints fail is repaired (IC repair, then the TPC t1 sweep) as in
+docs/spec/MODEL.md. Units inside: km, km/s, s, rad; penalties in SI (m/s, m, rad) as the paper.
+
+Parameter vector ``prm`` (built by problem.Problem): see the P_* indices below.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from msfi_core.astro.kepler import kepler_one, perigee_radius_one
+from msfi_core.astro.lambert import OK as LAMBERT_OK
+from msfi_core.astro.lambert import best_one
+from msfi_core.model.repair import MAX_IV, clamp_to_set, gamma_interval, nearest_feasible_angle, speed_set
+from msfi_core.jit import JIT, PARALLEL
+
+(P_MU, P_IST, P_EST, P_MSTI, P_DVMAX, P_RELMAX, P_ASLMIN, P_RPMIN, P_GMIN, P_GMAX, P_VMIN, P_VMAX,
+ P_EMAX, P_NT1, P_FINAL, P_REVWIN, P_PEN_DV, P_PEN_REL, P_PEN_ASL, P_PEN_RP, P_M0, P_VEXH, P_REPAIR,
+ P_REVCAP, P_WARM, P_ANGLE) = range(26)
+N_PARAMS = 26
+
+# status of a leg
+LEG_OK, LEG_FAILED, LEG_SKIPPED = 0, 1, 2
+# violation bits
+V_DV1, V_DV2, V_REL, V_ASL, V_PERIGEE, V_FAILED = 1, 2, 4, 8, 16, 32
+VIOLATION_NAMES = {V_DV1: "impulse_1", V_DV2: "impulse_2", V_REL: "relative_velocity", V_ASL: "asl",
+                   V_PERIGEE: "perigee", V_FAILED: "transfer"}
+BIG = 1e12          # penalty of a leg without any transfer (and of every leg after it)
+
+
+
+@nb.njit(**JIT)
+def _norm(a):
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+@nb.njit(**JIT)
+def _lvlh_xy(r, n, x, y):
+    rr = _norm(r)
+    x[0], x[1], x[2] = r[0] / rr, r[1] / rr, r[2] / rr
+    y[0] = n[1] * x[2] - n[2] * x[1]
+    y[1] = n[2] * x[0] - n[0] * x[2]
+    y[2] = n[0] * x[1] - n[1] * x[0]
+    yn = _norm(y)
+    y[0] /= yn
+    y[1] /= yn
+    y[2] /= yn
+
+
+@nb.njit(**JIT)
+def _period(r, v, mu):
+    rr = _norm(r)
+    alpha = 2.0 / rr - (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / mu
+    if alpha <= 0.0:
+        return math.inf
+    return 2.0 * math.pi / math.sqrt(mu * alpha ** 3)
+
+
+@nb.njit(**JIT)
+def _rev_window(tof, period, win, cap):
+    if not math.isfinite(period) or period <= 0.0:
+        return 0, min(win, cap)
+    m0 = int(tof / period)
+    return max(0, m0 - win), min(cap, m0 + win)
+
+
+@nb.njit(**JIT)
+def _rev_window_between(tof, period_a, period_b, margin, cap):
+    """Revolution counts from a transfer as slow as the slower orbit to one as fast as the faster,
+    widened by margin on each side: where the least-cost branch lies between two orbits."""
+    if not (math.isfinite(period_a) and math.isfinite(period_b)) or period_a <= 0.0 or period_b <= 0.0:
+        return 0, min(cap, margin + int(tof / max(1.0, min(period_a, period_b))))
+    slow = max(period_a, period_b)
+    fast = min(period_a, period_b)
+    return max(0, int(tof / slow) - margin), min(cap, int(tof / fast) + margin)
+
+
+@nb.njit(**JIT)
+def _ic_values(vfly, vt, s):
+    d0, d1, d2 = vfly[0] - vt[0], vfly[1] - vt[1], vfly[2] - vt[2]
+    rel = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    c = (s[0] * d0 + s[1] * d1 + s[2] * d2) / rel
+    return rel, math.acos(min(1.0, max(-1.0, c)))
+
+
+@nb.njit(**JIT)
+def _penalty(dv1n, dv2n, rel, asl, rp, prm):
+    """Penalty (SI, paper Eq. 5) and violation bits of one leg; dv and rel in km/s, rp in km."""
+    pen = 0.0
+    bits = 0
+    over1 = (dv1n - prm[P_DVMAX]) * 1000.0
+    over2 = (dv2n - prm[P_DVMAX]) * 1000.0
+    if over1 > 0.0:
+        pen += prm[P_PEN_DV] * over1
+        bits |= V_DV1
+    if over2 > 0.0:
+        pen += prm[P_PEN_DV] * over2
+        bits |= V_DV2
+    if rel > prm[P_RELMAX]:
+        pen += prm[P_PEN_REL] * (rel - prm[P_RELMAX]) * 1000.0
+        bits |= V_REL
+    if asl < prm[P_ASLMIN]:
+        pen += prm[P_PEN_ASL] * (prm[P_ASLMIN] - asl)
+        bits |= V_ASL
+    if rp < prm[P_RPMIN]:
+        pen += prm[P_PEN_RP] * (prm[P_RPMIN] - rp) * 1000.0
+        bits |= V_PERIGEE
+    return pen, bits
+
+
+@nb.njit(**JIT)
+def _fuel(dv_km_s, prm):
+    return prm[P_M0] * (1.0 - math.exp(-dv_km_s * 1000.0 / prm[P_VEXH]))
+
+
+@nb.njit(**JIT)
+def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_dv):
+    """TPC repair for one leg: the desired flyby state (rf, vnew) at t_e, the second impulse at
+    t2 = t_e - final_arc, and t1 swept over n_t1 evenly spaced times in [t_s + IST,
+    min(t_s + IST + T_SS, t_e - EST - MSTI)]; each t1 is joined to the flyby arc by the least-cost
+    Lambert branch. Keeps the t1 of least fuel + penalty. best_dv (6) receives dv1, dv2 (km/s).
+    Returns (cost, t1, penalty, violation bits, lowest perigee, rel, asl); cost inf: no transfer."""
+    mu = prm[P_MU]
+    ist, est, msti = prm[P_IST], prm[P_EST], prm[P_MSTI]
+    win = int(prm[P_REVWIN])
+    cap = int(prm[P_REVCAP])
+    r1 = np.empty(3)
+    v1 = np.empty(3)
+    r2d = np.empty(3)
+    v2d = np.empty(3)
+    vdep = scratch[0:3]
+    varr = scratch[3:6]
+    final = prm[P_FINAL]
+    t2r = t_e - final
+    kepler_one(rf, vnew, -final, mu, r2d, v2d)
+    rel_new, asl_new = _ic_values(vnew, vt, s)
+    rp_final = perigee_radius_one(r2d, v2d, mu)
+    t_ss = _period(rs, vs, mu)
+    t_fly = _period(r2d, v2d, mu)
+    t1_lo = t_s + ist
+    t1_hi = t_e - est - msti
+    if math.isfinite(t_ss):
+        t1_hi = min(t1_lo + t_ss, t1_hi)
+    n_t1 = int(prm[P_NT1])
+    best = math.inf
+    b_t1 = math.nan
+    b_pen = 0.0
+    b_bits = 0
+    b_rp = math.nan
+    if t1_hi < t1_lo or t2r - t1_lo < msti:
+        return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
+    # each branch starts from the previous t1s' roots, and so does the propagation to t1; P_WARM 0
+    # gives the cold-started reference (the same results to the iterations' tolerance, slower)
+    warm = prm[P_WARM] != 0.0
+    x_warm = np.full(2 * (2 * cap + 1), math.nan)
+    chi_warm = np.full(2, math.nan)
+    for k in range(n_t1):
+        t1k = t1_lo + k * (t1_hi - t1_lo) / (n_t1 - 1)
+        if t2r - t1k < msti:
+            continue
+        lo_m, hi_m = _rev_window_between(t2r - t1k, t_ss, t_fly, win, cap)
+        if warm:
+            kepler_one(rs, vs, t1k - t_s, mu, r1, v1, 1e-13, 60, chi_warm)
+            st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr, x_warm)
+        else:
+            kepler_one(rs, vs, t1k - t_s, mu, r1, v1)
+            st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr)
+        if st != LAMBERT_OK:
+            continue
+        e1x, e1y, e1z = vdep[0] - v1[0], vdep[1] - v1[1], vdep[2] - v1[2]
+        e2x, e2y, e2z = v2d[0] - varr[0], v2d[1] - varr[1], v2d[2] - varr[2]
+        n1 = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+        n2 = math.sqrt(e2x * e2x + e2y * e2y + e2z * e2z)
+        rpk = min(perigee_radius_one(r1, vdep, mu), rp_final)
+        penk, bitsk = _penalty(n1, n2, rel_new, asl_new, rpk, prm)
+        cost = _fuel(n1 + n2, prm) + penk
+        if cost < best:
+            best = cost
+            b_t1 = t1k
+            b_pen = penk
+            b_bits = bitsk
+            b_rp = rpk
+            best_dv[0], best_dv[1], best_dv[2] = e1x, e1y, e1z
+            best_dv[3], best_dv[4], best_dv[5] = e2x, e2y, e2z
+    return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
+
+
+@nb.njit(**PARALLEL)
+def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
+                 o_dv1, o_dv2, o_t1, o_t2, o_vfly, o_rel, o_asl, o_rp, o_rp_first, o_pen, o_bits,
+                 o_status, o_repaired, o_genes):
+    """Evaluate leg k of every individual i (see the module docstring). genes[i] = (dv1 km/s,
+    theta1 rad, tau1, tau2). o_genes receives the repaired scheme re-encoded as genes (NaN where
+    not repaired), for Lamarckian write-back."""
+    n_ind = rs.shape[0]
+    mu = prm[P_MU]
+    ist, est, msti = prm[P_IST], prm[P_EST], prm[P_MSTI]
+    win = int(prm[P_REVWIN])
+    cap = int(prm[P_REVCAP])
+    for i in nb.prange(n_ind):
+        o_repaired[i] = False
+        for q in range(4):
+            o_genes[i, q] = math.nan
+        if not active[i]:
+            o_status[i] = LEG_SKIPPED
+            o_pen[i] = BIG
+            o_bits[i] = V_FAILED
+            continue
+        buf = np.empty(64)
+        w = buf[0:18]
+        r1 = buf[18:21]
+        v1 = buf[21:24]
+        r2 = buf[24:27]
+        v2 = buf[27:30]
+        vdep = buf[30:33]
+        varr = buf[33:36]
+        x = buf[36:39]
+        y = buf[39:42]
+        vnew = buf[48:51]
+        lo = np.empty(MAX_IV)
+        hi = np.empty(MAX_IV)
+        rsi, vsi, rfi, vti, si = rs[i], vs[i], rf[i], vt[i], sun[i]
+        t_s, t_e = ts[i], te[i]
+        o_rp_first[i] = perigee_radius_one(rsi, vsi, mu)
+
+        # ---- the non-repaired scheme ---------------------------------------------------------
+        dv1m, th1, tau1, tau2 = genes[i, 0], genes[i, 1], genes[i, 2], genes[i, 3]
+        t1 = t_s + ist + tau1 * (t_e - est - msti - t_s - ist)
+        t2 = t1 + msti + tau2 * (t_e - est - t1 - msti)
+        kepler_one(rsi, vsi, t1 - t_s, mu, r1, v1)
+        _lvlh_xy(r1, normal, x, y)
+        c1, s1 = math.cos(th1), math.sin(th1)
+        d1x = dv1m * (c1 * x[0] + s1 * y[0])
+        d1y = dv1m * (c1 * x[1] + s1 * y[1])
+        d1z = dv1m * (c1 * x[2] + s1 * y[2])
+        v1[0] += d1x
+        v1[1] += d1y
+        v1[2] += d1z
+        rp_after1 = perigee_radius_one(r1, v1, mu)
+        kepler_one(r1, v1, t2 - t1, mu, r2, v2)
+        lo_m, hi_m = _rev_window(t_e - t2, _period(r2, v2, mu), win + 2, cap)
+        st, br, _ = best_one(r2, rfi, t_e - t2, normal, v2, v2, False, mu, lo_m, hi_m, w, vdep, varr)
+        failed = st != LAMBERT_OK
+        pen = BIG
+        bits = V_FAILED
+        rel = math.nan
+        asl = math.nan
+        rp = math.nan
+        rp_flyby_orbit = math.nan
+        if not failed:
+            d2x, d2y, d2z = vdep[0] - v2[0], vdep[1] - v2[1], vdep[2] - v2[2]
+            rp_flyby_orbit = perigee_radius_one(r2, vdep, mu)
+            rp = min(rp_after1, rp_flyby_orbit)
+            rel, asl = _ic_values(varr, vti, si)
+            pen, bits = _penalty(dv1m, math.sqrt(d2x * d2x + d2y * d2y + d2z * d2z), rel, asl, rp, prm)
+            o_dv1[i, 0], o_dv1[i, 1], o_dv1[i, 2] = d1x, d1y, d1z
+            o_dv2[i, 0], o_dv2[i, 1], o_dv2[i, 2] = d2x, d2y, d2z
+            o_vfly[i, 0], o_vfly[i, 1], o_vfly[i, 2] = varr[0], varr[1], varr[2]
+            o_t1[i] = t1
+            o_t2[i] = t2
+        o_status[i] = LEG_FAILED if failed else LEG_OK
+        o_rel[i] = rel
+        o_asl[i] = asl
+        o_rp[i] = rp
+        o_pen[i] = pen
+        o_bits[i] = bits
+        if prm[P_REPAIR] == 0.0 or (not failed and pen == 0.0):
+            continue
+
+        # ---- IC repair ----------------------------------------------------------------------
+        # Entered when an inspection constraint fails, and also when the flyby orbit itself (the
+        # arc after the second impulse, which TPC repair keeps) is below the perigee bound: no t1
+        # could mend that, while the IC speed set includes the perigee bound.
+        ic_bad = failed or rel > prm[P_RELMAX] or asl < prm[P_ASLMIN] or rp_flyby_orbit < prm[P_RPMIN]
+        _lvlh_xy(rfi, normal, x, y)
+        if ic_bad:
+            rfn = _norm(rfi)
+            glo, ghi = gamma_interval(rfn, prm[P_RPMIN], prm[P_GMIN], prm[P_GMAX], prm[P_EMAX])
+            if math.isnan(glo):
+                continue                                  # repair fails: keep the original
+            if failed:
+                g0 = math.nan
+                v0 = math.sqrt(mu / rfn)
+            else:
+                g0 = math.atan2(varr[0] * y[0] + varr[1] * y[1] + varr[2] * y[2],
+                                varr[0] * x[0] + varr[1] * x[1] + varr[2] * x[2])
+                v0 = _norm(varr)
+            g = g0
+            if not (glo <= g0 <= ghi):
+                g = glo + (th1 / (2.0 * math.pi)) * (ghi - glo)
+            if prm[P_ANGLE] != 0.0:                       # the nearest angle whose speed set is not empty
+                g, n_iv = nearest_feasible_angle(g, glo, ghi, rfi, vti, si, normal, mu, prm[P_RELMAX],
+                                                 prm[P_ASLMIN], prm[P_EMAX], prm[P_RPMIN], prm[P_VMIN],
+                                                 prm[P_VMAX], lo, hi)
+            else:                                         # the paper's repair: this angle only
+                n_iv = speed_set(g, rfi, vti, si, normal, mu, prm[P_RELMAX], prm[P_ASLMIN], prm[P_EMAX],
+                                 prm[P_RPMIN], prm[P_VMIN], prm[P_VMAX], lo, hi)
+            if n_iv == 0:
+                continue                                  # repair fails: keep the original
+            v = clamp_to_set(v0, lo, hi, n_iv)
+            cg, sg = math.cos(g), math.sin(g)
+            for q in range(3):
+                vnew[q] = v * (cg * x[q] + sg * y[q])
+        else:
+            for q in range(3):
+                vnew[q] = varr[q]
+
+        # ---- TPC repair: the t1 sweep with the final arc ------------------------------------
+        b = buf[51:57]                                   # best dv1, dv2
+        best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new = tpc_sweep(
+            rsi, vsi, t_s, t_e, rfi, vnew, vti, si, normal, prm, w, buf[57:64], b)
+        if not math.isfinite(best):
+            continue                                      # no transfer: keep the original
+        t2r = t_e - prm[P_FINAL]
+        o_status[i] = LEG_OK
+        o_repaired[i] = True
+        o_t1[i] = b_t1
+        o_t2[i] = t2r
+        for q in range(3):
+            o_dv1[i, q] = b[q]
+            o_dv2[i, q] = b[3 + q]
+            o_vfly[i, q] = vnew[q]
+        o_rel[i] = rel_new
+        o_asl[i] = asl_new
+        o_rp[i] = b_rp
+        o_pen[i] = b_pen
+        o_bits[i] = b_bits
+        # the repaired scheme as genes (Lamarckian write-back)
+        kepler_one(rsi, vsi, b_t1 - t_s, mu, r1, v1)
+        _lvlh_xy(r1, normal, x, y)
+        n1 = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+        th = math.atan2(b[0] * y[0] + b[1] * y[1] + b[2] * y[2], b[0] * x[0] + b[1] * x[1] + b[2] * x[2])
+        o_genes[i, 0] = n1
+        o_genes[i, 1] = th % (2.0 * math.pi)
+        den1 = t_e - est - msti - t_s - ist
+        o_genes[i, 2] = (b_t1 - t_s - ist) / den1 if den1 > 0 else 0.0
+        den2 = t_e - est - b_t1 - msti
+        o_genes[i, 3] = min(1.0, max(0.0, (t2r - b_t1 - msti) / den2)) if den2 > 0 else 1.0

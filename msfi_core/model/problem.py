@@ -1,0 +1,234 @@
+"""The MSFI problem of docs/spec/MODEL.md on a scenario: the candidate flyby table, the decoding
+of chromosomes into missions, and the (penalised) objective, for a whole population at once.
+
+Chromosome of an individual (n targets): ``perm`` (n,) the visiting order (target indices), and
+``genes`` (n, 5) in [0, 1], per target (not per position, so a target keeps its manoeuvre when the
+order changes): [N, dv1, theta1, tau1, tau2]. N selects the flyby among the leg's admissible
+candidates (lit plane crossings 2 h to 24 h after the leg start, in time order) as
+floor(N * count); dv1 = N_dv * dv_max, theta1 = 2 pi * N_theta.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from msfi_core.model import legs
+from msfi_core.astro.constants import MU_EARTH, R_EARTH
+from msfi_core.astro.crossings import plane_crossings
+from msfi_core.model.scenario import Scenario
+from msfi_core.astro.sun import sun_direction
+
+N_GENES = 5
+G_N, G_DV, G_TH, G_TAU1, G_TAU2 = range(N_GENES)
+
+
+@dataclass
+class LegDetails:
+    """Per-leg arrays of an evaluation (P individuals x n legs), kept when detail=True."""
+    target: np.ndarray       # (P, n) target index
+    t_start: np.ndarray
+    t_flyby: np.ndarray
+    t1: np.ndarray
+    t2: np.ndarray
+    dv1: np.ndarray          # (P, n, 3) km/s
+    dv2: np.ndarray
+    r_flyby: np.ndarray      # (P, n, 3) km
+    v_servicer: np.ndarray   # (P, n, 3) km/s
+    v_target: np.ndarray
+    sun: np.ndarray
+    rel: np.ndarray          # km/s
+    asl: np.ndarray          # rad
+    rp: np.ndarray           # km, lowest perigee of the leg's arcs after each impulse
+    rp_first: np.ndarray     # km, perigee of the arc before the first impulse
+    pen: np.ndarray
+    bits: np.ndarray
+    status: np.ndarray
+    repaired: np.ndarray
+
+
+@dataclass
+class Evaluation:
+    cost: np.ndarray         # penalised objective J~ (kg + penalties)
+    fuel: np.ndarray         # J, kg
+    dv: np.ndarray           # km/s, total
+    penalty: np.ndarray
+    feasible: np.ndarray
+    repaired_genes: np.ndarray | None   # (P, n, 5): Lamarckian genes (NaN where not repaired)
+    details: LegDetails | None = None
+
+
+class Problem:
+    """A scenario made ready for optimisation: targets, plane, crossings, parameters."""
+
+    def __init__(self, scenario: Scenario, method: str | None = None, sun_at=None):
+        self.scenario = scenario
+        self.method = method or scenario.optimizer.method
+        if self.method not in ("repair", "nonrepair"):
+            raise ValueError(f"method must be 'repair' or 'nonrepair', got {self.method!r}")
+        self.clock = scenario.clock
+        self.targets = scenario.build_targets()
+        self.ids = [t.id for t in self.targets]
+        self.n = len(self.targets)
+        sv = scenario.servicer
+        self.r0 = np.asarray(sv.r0, dtype=float)
+        self.v0 = np.asarray(sv.v0, dtype=float)
+        h = np.cross(self.r0, self.v0)
+        self.normal = h / np.linalg.norm(h)
+        c = scenario.constraints
+        self.t_min = c.leg_time_min_h * 3600.0
+        self.t_max = c.leg_time_max_h * 3600.0
+        self.horizon = self.n * self.t_max + 3600.0
+        self.sun_at = sun_at or (lambda t: sun_direction(*self.clock.tt(t)))
+        self.crossings = [plane_crossings(t, self.normal, self.horizon, self.sun_at) for t in self.targets]
+        # lit candidates, padded to one table
+        m = max(1, max(int(cr.lit.sum()) for cr in self.crossings))
+        self.cand_t = np.full((self.n, m), np.inf)
+        self.cand_r = np.zeros((self.n, m, 3))
+        self.cand_v = np.zeros((self.n, m, 3))
+        self.cand_s = np.zeros((self.n, m, 3))
+        self.cand_count = np.zeros(self.n, dtype=int)
+        for j, cr in enumerate(self.crossings):
+            lit = np.nonzero(cr.lit)[0]
+            k = lit.size
+            self.cand_count[j] = k
+            self.cand_t[j, :k] = cr.t[lit]
+            self.cand_r[j, :k] = cr.r[lit]
+            self.cand_v[j, :k] = cr.v[lit]
+            if k:
+                self.cand_s[j, :k] = self.sun_at(cr.t[lit])
+        self.prm = self._params()
+
+    def _params(self) -> np.ndarray:
+        sc = self.scenario
+        c, r, o, sv = sc.constraints, sc.repair, sc.optimizer, sc.servicer
+        prm = np.zeros(legs.N_PARAMS)
+        prm[legs.P_MU] = MU_EARTH
+        prm[legs.P_IST] = c.initial_slide_s
+        prm[legs.P_EST] = c.end_slide_s
+        prm[legs.P_MSTI] = c.min_impulse_spacing_s
+        prm[legs.P_DVMAX] = c.dv_max_m_s / 1000.0
+        prm[legs.P_RELMAX] = c.rel_vel_max_km_s
+        prm[legs.P_ASLMIN] = math.radians(c.asl_min_deg)
+        prm[legs.P_RPMIN] = R_EARTH + c.perigee_alt_min_km
+        prm[legs.P_GMIN] = math.radians(r.gamma_min_deg)
+        prm[legs.P_GMAX] = math.radians(r.gamma_max_deg)
+        prm[legs.P_VMIN] = r.v_min_km_s
+        prm[legs.P_VMAX] = r.v_max_km_s
+        prm[legs.P_EMAX] = r.e_max
+        prm[legs.P_NT1] = r.t1_samples
+        prm[legs.P_FINAL] = r.final_arc_s
+        prm[legs.P_REVWIN] = o.rev_window
+        prm[legs.P_PEN_DV] = o.penalties.dv
+        prm[legs.P_PEN_REL] = o.penalties.rel_vel
+        prm[legs.P_PEN_ASL] = o.penalties.asl
+        prm[legs.P_PEN_RP] = o.penalties.perigee
+        prm[legs.P_M0] = sv.mass_kg
+        prm[legs.P_VEXH] = sv.isp_s * sv.g0_m_s2
+        prm[legs.P_REPAIR] = 1.0 if self.method == "repair" else 0.0
+        prm[legs.P_REVCAP] = 60
+        prm[legs.P_WARM] = 1.0
+        prm[legs.P_ANGLE] = 1.0 if r.angle_search else 0.0
+        return prm
+
+    def fuel(self, dv_km_s):
+        sv = self.scenario.servicer
+        return sv.mass_kg * (1.0 - np.exp(-np.asarray(dv_km_s) * 1000.0 / (sv.isp_s * sv.g0_m_s2)))
+
+    def evaluate(self, perm: np.ndarray, genes: np.ndarray, detail: bool = False) -> Evaluation:
+        """Evaluate P chromosomes: perm (P, n) ints, genes (P, n, 5) in [0, 1]."""
+        perm = np.ascontiguousarray(perm, dtype=np.int64)
+        genes = np.asarray(genes, dtype=float)
+        p, n = perm.shape
+        rows = np.arange(p)
+        rs = np.broadcast_to(self.r0, (p, 3)).copy()
+        vs = np.broadcast_to(self.v0, (p, 3)).copy()
+        ts = np.zeros(p)
+        alive = np.ones(p, dtype=bool)
+        dv_total = np.zeros(p)
+        pen_total = np.zeros(p)
+        lam = np.full((p, n, N_GENES), np.nan)
+        scale = np.array([1.0, self.prm[legs.P_DVMAX], 2.0 * math.pi, 1.0, 1.0])
+        outs = dict(
+            o_dv1=np.zeros((p, 3)), o_dv2=np.zeros((p, 3)), o_t1=np.zeros(p), o_t2=np.zeros(p),
+            o_vfly=np.zeros((p, 3)), o_rel=np.zeros(p), o_asl=np.zeros(p), o_rp=np.zeros(p),
+            o_rp_first=np.zeros(p), o_pen=np.zeros(p), o_bits=np.zeros(p, dtype=np.int64),
+            o_status=np.zeros(p, dtype=np.int64), o_repaired=np.zeros(p, dtype=np.bool_),
+            o_genes=np.zeros((p, 4)))
+        det = None
+        if detail:
+            z3 = lambda: np.full((p, n, 3), np.nan)
+            zn = lambda: np.full((p, n), np.nan)
+            det = LegDetails(perm.copy(), zn(), zn(), zn(), zn(), z3(), z3(), z3(), z3(), z3(), z3(), zn(), zn(),
+                             zn(), zn(), zn(), np.zeros((p, n), dtype=np.int64), np.zeros((p, n), dtype=np.int64),
+                             np.zeros((p, n), dtype=bool))
+        for k in range(n):
+            j = perm[:, k]
+            g = genes[rows, j]                                        # (p, 5)
+            te = np.zeros(p)
+            rf = np.zeros((p, 3))
+            vt = np.zeros((p, 3))
+            sun = np.zeros((p, 3))
+            has = np.zeros(p, dtype=bool)
+            for tj in range(n):
+                sel = np.nonzero(alive & (j == tj))[0]
+                if sel.size == 0:
+                    continue
+                ct = self.cand_t[tj, : self.cand_count[tj]]
+                lo = np.searchsorted(ct, ts[sel] + self.t_min, side="left")
+                hi = np.searchsorted(ct, ts[sel] + self.t_max, side="right")
+                cnt = hi - lo
+                ok = cnt > 0
+                idx = lo + np.minimum(np.floor(g[sel, G_N] * cnt).astype(np.int64), np.maximum(cnt - 1, 0))
+                sel_ok = sel[ok]
+                ix = idx[ok]
+                has[sel_ok] = True
+                te[sel_ok] = ct[ix]
+                rf[sel_ok] = self.cand_r[tj, ix]
+                vt[sel_ok] = self.cand_v[tj, ix]
+                sun[sel_ok] = self.cand_s[tj, ix]
+            active = alive & has
+            phys = g[:, 1:] * scale[1:]
+            # inactive rows still need finite inputs
+            te[~active] = ts[~active] + self.t_min
+            rf[~active] = self.r0
+            vt[~active] = self.v0
+            sun[~active] = (1.0, 0.0, 0.0)
+            legs.evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, np.ascontiguousarray(phys), self.normal,
+                              self.prm, **outs)
+            ok = active & (outs["o_status"] == legs.LEG_OK)
+            dv_leg = np.linalg.norm(outs["o_dv1"], axis=1) + np.linalg.norm(outs["o_dv2"], axis=1)
+            dv_total[ok] += dv_leg[ok]
+            pen_total += np.where(ok, outs["o_pen"], legs.BIG)
+            rep = ok & outs["o_repaired"]
+            if rep.any():
+                gl = outs["o_genes"][rep] / scale[1:]
+                lam[rows[rep], j[rep], 1:] = np.clip(gl, 0.0, 1.0)
+                lam[rows[rep], j[rep], 0] = genes[rows[rep], j[rep], 0]
+            if det is not None:
+                det.t_start[:, k] = ts
+                det.t_flyby[:, k] = np.where(active, te, np.nan)
+                det.t1[:, k] = outs["o_t1"]
+                det.t2[:, k] = outs["o_t2"]
+                det.dv1[:, k] = outs["o_dv1"]
+                det.dv2[:, k] = outs["o_dv2"]
+                det.r_flyby[:, k] = rf
+                det.v_servicer[:, k] = outs["o_vfly"]
+                det.v_target[:, k] = vt
+                det.sun[:, k] = sun
+                det.rel[:, k] = outs["o_rel"]
+                det.asl[:, k] = outs["o_asl"]
+                det.rp[:, k] = outs["o_rp"]
+                det.rp_first[:, k] = outs["o_rp_first"]
+                det.pen[:, k] = np.where(ok, outs["o_pen"], legs.BIG)
+                det.bits[:, k] = np.where(ok, outs["o_bits"], legs.V_FAILED)
+                det.status[:, k] = np.where(active, outs["o_status"], legs.LEG_SKIPPED)
+                det.repaired[:, k] = rep
+            rs[ok] = rf[ok]
+            vs[ok] = outs["o_vfly"][ok]
+            ts[ok] = te[ok]
+            alive = ok
+        fuel = self.fuel(dv_total)
+        feasible = alive & (pen_total == 0.0)
+        return Evaluation(fuel + pen_total, fuel, dv_total, pen_total, feasible, lam, det)

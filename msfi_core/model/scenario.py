@@ -1,0 +1,424 @@
+"""Scenario files (docs/spec/FORMATS.md): the one loader, and the in-memory scenario.
+
+``load_scenario(path_or_mapping)`` returns a :class:`Scenario` or raises :class:`ScenarioError`,
+whose message names the key (``targets[2].elements.a_km``) or the TLE line and the problem. A
+missing section takes the paper's values; unknown keys are ignored (files may carry notes).
+Nothing is half-loaded: the scenario is built only after every key has been checked.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from msfi_core.astro import kepler
+from msfi_core.astro.constants import G0, MU_EARTH, R_EARTH
+from msfi_core.astro.targets import KeplerTarget, TleTarget
+from msfi_core.astro.timescales import MissionClock
+from msfi_core.astro.tle import TleError, parse_tle
+
+
+class ScenarioError(ValueError):
+    """A scenario refused; the message names the key and the problem."""
+
+
+@dataclass(frozen=True)
+class Constraints:
+    asl_min_deg: float = 50.0
+    rel_vel_max_km_s: float = 10.5          # math.inf: unbounded (null in the file)
+    dv_max_m_s: float = 1000.0
+    perigee_alt_min_km: float = 200.0
+    leg_time_min_h: float = 2.0
+    leg_time_max_h: float = 24.0
+    initial_slide_s: float = 300.0
+    end_slide_s: float = 300.0
+    min_impulse_spacing_s: float = 300.0
+
+
+@dataclass(frozen=True)
+class RepairSettings:
+    gamma_min_deg: float = 75.0
+    gamma_max_deg: float = 105.0
+    v_min_km_s: float = 0.0
+    v_max_km_s: float = 11.2
+    e_max: float = 0.7
+    t1_samples: int = 89
+    final_arc_s: float = 300.0
+    angle_search: bool = False          # IC repair searches the angle (off: the paper's repair)
+
+
+@dataclass(frozen=True)
+class Penalties:
+    dv: float = 1e6
+    perigee: float = 1e5
+    asl: float = 1e7
+    rel_vel: float = 1e4
+
+
+@dataclass(frozen=True)
+class OptimizerSettings:
+    population: int = 600
+    generations: int = 700
+    p_crossover: float = 0.8
+    p_mutation: float = 0.7
+    tournament: int = 3
+    penalties: Penalties = field(default_factory=Penalties)
+    seed: int | None = None
+    time_limit_s: float | None = None
+    method: str = "repair"
+    # project additions (documented in docs/MODEL-DECISIONS.md)
+    elite: int = 0                      # 0: 2 % of the population, at least 1
+    lamarckian: bool = False            # write repaired schemes back into the chromosome
+    rev_window: int = 1                 # Lambert revolution margin (docs/MODEL-DECISIONS.md)
+
+
+@dataclass(frozen=True)
+class ServicerSpec:
+    r0: np.ndarray                      # km, GCRF at the epoch
+    v0: np.ndarray                      # km/s
+    mass_kg: float = 2000.0
+    isp_s: float = 290.82
+    g0_m_s2: float = G0
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    id: str
+    name: str
+    tle: tuple[str, str] | None = None
+    elements: dict | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    epoch: str
+    servicer: ServicerSpec
+    targets: tuple[TargetSpec, ...]
+    constraints: Constraints = field(default_factory=Constraints)
+    repair: RepairSettings = field(default_factory=RepairSettings)
+    optimizer: OptimizerSettings = field(default_factory=OptimizerSettings)
+
+    @property
+    def clock(self) -> MissionClock:
+        return MissionClock.from_iso(self.epoch)
+
+    def target_ids(self) -> list[str]:
+        return [t.id for t in self.targets]
+
+    def build_targets(self, ids: list[str] | None = None):
+        """Ephemeris objects (targets.KeplerTarget / TleTarget) for ids (all, in file order, if None)."""
+        by_id = {t.id: t for t in self.targets}
+        chosen = self.targets if ids is None else [by_id[i] for i in ids]
+        clock = self.clock
+        out = []
+        for spec in chosen:
+            if spec.tle is not None:
+                out.append(TleTarget(spec.id, spec.name, parse_tle(*spec.tle), clock))
+            else:
+                e = spec.elements
+                out.append(KeplerTarget.from_elements(spec.id, spec.name, e["a_km"], e["e"], e["i_deg"],
+                                                      e["raan_deg"], e["argp_deg"], e["nu_deg"]))
+        return out
+
+    def with_overrides(self, constraints: dict | None = None, optimizer: dict | None = None,
+                       target_ids: list[str] | None = None, repair: dict | None = None) -> "Scenario":
+        """A copy with some constraint/optimizer/repair values replaced and/or a subset of targets."""
+        sc = self
+        if repair:
+            sc = replace(sc, repair=replace(sc.repair, **repair))
+        if constraints:
+            sc = replace(sc, constraints=replace(sc.constraints, **constraints))
+        if optimizer:
+            sc = replace(sc, optimizer=replace(sc.optimizer, **optimizer))
+        if target_ids is not None:
+            by_id = {t.id: t for t in sc.targets}
+            missing = [i for i in target_ids if i not in by_id]
+            if missing:
+                raise ScenarioError(f"unknown target id(s) {', '.join(missing)}; the scenario has "
+                                    f"{', '.join(by_id)}")
+            if len(set(target_ids)) != len(target_ids):
+                raise ScenarioError("target ids repeat in the selection")
+            if not target_ids:
+                raise ScenarioError("the target selection is empty")
+            sc = replace(sc, targets=tuple(by_id[i] for i in target_ids))
+        return sc
+
+
+# ---------------------------------------------------------------------------------------------
+# loading
+
+#: bounds on the size of one problem (the node's parameters use the same numbers)
+MAX_POPULATION = 100_000
+MAX_GENERATIONS = 1_000_000
+MAX_TARGETS = 100
+MAX_LEG_HOURS = 240.0
+
+
+def show(value, limit: int = 60) -> str:
+    """value as JSON for an error message, cut to limit characters (never echo a huge input whole)."""
+    try:
+        text = json.dumps(value)
+    except (TypeError, ValueError, RecursionError):
+        text = repr(type(value).__name__)
+    return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
+
+
+def _num(d: dict, key: str, path: str, default, lo=None, hi=None, lo_open=False, integer=False,
+         allow_null=False):
+    if key not in d:
+        return default
+    value = d[key]
+    where = f"{path}.{key}" if path else key
+    if value is None and allow_null:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"scenario key '{where}': expected a number, got {show(value)}")
+    if integer and (not float(value).is_integer()):
+        raise ScenarioError(f"scenario key '{where}': expected a whole number, got {value}")
+    if not math.isfinite(value):
+        raise ScenarioError(f"scenario key '{where}': must be finite, got {value}")
+    if lo is not None and (value <= lo if lo_open else value < lo):
+        raise ScenarioError(f"scenario key '{where}': must be {'>' if lo_open else '>='} {lo}, got {value}")
+    if hi is not None and value > hi:
+        raise ScenarioError(f"scenario key '{where}': must be <= {hi}, got {value}")
+    return int(value) if integer else float(value)
+
+
+def _flag(d: dict, key: str, path: str, default: bool) -> bool:
+    value = d.get(key, default)
+    if not isinstance(value, bool):
+        raise ScenarioError(f"scenario key '{path}.{key}': expected true or false, got {show(value)}")
+    return value
+
+
+def _section(raw: dict, key: str) -> dict:
+    value = raw.get(key, {})
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ScenarioError(f"scenario key '{key}': expected an object, got {show(value)}")
+    return value
+
+
+def _elements(e: Any, path: str) -> dict:
+    if not isinstance(e, dict):
+        raise ScenarioError(f"scenario key '{path}': expected an object of orbital elements")
+    out = {}
+    for k in ("a_km", "e", "i_deg", "raan_deg", "argp_deg", "nu_deg"):
+        if k not in e:
+            raise ScenarioError(f"scenario key '{path}.{k}': missing")
+    out["a_km"] = _num(e, "a_km", path, None, lo=R_EARTH, lo_open=True)
+    out["e"] = _num(e, "e", path, None, lo=0.0, hi=0.99)
+    out["i_deg"] = _num(e, "i_deg", path, None, lo=0.0, hi=180.0)
+    for k in ("raan_deg", "argp_deg", "nu_deg"):
+        out[k] = _num(e, k, path, None, lo=-360.0, hi=720.0)
+    if out["a_km"] * (1 - out["e"]) <= R_EARTH:
+        raise ScenarioError(f"scenario key '{path}': perigee radius {out['a_km'] * (1 - out['e']):.1f} km is "
+                            f"inside the Earth")
+    return out
+
+
+def _vector(d: dict, key: str, path: str) -> np.ndarray:
+    value = d.get(key)
+    where = f"{path}.{key}"
+    if (not isinstance(value, list) or len(value) != 3
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in value)):
+        raise ScenarioError(f"scenario key '{where}': expected three finite numbers")
+    return np.array(value, dtype=float)
+
+
+def _servicer(raw: dict) -> ServicerSpec:
+    s = _section(raw, "servicer")
+    if "elements" in s and "state" in s:
+        raise ScenarioError("scenario key 'servicer': give either 'elements' or 'state', not both")
+    if "elements" in s:
+        e = _elements(s["elements"], "servicer.elements")
+        r0, v0 = kepler.elements_to_state(e["a_km"], e["e"], *np.radians(
+            [e["i_deg"], e["raan_deg"], e["argp_deg"], e["nu_deg"]]))
+    elif "state" in s:
+        st = s["state"]
+        if not isinstance(st, dict):
+            raise ScenarioError("scenario key 'servicer.state': expected an object {r_km, v_km_s}")
+        r0, v0 = _vector(st, "r_km", "servicer.state"), _vector(st, "v_km_s", "servicer.state")
+        if np.linalg.norm(r0) <= R_EARTH:
+            raise ScenarioError(f"scenario key 'servicer.state.r_km': |r| = {np.linalg.norm(r0):.1f} km is not "
+                                f"above the Earth's surface ({R_EARTH} km)")
+        energy = np.dot(v0, v0) / 2 - MU_EARTH / np.linalg.norm(r0)
+        if energy >= 0:
+            raise ScenarioError("scenario key 'servicer.state.v_km_s': the orbit is not bound (escape speed)")
+        if np.linalg.norm(np.cross(r0, v0)) < 1e-6:
+            raise ScenarioError("scenario key 'servicer.state': r and v are parallel (no orbit plane)")
+    else:
+        raise ScenarioError("scenario key 'servicer': missing 'elements' or 'state'")
+    return ServicerSpec(np.asarray(r0, dtype=float), np.asarray(v0, dtype=float),
+                        _num(s, "mass_kg", "servicer", 2000.0, lo=0.0, lo_open=True, hi=1e9),
+                        _num(s, "isp_s", "servicer", 290.82, lo=0.0, lo_open=True, hi=1e5),
+                        _num(s, "g0_m_s2", "servicer", G0, lo=0.0, lo_open=True, hi=100.0))
+
+
+def _targets(raw: dict) -> tuple[TargetSpec, ...]:
+    items = raw.get("targets")
+    if not isinstance(items, list) or not items:
+        raise ScenarioError("scenario key 'targets': expected a non-empty list")
+    if len(items) > MAX_TARGETS:
+        raise ScenarioError(f"scenario key 'targets': {len(items)} targets, at most {MAX_TARGETS} in one plan")
+    out, seen = [], set()
+    for k, t in enumerate(items):
+        path = f"targets[{k}]"
+        if not isinstance(t, dict):
+            raise ScenarioError(f"scenario key '{path}': expected an object")
+        tid = t.get("id")
+        if isinstance(tid, bool) or not isinstance(tid, (str, int)) or str(tid).strip() == "":
+            raise ScenarioError(f"scenario key '{path}.id': expected a non-empty text id")
+        tid = str(tid)
+        if tid in seen:
+            raise ScenarioError(f"scenario key '{path}.id': {tid!r} is used twice")
+        seen.add(tid)
+        name = t.get("name", tid)
+        if not isinstance(name, str):
+            raise ScenarioError(f"scenario key '{path}.name': expected text")
+        if ("tle" in t) == ("elements" in t):
+            raise ScenarioError(f"scenario key '{path}': give exactly one of 'tle' or 'elements'")
+        if "tle" in t:
+            tle = t["tle"]
+            if not isinstance(tle, list) or len(tle) != 2 or not all(isinstance(x, str) for x in tle):
+                raise ScenarioError(f"scenario key '{path}.tle': expected [line1, line2]")
+            try:
+                parse_tle(*tle)
+            except TleError as exc:
+                raise ScenarioError(f"scenario key '{path}.tle' (target {tid}): {exc}") from None
+            out.append(TargetSpec(tid, name, tle=(tle[0], tle[1])))
+        else:
+            out.append(TargetSpec(tid, name, elements=_elements(t["elements"], f"{path}.elements")))
+    return tuple(out)
+
+
+def _constraints(raw: dict) -> Constraints:
+    c = _section(raw, "constraints")
+    d = Constraints()
+    rel = _num(c, "rel_vel_max_km_s", "constraints", d.rel_vel_max_km_s, lo=0.0, lo_open=True, allow_null=True)
+    out = Constraints(
+        asl_min_deg=_num(c, "asl_min_deg", "constraints", d.asl_min_deg, lo=0.0, hi=180.0),
+        rel_vel_max_km_s=math.inf if rel is None else rel,
+        dv_max_m_s=_num(c, "dv_max_m_s", "constraints", d.dv_max_m_s, lo=0.0, lo_open=True),
+        perigee_alt_min_km=_num(c, "perigee_alt_min_km", "constraints", d.perigee_alt_min_km, lo=-R_EARTH),
+        leg_time_min_h=_num(c, "leg_time_min_h", "constraints", d.leg_time_min_h, lo=0.0, lo_open=True,
+                            hi=MAX_LEG_HOURS),
+        leg_time_max_h=_num(c, "leg_time_max_h", "constraints", d.leg_time_max_h, lo=0.0, lo_open=True,
+                            hi=MAX_LEG_HOURS),
+        initial_slide_s=_num(c, "initial_slide_s", "constraints", d.initial_slide_s, lo=0.0),
+        end_slide_s=_num(c, "end_slide_s", "constraints", d.end_slide_s, lo=0.0),
+        min_impulse_spacing_s=_num(c, "min_impulse_spacing_s", "constraints", d.min_impulse_spacing_s, lo=0.0),
+    )
+    if out.leg_time_max_h <= out.leg_time_min_h:
+        raise ScenarioError("scenario key 'constraints.leg_time_max_h': must exceed leg_time_min_h")
+    slack = out.initial_slide_s + out.end_slide_s + out.min_impulse_spacing_s
+    if slack >= out.leg_time_min_h * 3600.0:
+        raise ScenarioError("scenario keys 'constraints.initial_slide_s/end_slide_s/min_impulse_spacing_s': "
+                            "together they leave no time in the shortest leg")
+    return out
+
+
+def _repair(raw: dict) -> RepairSettings:
+    r = _section(raw, "repair")
+    d = RepairSettings()
+    out = RepairSettings(
+        gamma_min_deg=_num(r, "gamma_min_deg", "repair", d.gamma_min_deg, lo=0.0, hi=180.0),
+        gamma_max_deg=_num(r, "gamma_max_deg", "repair", d.gamma_max_deg, lo=0.0, hi=180.0),
+        v_min_km_s=_num(r, "v_min_km_s", "repair", d.v_min_km_s, lo=0.0),
+        v_max_km_s=_num(r, "v_max_km_s", "repair", d.v_max_km_s, lo=0.0, lo_open=True),
+        e_max=_num(r, "e_max", "repair", d.e_max, lo=0.0, hi=0.999),
+        t1_samples=_num(r, "t1_samples", "repair", d.t1_samples, lo=2, hi=10000, integer=True),
+        final_arc_s=_num(r, "final_arc_s", "repair", d.final_arc_s, lo=0.0, lo_open=True),
+        angle_search=_flag(r, "angle_search", "repair", d.angle_search),
+    )
+    if out.gamma_max_deg <= out.gamma_min_deg:
+        raise ScenarioError("scenario key 'repair.gamma_max_deg': must exceed gamma_min_deg")
+    if out.v_max_km_s <= out.v_min_km_s:
+        raise ScenarioError("scenario key 'repair.v_max_km_s': must exceed v_min_km_s")
+    return out
+
+
+def _optimizer(raw: dict) -> OptimizerSettings:
+    o = _section(raw, "optimizer")
+    d = OptimizerSettings()
+    p = o.get("penalties", {}) or {}
+    if not isinstance(p, dict):
+        raise ScenarioError("scenario key 'optimizer.penalties': expected an object")
+    pen = Penalties(**{k: _num(p, k, "optimizer.penalties", getattr(Penalties(), k), lo=0.0)
+                       for k in ("dv", "perigee", "asl", "rel_vel")})
+    method = o.get("method", d.method)
+    if method not in ("repair", "nonrepair"):
+        raise ScenarioError(f"scenario key 'optimizer.method': expected \"repair\" or \"nonrepair\", got {show(method)}")
+    seed = _num(o, "seed", "optimizer", None, lo=0, integer=True, allow_null=True)
+    lam = _flag(o, "lamarckian", "optimizer", d.lamarckian)
+    return OptimizerSettings(
+        population=_num(o, "population", "optimizer", d.population, lo=4, hi=MAX_POPULATION, integer=True),
+        generations=_num(o, "generations", "optimizer", d.generations, lo=1, hi=MAX_GENERATIONS, integer=True),
+        p_crossover=_num(o, "p_crossover", "optimizer", d.p_crossover, lo=0.0, hi=1.0),
+        p_mutation=_num(o, "p_mutation", "optimizer", d.p_mutation, lo=0.0, hi=1.0),
+        tournament=_num(o, "tournament", "optimizer", d.tournament, lo=1, hi=100, integer=True),
+        penalties=pen,
+        seed=seed,
+        time_limit_s=_num(o, "time_limit_s", "optimizer", None, lo=0.0, lo_open=True, hi=1e7, allow_null=True),
+        method=method,
+        elite=_num(o, "elite", "optimizer", d.elite, lo=0, integer=True),
+        lamarckian=lam,
+        rev_window=_num(o, "rev_window", "optimizer", d.rev_window, lo=0, hi=50, integer=True),
+    )
+
+
+def scenario_from_dict(raw: Any) -> Scenario:
+    if not isinstance(raw, dict):
+        raise ScenarioError("scenario: expected a JSON object at the top level")
+    name = raw.get("name", "unnamed")
+    if not isinstance(name, str):
+        raise ScenarioError("scenario key 'name': expected text")
+    epoch = raw.get("epoch")
+    if not isinstance(epoch, str):
+        raise ScenarioError("scenario key 'epoch': expected an ISO 8601 UTC time such as 2021-07-31T20:00:00Z")
+    try:
+        MissionClock.from_iso(epoch)
+    except ValueError as exc:
+        raise ScenarioError(f"scenario key 'epoch': {exc}") from None
+    servicer = _servicer(raw)
+    constraints = _constraints(raw)
+    rp = kepler.perigee_radius(servicer.r0, servicer.v0)
+    if rp < R_EARTH + constraints.perigee_alt_min_km:
+        raise ScenarioError(f"scenario key 'servicer': initial perigee altitude {rp - R_EARTH:.1f} km is below "
+                            f"constraints.perigee_alt_min_km = {constraints.perigee_alt_min_km}")
+    return Scenario(name, epoch, servicer, _targets(raw), constraints, _repair(raw), _optimizer(raw))
+
+
+def load_scenario(source) -> Scenario:
+    """Load a scenario from a path, a JSON text, or an already-parsed mapping."""
+    if isinstance(source, dict):
+        return scenario_from_dict(source)
+    path = Path(source)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file {path}: not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"scenario file {path}: cannot be read ({exc})") from None
+    try:
+        raw = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ScenarioError(f"scenario file {path}: not valid JSON at line {exc.lineno}, column {exc.colno}: "
+                            f"{exc.msg}") from None
+    except RecursionError:
+        raise ScenarioError(f"scenario file {path}: nested too deeply to be a scenario") from None
+    return scenario_from_dict(raw)
+
+
+def builtin_scenario(name: str) -> Scenario:
+    """The embedded scenarios: 'paper_example1', 'paper_example2'."""
+    path = Path(__file__).resolve().parent.parent / "data" / f"{name}.json"
+    if not path.is_file():
+        raise ScenarioError(f"no built-in scenario {name!r} (paper_example1, paper_example2)")
+    return load_scenario(path)

@@ -1,0 +1,2 @@
+"""Plans: the plan file (plan), the independent re-propagation check (verify), trajectory samples
+(trajectory) and the PNG report (report)."""

@@ -1,0 +1,220 @@
+"""Plan files (docs/spec/FORMATS.md): built from an optimisation result, written atomically (a temp
+file renamed into place: a reader never sees half a plan), loaded with checks that name the key.
+
+A plan is kept as the plain dict of the file format (JSON types only), so that what the project
+writes, reads and verifies is literally the same structure.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from msfi_core.model import legs
+from msfi_core.astro.constants import R_EARTH
+from msfi_core.model.problem import Problem
+from msfi_core.model.scenario import show
+from msfi_core.astro.timescales import MissionClock
+
+
+class PlanError(ValueError):
+    """A plan file refused; the message names the key and the problem."""
+
+
+def _vec(a, scale=1.0):
+    return [float(x) * scale for x in np.asarray(a, dtype=float)]
+
+
+def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, stats: dict) -> dict:
+    """The plan of one individual (perm, genes), re-evaluated in detail."""
+    ev = problem.evaluate(perm[None], genes[None], detail=True)
+    d = ev.details
+    clock = problem.clock
+    c = problem.scenario.constraints
+    rp_min_alt = c.perigee_alt_min_km
+    out_legs, violations = [], []
+    for k in range(problem.n):
+        j = int(d.target[0, k])
+        tid = problem.ids[j]
+        status = int(d.status[0, k])
+        if status != legs.LEG_OK:
+            violations.append({"leg": k + 1, "constraint": "transfer", "value": None, "limit": None,
+                               "target": tid})
+            break
+        t_s, t_e = float(d.t_start[0, k]), float(d.t_flyby[0, k])
+        t1, t2 = float(d.t1[0, k]), float(d.t2[0, k])
+        dv1, dv2 = d.dv1[0, k] * 1000.0, d.dv2[0, k] * 1000.0
+        rel = float(d.rel[0, k])
+        asl = math.degrees(float(d.asl[0, k]))
+        rp_alt = min(float(d.rp[0, k]), float(d.rp_first[0, k])) - R_EARTH
+        out_legs.append({
+            "target": tid,
+            "t_start_s": t_s,
+            "flyby_s": t_e,
+            "flyby_utc": clock.iso(t_e),
+            "impulses": [{"t_s": t1, "utc": clock.iso(t1), "dv_m_s": _vec(dv1)},
+                         {"t_s": t2, "utc": clock.iso(t2), "dv_m_s": _vec(dv2)}],
+            "flyby": {"asl_deg": asl, "rel_vel_km_s": rel, "r_km": _vec(d.r_flyby[0, k]),
+                      "v_servicer_km_s": _vec(d.v_servicer[0, k]), "v_target_km_s": _vec(d.v_target[0, k])},
+            "perigee_alt_min_km": rp_alt,
+            "repaired": bool(d.repaired[0, k]),
+        })
+        bits = int(d.bits[0, k])
+        checks = [(legs.V_DV1, "impulse_1", float(np.linalg.norm(dv1)), c.dv_max_m_s),
+                  (legs.V_DV2, "impulse_2", float(np.linalg.norm(dv2)), c.dv_max_m_s),
+                  (legs.V_REL, "relative_velocity", rel, c.rel_vel_max_km_s),
+                  (legs.V_ASL, "asl", asl, c.asl_min_deg),
+                  (legs.V_PERIGEE, "perigee", float(d.rp[0, k]) - R_EARTH, rp_min_alt)]
+        for bit, name, value, limit in checks:
+            if bits & bit:
+                violations.append({"leg": k + 1, "constraint": name, "value": value,
+                                   "limit": None if math.isinf(limit) else limit, "target": tid})
+    total = sum(float(np.linalg.norm(i["dv_m_s"])) for leg in out_legs for i in leg["impulses"])
+    sv = problem.scenario.servicer
+    fuel = sv.mass_kg * (1.0 - math.exp(-total / (sv.isp_s * sv.g0_m_s2)))
+    mission_h = (out_legs[-1]["flyby_s"] / 3600.0) if out_legs else 0.0
+    feasible = bool(ev.feasible[0]) and len(out_legs) == problem.n and not violations
+    return {
+        "scenario": problem.scenario.name,
+        "epoch": problem.scenario.epoch,
+        "method": method,
+        "seed": seed,
+        "frame": "GCRF",
+        "sequence": [leg["target"] for leg in out_legs] if len(out_legs) == problem.n
+        else [problem.ids[int(j)] for j in d.target[0]],
+        "legs": out_legs,
+        "total_dv_m_s": total,
+        "fuel_kg": fuel,
+        "mission_time_h": mission_h,
+        "feasible": feasible,
+        "violations": violations,
+        "stats": stats,
+        "servicer": {"r_km": _vec(problem.r0), "v_km_s": _vec(problem.v0)},
+    }
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def plan_to_json(plan: dict) -> str:
+    return json.dumps(_jsonable(plan), indent=1, allow_nan=False) + "\n"
+
+
+def write_plan(plan: dict, path) -> Path:
+    """Write plan to path atomically (temp file in the same folder, then rename)."""
+    path = Path(path)
+    text = plan_to_json(plan)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+_REQUIRED = {"scenario": str, "epoch": str, "method": str, "frame": str, "sequence": list, "legs": list,
+             "total_dv_m_s": (int, float), "fuel_kg": (int, float), "mission_time_h": (int, float),
+             "feasible": bool, "violations": list}
+_LEG = {"target": str, "t_start_s": (int, float), "flyby_s": (int, float), "impulses": list, "flyby": dict}
+_FLYBY = {"asl_deg": (int, float), "rel_vel_km_s": (int, float), "r_km": list, "v_servicer_km_s": list,
+          "v_target_km_s": list}
+
+
+def _check(d, spec, where):
+    for key, typ in spec.items():
+        if key not in d:
+            raise PlanError(f"plan key '{where}{key}': missing")
+        if not isinstance(d[key], typ) or (typ is not bool and isinstance(d[key], bool)):
+            raise PlanError(f"plan key '{where}{key}': unexpected type {type(d[key]).__name__}")
+
+
+def load_plan(source) -> dict:
+    """Load and check a plan file (or an already-parsed dict)."""
+    if isinstance(source, dict):
+        plan = source
+    else:
+        path = Path(source)
+        try:
+            plan = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise PlanError(f"plan file {path}: not found") from None
+        except json.JSONDecodeError as exc:
+            raise PlanError(f"plan file {path}: not valid JSON at line {exc.lineno}, column {exc.colno}: "
+                            f"{exc.msg}") from None
+        except RecursionError:
+            raise PlanError(f"plan file {path}: nested too deeply to be a plan") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise PlanError(f"plan file {path}: cannot be read ({exc})") from None
+    if not isinstance(plan, dict):
+        raise PlanError("plan: expected a JSON object")
+    _check(plan, _REQUIRED, "")
+    try:
+        MissionClock.from_iso(plan["epoch"])
+    except ValueError:
+        raise PlanError(f"plan key 'epoch': expected an ISO 8601 UTC time, got {show(plan['epoch'])}") from None
+    if plan["frame"] != "GCRF":
+        raise PlanError(f"plan key 'frame': only GCRF is supported, got {plan['frame']!r}")
+    for k, leg in enumerate(plan["legs"]):
+        where = f"legs[{k}]."
+        if not isinstance(leg, dict):
+            raise PlanError(f"plan key 'legs[{k}]': expected an object")
+        _check(leg, _LEG, where)
+        _check(leg["flyby"], _FLYBY, where + "flyby.")
+        if len(leg["impulses"]) != 2:
+            raise PlanError(f"plan key '{where}impulses': expected two impulses")
+        for q, imp in enumerate(leg["impulses"]):
+            if not isinstance(imp, dict) or not _is_number(imp.get("t_s")) \
+                    or not (isinstance(imp.get("dv_m_s"), list) and len(imp["dv_m_s"]) == 3
+                            and all(_is_number(x) for x in imp["dv_m_s"])):
+                raise PlanError(f"plan key '{where}impulses[{q}]': expected {{t_s, dv_m_s: [x, y, z]}} "
+                                f"with finite numbers")
+            if abs(imp["t_s"]) > MAX_TIME_S or any(abs(x) > MAX_DV_M_S for x in imp["dv_m_s"]):
+                raise PlanError(f"plan key '{where}impulses[{q}]': time or impulse out of range "
+                                f"(|t_s| <= {MAX_TIME_S:g} s, |dv| <= {MAX_DV_M_S:g} m/s)")
+        for key in ("t_start_s", "flyby_s"):
+            if not _is_number(leg[key]) or abs(leg[key]) > MAX_TIME_S:
+                raise PlanError(f"plan key '{where}{key}': expected a finite time within {MAX_TIME_S:g} s "
+                                f"of the epoch, got {show(leg[key])}")
+        fb = leg["flyby"]
+        for key in ("r_km", "v_servicer_km_s", "v_target_km_s"):
+            if len(fb[key]) != 3 or not all(_is_number(x) for x in fb[key]):
+                raise PlanError(f"plan key '{where}flyby.{key}': expected three finite numbers")
+        for key in ("asl_deg", "rel_vel_km_s"):
+            if not _is_number(fb[key]):
+                raise PlanError(f"plan key '{where}flyby.{key}': expected a finite number, got {show(fb[key])}")
+    for key in ("total_dv_m_s", "fuel_kg", "mission_time_h"):
+        if not _is_number(plan[key]):
+            raise PlanError(f"plan key '{key}': expected a finite number, got {show(plan[key])}")
+    return plan
+
+
+#: a plan's times lie within ten years of its epoch, its impulses below 100 km/s (else the file is bad)
+MAX_TIME_S = 10 * 365.25 * 86400.0
+MAX_DV_M_S = 1e5
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

@@ -1,0 +1,229 @@
+"""Independent verification of a plan, without the optimiser's Kepler/Lambert path.
+
+From the scenario's servicer state at the epoch, scipy's DOP853 (rtol 1e-12, atol 1e-12 km,
+km/s) integrates the two-body motion, adding each impulse of the plan at its time. Targets are
+re-derived from the scenario on their own: element targets by the same DOP853 integration from
+their epoch state, TLE targets by SGP4 (TEME -> GCRF).
+
+Leg by leg: leg 1 starts from the scenario's servicer state; leg k+1 starts from leg k's verified
+flyby state, i.e. the target's position there and the plan's servicer velocity, which the check of
+leg k found within 1 km and 1 mm/s of the re-propagation. (A fixed sequence of impulses flown
+open-loop over days is ill-conditioned: along-track errors grow by about 3 n dt per leg, so the
+integrator's 1e-12 rounding reaches kilometres after several multi-revolution legs even for an
+exact plan. The open-loop miss of the whole chain is reported per leg as ``open_loop_miss_km``,
+for information; it is not part of the verdict.) At each flyby it checks:
+
+- miss: the servicer within 1 km of the target;
+- the reported flyby velocities and angles agree with the re-propagated ones;
+- ASL >= asl_min and relative speed <= rel_vel_max (from the re-propagated velocities);
+- every impulse <= dv_max; the osculating perigee of every coast arc >= R_E + perigee_alt_min;
+- leg durations in [leg_time_min, leg_time_max]; t1 >= t_start + initial slide,
+  t2 - t1 >= minimum spacing, flyby - t2 >= end slide;
+- the flyby point lit (cylindrical shadow, analytic sun);
+- totals: total dv, propellant mass and mission time as reported.
+
+``verify_plan`` returns a report dict (``ok`` true if and only if every check holds), also written
+into the plan's ``verification`` section by ``msfi plan``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from msfi_core.astro.constants import MU_EARTH, R_EARTH
+from msfi_core.model.scenario import Scenario
+from msfi_core.astro.timescales import MissionClock
+from msfi_core.astro.sun import in_shadow, sun_direction
+from msfi_core.astro.targets import KeplerTarget
+
+MISS_KM = 1.0
+TOL = {"asl_deg": 1e-6, "rel_km_s": 1e-6, "dv_m_s": 1e-6, "perigee_km": 1e-3, "time_s": 1e-3,
+       "report_asl_deg": 1e-2, "report_rel_km_s": 1e-4, "report_v_km_s": 1e-6, "total_m_s": 1e-6,
+       "fuel_kg": 1e-6}
+METHOD = "scipy DOP853 re-propagation, rtol 1e-12, atol 1e-12"
+
+
+def _rhs(_, y):
+    r = y[:3]
+    return np.concatenate([y[3:], -MU_EARTH * r / np.linalg.norm(r) ** 3])
+
+
+def _coast(y, t_from, t_to):
+    if t_to == t_from:
+        return y.copy()
+    sol = solve_ivp(_rhs, (t_from, t_to), y, method="DOP853", rtol=1e-12, atol=1e-12)
+    if not sol.success:
+        raise RuntimeError(f"DOP853 failed from {t_from} to {t_to}: {sol.message}")
+    return sol.y[:, -1]
+
+
+def _perigee(y):
+    r, v = y[:3], y[3:]
+    h = np.cross(r, v)
+    e = np.linalg.norm(np.cross(v, h) / MU_EARTH - r / np.linalg.norm(r))
+    return float(np.dot(h, h) / MU_EARTH / (1 + e))
+
+
+class _TargetStates:
+    """Target states at given times, derived independently of the optimiser."""
+
+    def __init__(self, scenario: Scenario):
+        self.by_id = {t.id: t for t in scenario.build_targets()}
+
+    def at(self, tid: str, t: float):
+        target = self.by_id[tid]
+        if isinstance(target, KeplerTarget):
+            y = _coast(np.concatenate([target.r0, target.v0]), 0.0, t)
+            return y[:3], y[3:]
+        r, v = target.states(np.array([t]))
+        return r[0], v[0]
+
+
+def _epoch_gap_s(text, clock) -> float | None:
+    """|plan epoch - scenario epoch| in s, None if the plan's epoch is not a UTC time."""
+    try:
+        other = MissionClock.from_iso(text)
+    except (ValueError, TypeError):
+        return None
+    return abs((other.tt1 - clock.tt1) + (other.tt2 - clock.tt2)) * 86400.0
+
+
+def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
+    """Check plan against scenario (module docstring). sun_at(t) -> Earth-to-Sun unit vectors:
+    the sun model the plan was made with (default: the analytic ephemeris)."""
+    c = scenario.constraints
+    sv = scenario.servicer
+    clock = scenario.clock
+    targets = _TargetStates(scenario)
+    rp_min = R_EARTH + c.perigee_alt_min_km
+    failures: list[str] = []
+    rows = []
+
+    def fail(leg, what):
+        failures.append(f"leg {leg}: {what}" if leg else what)
+
+    unknown = [leg["target"] for leg in plan["legs"] if leg["target"] not in targets.by_id]
+    if unknown:
+        return {"ok": False, "method": METHOD, "legs": [], "failures": [f"unknown target(s) {unknown[:10]}"]}
+    epoch_gap = _epoch_gap_s(plan.get("epoch"), clock)
+    if epoch_gap is None or epoch_gap > TOL["time_s"]:
+        what = "is not a UTC time" if epoch_gap is None else f"is {epoch_gap:.3f} s from the scenario's"
+        return {"ok": False, "method": METHOD, "legs": [],
+                "failures": [f"the plan's epoch {str(plan.get('epoch'))[:40]!r} {what} ({scenario.epoch})"]}
+    if len(plan["legs"]) != len(scenario.targets) or sorted(plan["sequence"]) != sorted(scenario.target_ids()):
+        fail(0, f"the plan visits {len(plan['legs'])} of the scenario's {len(scenario.targets)} targets")
+    if plan.get("violations"):
+        fail(0, f"the plan reports {len(plan['violations'])} constraint violation(s)")
+
+    y = np.concatenate([sv.r0, sv.v0])
+    y_open = y.copy()                 # the open-loop chain, for information
+    t = 0.0
+    total = 0.0
+    max_miss = 0.0
+    for k, leg in enumerate(plan["legs"], start=1):
+        t_s, t_e = float(leg["t_start_s"]), float(leg["flyby_s"])
+        (i1, i2) = leg["impulses"]
+        t1, t2 = float(i1["t_s"]), float(i2["t_s"])
+        row = {"leg": k, "target": leg["target"], "t_start_s": t_s, "flyby_s": t_e}
+        if abs(t_s - t) > TOL["time_s"]:
+            fail(k, f"starts at {t_s:.3f} s, the previous flyby was at {t:.3f} s")
+        dur = t_e - t_s
+        if not (c.leg_time_min_h * 3600 - TOL["time_s"] <= dur <= c.leg_time_max_h * 3600 + TOL["time_s"]):
+            fail(k, f"duration {dur / 3600:.3f} h outside [{c.leg_time_min_h}, {c.leg_time_max_h}] h")
+        if t1 - t_s < c.initial_slide_s - TOL["time_s"]:
+            fail(k, f"first impulse {t1 - t_s:.1f} s after the leg start (< {c.initial_slide_s} s)")
+        if t2 - t1 < c.min_impulse_spacing_s - TOL["time_s"]:
+            fail(k, f"impulses {t2 - t1:.1f} s apart (< {c.min_impulse_spacing_s} s)")
+        if t_e - t2 < c.end_slide_s - TOL["time_s"]:
+            fail(k, f"second impulse {t_e - t2:.1f} s before the flyby (< {c.end_slide_s} s)")
+        if not (t_s <= t1 <= t2 <= t_e) or dur > c.leg_time_max_h * 3600 + TOL["time_s"] \
+                or abs(t_s - t) > TOL["time_s"]:
+            fail(k, "its times are out of order or outside the leg window: not propagated further")
+            break
+        perigees = [_perigee(y)]
+        y = _coast(y, t, t1)
+        y_open = _coast(y_open, t, t1)
+        for q, (imp, tq) in enumerate(((i1, t1), (i2, t2)), start=1):
+            if q == 2:
+                y = _coast(y, t1, t2)
+                y_open = _coast(y_open, t1, t2)
+            dv = np.asarray(imp["dv_m_s"], dtype=float)
+            mag = float(np.linalg.norm(dv))
+            total += mag
+            row[f"dv{q}_m_s"] = mag
+            if mag > c.dv_max_m_s + TOL["dv_m_s"]:
+                fail(k, f"impulse {q} is {mag:.3f} m/s (> {c.dv_max_m_s} m/s)")
+            y = y.copy()
+            y[3:] += dv / 1000.0
+            y_open = y_open.copy()
+            y_open[3:] += dv / 1000.0
+            perigees.append(_perigee(y))
+        y = _coast(y, t2, t_e)
+        y_open = _coast(y_open, t2, t_e)
+        t = t_e
+        r_t, v_t = targets.at(leg["target"], t_e)
+        miss = float(np.linalg.norm(y[:3] - r_t))
+        row["open_loop_miss_km"] = float(np.linalg.norm(y_open[:3] - r_t))
+        max_miss = max(max_miss, miss)
+        row["miss_km"] = miss
+        if miss > MISS_KM:
+            fail(k, f"misses the target by {miss:.3f} km (> {MISS_KM} km)")
+        d = y[3:] - v_t
+        rel = float(np.linalg.norm(d))
+        s = sun_at(np.array([t_e]))[0] if sun_at is not None else sun_direction(*clock.tt(t_e))
+        asl = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(s, d) / rel)))))
+        row.update(rel_vel_km_s=rel, asl_deg=asl, perigee_alt_min_km=min(perigees[1:]) - R_EARTH)
+        if asl < c.asl_min_deg - TOL["asl_deg"]:
+            fail(k, f"ASL {asl:.4f} deg (< {c.asl_min_deg} deg)")
+        if rel > c.rel_vel_max_km_s + TOL["rel_km_s"]:
+            fail(k, f"relative speed {rel:.6f} km/s (> {c.rel_vel_max_km_s} km/s)")
+        for q, rp in enumerate(perigees[1:], start=1):
+            if rp < rp_min - TOL["perigee_km"]:
+                fail(k, f"perigee altitude {rp - R_EARTH:.3f} km after impulse {q} (< {c.perigee_alt_min_km} km)")
+        lit = not bool(in_shadow(r_t, s))
+        row["lit"] = lit
+        if not lit:
+            fail(k, "the flyby point is in the Earth's shadow")
+        fb = leg["flyby"]
+        if abs(fb["asl_deg"] - asl) > TOL["report_asl_deg"]:
+            fail(k, f"reported ASL {fb['asl_deg']:.4f} deg, re-propagated {asl:.4f} deg")
+        if abs(fb["rel_vel_km_s"] - rel) > TOL["report_rel_km_s"]:
+            fail(k, f"reported relative speed {fb['rel_vel_km_s']:.6f}, re-propagated {rel:.6f} km/s")
+        if np.linalg.norm(np.asarray(fb["v_servicer_km_s"]) - y[3:]) > TOL["report_v_km_s"]:
+            fail(k, "reported servicer velocity differs from the re-propagated one")
+        if np.linalg.norm(np.asarray(fb["r_km"]) - y[:3]) > MISS_KM:
+            fail(k, "reported flyby position differs from the re-propagated one")
+        rows.append(row)
+        # the next leg starts from this leg's verified flyby state
+        y = np.concatenate([r_t, np.asarray(fb["v_servicer_km_s"], dtype=float)])
+
+    if abs(total - float(plan["total_dv_m_s"])) > TOL["total_m_s"] * max(1.0, total):
+        fail(0, f"total dv reported {plan['total_dv_m_s']:.6f} m/s, impulses add to {total:.6f} m/s")
+    fuel = sv.mass_kg * (1.0 - math.exp(-total / (sv.isp_s * sv.g0_m_s2)))
+    if abs(fuel - float(plan["fuel_kg"])) > TOL["fuel_kg"] * max(1.0, fuel):
+        fail(0, f"propellant reported {plan['fuel_kg']:.6f} kg, the impulses need {fuel:.6f} kg")
+    if plan["legs"] and abs(plan["mission_time_h"] - plan["legs"][-1]["flyby_s"] / 3600.0) > 1e-9:
+        fail(0, "mission time does not end at the last flyby")
+    if not plan.get("feasible", False):
+        fail(0, "the plan is marked infeasible")
+    return {"ok": not failures, "method": METHOD, "max_miss_km": max_miss, "total_dv_m_s": total,
+            "fuel_kg": fuel, "legs": rows, "failures": failures}
+
+
+def format_report(report: dict) -> str:
+    """A per-leg table and the verdict, for terminals."""
+    lines = [f"verification: {report['method']}",
+             f"{'leg':>3} {'target':>8} {'flyby h':>9} {'miss km':>9} {'dv1 m/s':>9} {'dv2 m/s':>9} "
+             f"{'rel km/s':>9} {'ASL deg':>8} {'rp alt km':>9} {'lit':>4} {'open-loop miss km':>18}"]
+    for r in report["legs"]:
+        lines.append(f"{r['leg']:>3} {r['target']:>8} {r['flyby_s'] / 3600:>9.3f} {r['miss_km']:>9.4f} "
+                     f"{r['dv1_m_s']:>9.2f} {r['dv2_m_s']:>9.2f} {r['rel_vel_km_s']:>9.4f} {r['asl_deg']:>8.3f} "
+                     f"{r['perigee_alt_min_km']:>9.1f} {'yes' if r['lit'] else 'NO':>4} {r['open_loop_miss_km']:>18.6f}")
+    if report["failures"]:
+        lines.append("FAILED:")
+        lines.extend(f"  {f}" for f in report["failures"])
+    else:
+        lines.append(f"OK: every check holds (largest miss {report.get('max_miss_km', 0.0) * 1000:.3f} m)")
+    return "\n".join(lines)

@@ -1,0 +1,51 @@
+"""Trajectory sampling along a plan and the PNG report."""
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from msfi_core.cli import main
+from msfi_core.search.runner import optimize
+from msfi_core.plans.report import write_report
+from msfi_core.model.scenario import builtin_scenario
+from msfi_core.plans.trajectory import sample_plan
+
+warnings.filterwarnings("ignore", message=".*dubious year.*")
+
+
+@pytest.fixture(scope="module")
+def plan_and_scenario():
+    sc = builtin_scenario("paper_example2").with_overrides(
+        target_ids=["1", "2", "3"], optimizer=dict(population=60, generations=10))
+    plan, _, _ = optimize(sc, seed=5, verify=False)
+    return plan, sc
+
+
+def test_samples_pass_through_every_flyby(plan_and_scenario):
+    plan, sc = plan_and_scenario
+    t, r, v = sample_plan(sc.servicer.r0, sc.servicer.v0, plan, step_s=120.0)
+    assert np.all(np.diff(t) >= 0) and t[0] == 0.0 and t[-1] == plan["legs"][-1]["flyby_s"]
+    assert np.allclose(r[0], sc.servicer.r0)
+    for leg in plan["legs"]:
+        k = np.nonzero(t == leg["flyby_s"])[0]
+        assert k.size >= 1
+        assert np.linalg.norm(r[k[-1]] - np.array(leg["flyby"]["r_km"])) < 1.0
+        assert np.linalg.norm(v[k[-1]] - np.array(leg["flyby"]["v_servicer_km_s"])) < 1e-3
+    steps = np.diff(t)
+    assert steps.max() <= 120.0 + 1e-9
+    with pytest.raises(ValueError):
+        sample_plan(sc.servicer.r0, sc.servicer.v0, plan, step_s=0.0)
+
+
+def test_report_writes_three_pngs(plan_and_scenario, tmp_path, capsys):
+    plan, sc = plan_and_scenario
+    paths = write_report(plan, tmp_path / "direct", scenario=sc)
+    assert [p.name for p in paths] == ["trajectory.png", "convergence.png", "elements.png"]
+    for p in paths:
+        data = p.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(json.dumps(plan))
+    assert main(["report", str(plan_file), "--out", str(tmp_path / "cli")]) == 0   # servicer from the plan
+    assert sorted(p.name for p in (tmp_path / "cli").iterdir()) == ["convergence.png", "elements.png", "trajectory.png"]
