@@ -24,11 +24,11 @@ from pathlib import Path
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
-from msfi_core.search.hega import run_ga  # noqa: E402
-from msfi_core.plans.plan import build_plan  # noqa: E402
 from msfi_core.model.problem import Problem  # noqa: E402
 from msfi_core.model.scenario import builtin_scenario  # noqa: E402
+from msfi_core.plans.plan import build_plan  # noqa: E402
 from msfi_core.plans.verify import verify_plan  # noqa: E402
+from msfi_core.search.hega import run as run_ga  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 REF = json.loads((ROOT / "msfi_core" / "data" / "paper_reference_results.json").read_text())

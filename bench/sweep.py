@@ -4,7 +4,7 @@
 
 Runs the repair GA on example 2 (all 9 targets, population 600) for G generations, keeps the last
 population, then evaluates it with warm-started sweeps (the default) and with everything started
-cold (``legs.P_WARM`` = 0), alternately, best of 5 each, on both cores. Prints both times, their
+cold (``layout.P_WARM`` = 0), alternately, best of 5 each, on both cores. Prints both times, their
 ratio, and how closely the two evaluations agree (they must give the same costs).
 """
 from __future__ import annotations
@@ -19,10 +19,10 @@ import numpy as np
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
-from msfi_core.model import legs  # noqa: E402
-from msfi_core.search.hega import run_ga  # noqa: E402
+from msfi_core.model import layout  # noqa: E402
 from msfi_core.model.problem import Problem  # noqa: E402
 from msfi_core.model.scenario import builtin_scenario  # noqa: E402
+from msfi_core.search.hega import run as run_ga  # noqa: E402
 
 
 def main(argv=None):
@@ -48,7 +48,7 @@ def main(argv=None):
     result = {}
     for _ in range(5):
         for warm in (1.0, 0.0):
-            pb.prm[legs.P_WARM] = warm
+            pb.prm[layout.P_WARM] = warm
             t0 = time.perf_counter()
             result[warm] = pb.evaluate(perm, genes, detail=True)
             best[warm] = min(best[warm], time.perf_counter() - t0)

@@ -108,9 +108,9 @@ class _Progress:
 
 
 def cmd_plan(args) -> int:
-    from msfi_core.search.runner import optimize
     from msfi_core.plans.plan import write_plan
     from msfi_core.plans.verify import format_report
+    from msfi_core.search.runner import optimize
 
     sc = _scenario(args.scenario)
     constraints = {}
@@ -219,8 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from msfi_core.plans.plan import PlanError
     from msfi_core.model.scenario import ScenarioError
+    from msfi_core.plans.plan import PlanError
 
     parser = build_parser()
     args = parser.parse_args(argv)

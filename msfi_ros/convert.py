@@ -16,8 +16,8 @@ from geometry_msgs.msg import Point, PoseStamped, Vector3
 from nav_msgs.msg import Path
 from std_msgs.msg import Header
 
-from msfi_core.model.scenario import show
 from msfi_core.astro.tle import TleError, parse_tle
+from msfi_core.model.settings import show
 from msfi_msgs.msg import FlybyReport, Impulse, ImpulseSchedule, TargetTle
 
 from .params import PARAMETERS

@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from msfi_core.astro.constants import MU_EARTH
-from msfi_core.model.scenario import builtin_scenario
 from msfi_core.astro.timescales import MissionClock
+from msfi_core.model.scenario import builtin_scenario
 
 
 def elements_to_tle(satnum: int, name: str, elements: dict, epoch_iso: str) -> tuple[str, str]:

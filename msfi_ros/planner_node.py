@@ -39,12 +39,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from msfi_core.search.runner import resolve_seed
-from msfi_core.model.scenario import ScenarioError, scenario_from_dict
 from msfi_core.astro.sun import sun_direction
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError
+from msfi_core.model.scenario import ScenarioError, scenario_from_dict
 from msfi_core.plans.trajectory import sample_plan
+from msfi_core.search.runner import resolve_seed
 from msfi_msgs.action import PlanInspection as PlanAction
 from msfi_msgs.msg import ImpulseSchedule, TargetTleArray
 from msfi_msgs.srv import PlanInspection

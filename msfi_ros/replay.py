@@ -10,12 +10,12 @@ import sys
 import time
 
 import rclpy
+from geometry_msgs.msg import Vector3Stamped
 from mcap.exceptions import McapError
 from rclpy.node import Node
 
 from msfi_msgs.msg import TargetTleArray
 from msfi_msgs.srv import PlanInspection
-from geometry_msgs.msg import Vector3Stamped
 
 from .mcap_log import kernels, last, read_log
 from .qos import LATCHED, STREAM

@@ -15,9 +15,9 @@ def run_job(job: dict, progress, cancel, result) -> None:
     warnings.filterwarnings("ignore", message=".*dubious year.*")
     parent = os.getppid()
     try:
-        from msfi_core.search.runner import optimize
-        from msfi_core.model.scenario import ScenarioError, scenario_from_dict
         from msfi_core.astro.sun import AnchoredSun
+        from msfi_core.model.scenario import ScenarioError, scenario_from_dict
+        from msfi_core.search.runner import optimize
 
         try:
             sc = scenario_from_dict(job["scenario"])

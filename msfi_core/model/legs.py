@@ -6,7 +6,8 @@ and returns the impulses, the flyby velocity, the constraint values and the pena
 repair method, a leg whose constraints fail is repaired (IC repair, then the TPC t1 sweep) as in
 docs/spec/MODEL.md. Units inside: km, km/s, s, rad; penalties in SI (m/s, m, rad) as the paper.
 
-Parameter vector ``prm`` (built by problem.Problem): see the P_* indices below.
+The parameter vector ``prm``, the output row and the scratch buffer are declared by name in
+model/layout.py; the constraints, their violation bits and names in model/constraints.py.
 """
 from __future__ import annotations
 
@@ -18,20 +19,68 @@ import numpy as np
 from msfi_core.astro.kepler import kepler_one, perigee_radius_one
 from msfi_core.astro.lambert import OK as LAMBERT_OK
 from msfi_core.astro.lambert import best_one
-from msfi_core.model.repair import MAX_IV, clamp_to_set, gamma_interval, nearest_feasible_angle, speed_set
 from msfi_core.jit import JIT, PARALLEL
-
-(P_MU, P_IST, P_EST, P_MSTI, P_DVMAX, P_RELMAX, P_ASLMIN, P_RPMIN, P_GMIN, P_GMAX, P_VMIN, P_VMAX,
- P_EMAX, P_NT1, P_FINAL, P_REVWIN, P_PEN_DV, P_PEN_REL, P_PEN_ASL, P_PEN_RP, P_M0, P_VEXH, P_REPAIR,
- P_REVCAP, P_WARM, P_ANGLE) = range(26)
-N_PARAMS = 26
+from msfi_core.model.constraints import bit
+from msfi_core.model.layout import (
+    N_SCRATCH,
+    O_ASL,
+    O_BITS,
+    O_DV1,
+    O_DV2,
+    O_GENES,
+    O_PEN,
+    O_REL,
+    O_REPAIRED,
+    O_RP,
+    O_RP_FIRST,
+    O_STATUS,
+    O_T1,
+    O_T2,
+    O_VFLY,
+    P_ANGLE,
+    P_ASLMIN,
+    P_DVMAX,
+    P_EMAX,
+    P_EST,
+    P_FINAL,
+    P_GMAX,
+    P_GMIN,
+    P_IST,
+    P_M0,
+    P_MSTI,
+    P_MU,
+    P_NT1,
+    P_PEN_ASL,
+    P_PEN_DV,
+    P_PEN_REL,
+    P_PEN_RP,
+    P_RELMAX,
+    P_REPAIR,
+    P_REVCAP,
+    P_REVWIN,
+    P_RPMIN,
+    P_VEXH,
+    P_WARM,
+    S_BEST_DV,
+    S_R1,
+    S_R2,
+    S_TPC,
+    S_V1,
+    S_V2,
+    S_VARR,
+    S_VDEP,
+    S_VNEW,
+    S_W,
+    S_X,
+    S_Y,
+)
+from msfi_core.model.repair import MAX_IV, clamp_to_set, gamma_interval, nearest_feasible_angle, speed_set
 
 # status of a leg
 LEG_OK, LEG_FAILED, LEG_SKIPPED = 0, 1, 2
-# violation bits
-V_DV1, V_DV2, V_REL, V_ASL, V_PERIGEE, V_FAILED = 1, 2, 4, 8, 16, 32
-VIOLATION_NAMES = {V_DV1: "impulse_1", V_DV2: "impulse_2", V_REL: "relative_velocity", V_ASL: "asl",
-                   V_PERIGEE: "perigee", V_FAILED: "transfer"}
+# violation bits (model/constraints.py)
+V_DV1, V_DV2, V_REL, V_ASL, V_PERIGEE, V_FAILED = (bit(n) for n in ("impulse_1", "impulse_2", "relative_velocity",
+                                                                 "asl", "perigee", "transfer"))
 BIG = 1e12          # penalty of a leg without any transfer (and of every leg after it)
 
 
@@ -193,11 +242,10 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
 
 
 @nb.njit(**PARALLEL)
-def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
-                 o_dv1, o_dv2, o_t1, o_t2, o_vfly, o_rel, o_asl, o_rp, o_rp_first, o_pen, o_bits,
-                 o_status, o_repaired, o_genes):
+def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm, out):
     """Evaluate leg k of every individual i (see the module docstring). genes[i] = (dv1 km/s,
-    theta1 rad, tau1, tau2). o_genes receives the repaired scheme re-encoded as genes (NaN where
+    theta1 rad, tau1, tau2). out (P, N_OUT) receives row i's results in the columns of
+    model/layout.py OUTPUTS; its GENES columns the repaired scheme re-encoded as genes (NaN where
     not repaired), for Lamarckian write-back."""
     n_ind = rs.shape[0]
     mu = prm[P_MU]
@@ -205,30 +253,31 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
     win = int(prm[P_REVWIN])
     cap = int(prm[P_REVCAP])
     for i in nb.prange(n_ind):
-        o_repaired[i] = False
+        o = out[i]
+        o[O_REPAIRED] = 0.0
         for q in range(4):
-            o_genes[i, q] = math.nan
+            o[O_GENES + q] = math.nan
         if not active[i]:
-            o_status[i] = LEG_SKIPPED
-            o_pen[i] = BIG
-            o_bits[i] = V_FAILED
+            o[O_STATUS] = LEG_SKIPPED
+            o[O_PEN] = BIG
+            o[O_BITS] = V_FAILED
             continue
-        buf = np.empty(64)
-        w = buf[0:18]
-        r1 = buf[18:21]
-        v1 = buf[21:24]
-        r2 = buf[24:27]
-        v2 = buf[27:30]
-        vdep = buf[30:33]
-        varr = buf[33:36]
-        x = buf[36:39]
-        y = buf[39:42]
-        vnew = buf[48:51]
+        buf = np.empty(N_SCRATCH)
+        w = buf[S_W:S_W + 18]
+        r1 = buf[S_R1:S_R1 + 3]
+        v1 = buf[S_V1:S_V1 + 3]
+        r2 = buf[S_R2:S_R2 + 3]
+        v2 = buf[S_V2:S_V2 + 3]
+        vdep = buf[S_VDEP:S_VDEP + 3]
+        varr = buf[S_VARR:S_VARR + 3]
+        x = buf[S_X:S_X + 3]
+        y = buf[S_Y:S_Y + 3]
+        vnew = buf[S_VNEW:S_VNEW + 3]
         lo = np.empty(MAX_IV)
         hi = np.empty(MAX_IV)
         rsi, vsi, rfi, vti, si = rs[i], vs[i], rf[i], vt[i], sun[i]
         t_s, t_e = ts[i], te[i]
-        o_rp_first[i] = perigee_radius_one(rsi, vsi, mu)
+        o[O_RP_FIRST] = perigee_radius_one(rsi, vsi, mu)
 
         # ---- the non-repaired scheme ---------------------------------------------------------
         dv1m, th1, tau1, tau2 = genes[i, 0], genes[i, 1], genes[i, 2], genes[i, 3]
@@ -260,17 +309,17 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
             rp = min(rp_after1, rp_flyby_orbit)
             rel, asl = _ic_values(varr, vti, si)
             pen, bits = _penalty(dv1m, math.sqrt(d2x * d2x + d2y * d2y + d2z * d2z), rel, asl, rp, prm)
-            o_dv1[i, 0], o_dv1[i, 1], o_dv1[i, 2] = d1x, d1y, d1z
-            o_dv2[i, 0], o_dv2[i, 1], o_dv2[i, 2] = d2x, d2y, d2z
-            o_vfly[i, 0], o_vfly[i, 1], o_vfly[i, 2] = varr[0], varr[1], varr[2]
-            o_t1[i] = t1
-            o_t2[i] = t2
-        o_status[i] = LEG_FAILED if failed else LEG_OK
-        o_rel[i] = rel
-        o_asl[i] = asl
-        o_rp[i] = rp
-        o_pen[i] = pen
-        o_bits[i] = bits
+            o[O_DV1], o[O_DV1 + 1], o[O_DV1 + 2] = d1x, d1y, d1z
+            o[O_DV2], o[O_DV2 + 1], o[O_DV2 + 2] = d2x, d2y, d2z
+            o[O_VFLY], o[O_VFLY + 1], o[O_VFLY + 2] = varr[0], varr[1], varr[2]
+            o[O_T1] = t1
+            o[O_T2] = t2
+        o[O_STATUS] = LEG_FAILED if failed else LEG_OK
+        o[O_REL] = rel
+        o[O_ASL] = asl
+        o[O_RP] = rp
+        o[O_PEN] = pen
+        o[O_BITS] = bits
         if prm[P_REPAIR] == 0.0 or (not failed and pen == 0.0):
             continue
 
@@ -296,12 +345,9 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
             if not (glo <= g0 <= ghi):
                 g = glo + (th1 / (2.0 * math.pi)) * (ghi - glo)
             if prm[P_ANGLE] != 0.0:                       # the nearest angle whose speed set is not empty
-                g, n_iv = nearest_feasible_angle(g, glo, ghi, rfi, vti, si, normal, mu, prm[P_RELMAX],
-                                                 prm[P_ASLMIN], prm[P_EMAX], prm[P_RPMIN], prm[P_VMIN],
-                                                 prm[P_VMAX], lo, hi)
+                g, n_iv = nearest_feasible_angle(g, glo, ghi, rfi, vti, si, normal, prm, lo, hi)
             else:                                         # the paper's repair: this angle only
-                n_iv = speed_set(g, rfi, vti, si, normal, mu, prm[P_RELMAX], prm[P_ASLMIN], prm[P_EMAX],
-                                 prm[P_RPMIN], prm[P_VMIN], prm[P_VMAX], lo, hi)
+                n_iv = speed_set(g, rfi, vti, si, normal, prm, lo, hi)
             if n_iv == 0:
                 continue                                  # repair fails: keep the original
             v = clamp_to_set(v0, lo, hi, n_iv)
@@ -313,33 +359,33 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm,
                 vnew[q] = varr[q]
 
         # ---- TPC repair: the t1 sweep with the final arc ------------------------------------
-        b = buf[51:57]                                   # best dv1, dv2
+        b = buf[S_BEST_DV:S_BEST_DV + 6]                 # best dv1, dv2
         best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new = tpc_sweep(
-            rsi, vsi, t_s, t_e, rfi, vnew, vti, si, normal, prm, w, buf[57:64], b)
+            rsi, vsi, t_s, t_e, rfi, vnew, vti, si, normal, prm, w, buf[S_TPC:S_TPC + 6], b)
         if not math.isfinite(best):
             continue                                      # no transfer: keep the original
         t2r = t_e - prm[P_FINAL]
-        o_status[i] = LEG_OK
-        o_repaired[i] = True
-        o_t1[i] = b_t1
-        o_t2[i] = t2r
+        o[O_STATUS] = LEG_OK
+        o[O_REPAIRED] = 1.0
+        o[O_T1] = b_t1
+        o[O_T2] = t2r
         for q in range(3):
-            o_dv1[i, q] = b[q]
-            o_dv2[i, q] = b[3 + q]
-            o_vfly[i, q] = vnew[q]
-        o_rel[i] = rel_new
-        o_asl[i] = asl_new
-        o_rp[i] = b_rp
-        o_pen[i] = b_pen
-        o_bits[i] = b_bits
+            o[O_DV1 + q] = b[q]
+            o[O_DV2 + q] = b[3 + q]
+            o[O_VFLY + q] = vnew[q]
+        o[O_REL] = rel_new
+        o[O_ASL] = asl_new
+        o[O_RP] = b_rp
+        o[O_PEN] = b_pen
+        o[O_BITS] = b_bits
         # the repaired scheme as genes (Lamarckian write-back)
         kepler_one(rsi, vsi, b_t1 - t_s, mu, r1, v1)
         _lvlh_xy(r1, normal, x, y)
         n1 = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
         th = math.atan2(b[0] * y[0] + b[1] * y[1] + b[2] * y[2], b[0] * x[0] + b[1] * x[1] + b[2] * x[2])
-        o_genes[i, 0] = n1
-        o_genes[i, 1] = th % (2.0 * math.pi)
+        o[O_GENES] = n1
+        o[O_GENES + 1] = th % (2.0 * math.pi)
         den1 = t_e - est - msti - t_s - ist
-        o_genes[i, 2] = (b_t1 - t_s - ist) / den1 if den1 > 0 else 0.0
+        o[O_GENES + 2] = (b_t1 - t_s - ist) / den1 if den1 > 0 else 0.0
         den2 = t_e - est - b_t1 - msti
-        o_genes[i, 3] = min(1.0, max(0.0, (t2r - b_t1 - msti) / den2)) if den2 > 0 else 1.0
+        o[O_GENES + 3] = min(1.0, max(0.0, (t2r - b_t1 - msti) / den2)) if den2 > 0 else 1.0

@@ -10,15 +10,14 @@ floor(N * count); dv1 = N_dv * dv_max, theta1 = 2 pi * N_theta.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
-from msfi_core.model import legs
-from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.crossings import plane_crossings
-from msfi_core.model.scenario import Scenario
 from msfi_core.astro.sun import sun_direction
+from msfi_core.model import layout, legs
+from msfi_core.model.scenario import Scenario
 
 N_GENES = 5
 G_N, G_DV, G_TH, G_TAU1, G_TAU2 = range(N_GENES)
@@ -46,6 +45,21 @@ class LegDetails:
     bits: np.ndarray
     status: np.ndarray
     repaired: np.ndarray
+
+
+_VECTORS = ("dv1", "dv2", "r_flyby", "v_servicer", "v_target", "sun")
+_INTS = ("target", "bits", "status")
+
+
+def _detail_array(name: str, p: int, n: int) -> np.ndarray:
+    """An empty LegDetails array: (p, n, 3) NaN for vectors, (p, n) zeros for ints and flags, else NaN."""
+    if name in _VECTORS:
+        return np.full((p, n, 3), np.nan)
+    if name in _INTS:
+        return np.zeros((p, n), dtype=np.int64)
+    if name == "repaired":
+        return np.zeros((p, n), dtype=bool)
+    return np.full((p, n), np.nan)
 
 
 @dataclass
@@ -100,37 +114,13 @@ class Problem:
                 self.cand_s[j, :k] = self.sun_at(cr.t[lit])
         self.prm = self._params()
 
+    @property
+    def repairs(self) -> bool:
+        """True when the evaluation repairs legs (method repair)."""
+        return self.method == "repair"
+
     def _params(self) -> np.ndarray:
-        sc = self.scenario
-        c, r, o, sv = sc.constraints, sc.repair, sc.optimizer, sc.servicer
-        prm = np.zeros(legs.N_PARAMS)
-        prm[legs.P_MU] = MU_EARTH
-        prm[legs.P_IST] = c.initial_slide_s
-        prm[legs.P_EST] = c.end_slide_s
-        prm[legs.P_MSTI] = c.min_impulse_spacing_s
-        prm[legs.P_DVMAX] = c.dv_max_m_s / 1000.0
-        prm[legs.P_RELMAX] = c.rel_vel_max_km_s
-        prm[legs.P_ASLMIN] = math.radians(c.asl_min_deg)
-        prm[legs.P_RPMIN] = R_EARTH + c.perigee_alt_min_km
-        prm[legs.P_GMIN] = math.radians(r.gamma_min_deg)
-        prm[legs.P_GMAX] = math.radians(r.gamma_max_deg)
-        prm[legs.P_VMIN] = r.v_min_km_s
-        prm[legs.P_VMAX] = r.v_max_km_s
-        prm[legs.P_EMAX] = r.e_max
-        prm[legs.P_NT1] = r.t1_samples
-        prm[legs.P_FINAL] = r.final_arc_s
-        prm[legs.P_REVWIN] = o.rev_window
-        prm[legs.P_PEN_DV] = o.penalties.dv
-        prm[legs.P_PEN_REL] = o.penalties.rel_vel
-        prm[legs.P_PEN_ASL] = o.penalties.asl
-        prm[legs.P_PEN_RP] = o.penalties.perigee
-        prm[legs.P_M0] = sv.mass_kg
-        prm[legs.P_VEXH] = sv.isp_s * sv.g0_m_s2
-        prm[legs.P_REPAIR] = 1.0 if self.method == "repair" else 0.0
-        prm[legs.P_REVCAP] = 60
-        prm[legs.P_WARM] = 1.0
-        prm[legs.P_ANGLE] = 1.0 if r.angle_search else 0.0
-        return prm
+        return layout.pack(self)
 
     def fuel(self, dv_km_s):
         sv = self.scenario.servicer
@@ -149,20 +139,13 @@ class Problem:
         dv_total = np.zeros(p)
         pen_total = np.zeros(p)
         lam = np.full((p, n, N_GENES), np.nan)
-        scale = np.array([1.0, self.prm[legs.P_DVMAX], 2.0 * math.pi, 1.0, 1.0])
-        outs = dict(
-            o_dv1=np.zeros((p, 3)), o_dv2=np.zeros((p, 3)), o_t1=np.zeros(p), o_t2=np.zeros(p),
-            o_vfly=np.zeros((p, 3)), o_rel=np.zeros(p), o_asl=np.zeros(p), o_rp=np.zeros(p),
-            o_rp_first=np.zeros(p), o_pen=np.zeros(p), o_bits=np.zeros(p, dtype=np.int64),
-            o_status=np.zeros(p, dtype=np.int64), o_repaired=np.zeros(p, dtype=np.bool_),
-            o_genes=np.zeros((p, 4)))
+        scale = np.array([1.0, self.prm[layout.P_DVMAX], 2.0 * math.pi, 1.0, 1.0])
+        out = np.zeros((p, layout.N_OUT))
+        col = lambda name: layout.output(out, name)             # noqa: E731
         det = None
         if detail:
-            z3 = lambda: np.full((p, n, 3), np.nan)
-            zn = lambda: np.full((p, n), np.nan)
-            det = LegDetails(perm.copy(), zn(), zn(), zn(), zn(), z3(), z3(), z3(), z3(), z3(), z3(), zn(), zn(),
-                             zn(), zn(), zn(), np.zeros((p, n), dtype=np.int64), np.zeros((p, n), dtype=np.int64),
-                             np.zeros((p, n), dtype=bool))
+            det = LegDetails(**{f.name: _detail_array(f.name, p, n) for f in fields(LegDetails)})
+            det.target[:] = perm
         for k in range(n):
             j = perm[:, k]
             g = genes[rows, j]                                        # (p, 5)
@@ -196,37 +179,38 @@ class Problem:
             vt[~active] = self.v0
             sun[~active] = (1.0, 0.0, 0.0)
             legs.evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, np.ascontiguousarray(phys), self.normal,
-                              self.prm, **outs)
-            ok = active & (outs["o_status"] == legs.LEG_OK)
-            dv_leg = np.linalg.norm(outs["o_dv1"], axis=1) + np.linalg.norm(outs["o_dv2"], axis=1)
+                              self.prm, out)
+            status = col("STATUS").astype(np.int64)
+            ok = active & (status == legs.LEG_OK)
+            dv_leg = np.linalg.norm(col("DV1"), axis=1) + np.linalg.norm(col("DV2"), axis=1)
             dv_total[ok] += dv_leg[ok]
-            pen_total += np.where(ok, outs["o_pen"], legs.BIG)
-            rep = ok & outs["o_repaired"]
+            pen_total += np.where(ok, col("PEN"), legs.BIG)
+            rep = ok & (col("REPAIRED") != 0.0)
             if rep.any():
-                gl = outs["o_genes"][rep] / scale[1:]
+                gl = col("GENES")[rep] / scale[1:]
                 lam[rows[rep], j[rep], 1:] = np.clip(gl, 0.0, 1.0)
                 lam[rows[rep], j[rep], 0] = genes[rows[rep], j[rep], 0]
             if det is not None:
                 det.t_start[:, k] = ts
                 det.t_flyby[:, k] = np.where(active, te, np.nan)
-                det.t1[:, k] = outs["o_t1"]
-                det.t2[:, k] = outs["o_t2"]
-                det.dv1[:, k] = outs["o_dv1"]
-                det.dv2[:, k] = outs["o_dv2"]
+                det.t1[:, k] = col("T1")
+                det.t2[:, k] = col("T2")
+                det.dv1[:, k] = col("DV1")
+                det.dv2[:, k] = col("DV2")
                 det.r_flyby[:, k] = rf
-                det.v_servicer[:, k] = outs["o_vfly"]
+                det.v_servicer[:, k] = col("VFLY")
                 det.v_target[:, k] = vt
                 det.sun[:, k] = sun
-                det.rel[:, k] = outs["o_rel"]
-                det.asl[:, k] = outs["o_asl"]
-                det.rp[:, k] = outs["o_rp"]
-                det.rp_first[:, k] = outs["o_rp_first"]
-                det.pen[:, k] = np.where(ok, outs["o_pen"], legs.BIG)
-                det.bits[:, k] = np.where(ok, outs["o_bits"], legs.V_FAILED)
-                det.status[:, k] = np.where(active, outs["o_status"], legs.LEG_SKIPPED)
+                det.rel[:, k] = col("REL")
+                det.asl[:, k] = col("ASL")
+                det.rp[:, k] = col("RP")
+                det.rp_first[:, k] = col("RP_FIRST")
+                det.pen[:, k] = np.where(ok, col("PEN"), legs.BIG)
+                det.bits[:, k] = np.where(ok, col("BITS").astype(np.int64), legs.V_FAILED)
+                det.status[:, k] = np.where(active, status, legs.LEG_SKIPPED)
                 det.repaired[:, k] = rep
             rs[ok] = rf[ok]
-            vs[ok] = outs["o_vfly"][ok]
+            vs[ok] = col("VFLY")[ok]
             ts[ok] = te[ok]
             alive = ok
         fuel = self.fuel(dv_total)

@@ -40,6 +40,7 @@ import numpy as np
 
 from msfi_core.astro.constants import MU_EARTH
 from msfi_core.jit import JIT
+from msfi_core.model.layout import P_ASLMIN, P_EMAX, P_MU, P_RELMAX, P_RPMIN, P_VMAX, P_VMIN, ic_vector
 
 MAX_IV = 8
 INF = np.inf
@@ -144,9 +145,13 @@ def gamma_interval(r, rp_min, gamma_min, gamma_max, e_max):
 
 
 @nb.njit(**JIT)
-def speed_set(gamma, rvec, vt, s, n, mu, rel_max, asl_min, e_max, rp_min, v_min, v_max, olo, ohi):
+def speed_set(gamma, rvec, vt, s, n, prm, olo, ohi):
     """Feasible flyby speeds at flight-direction angle gamma (module docstring) into olo/ohi
-    (arrays of MAX_IV); returns the number of disjoint closed intervals (0: empty)."""
+    (arrays of MAX_IV); returns the number of disjoint closed intervals (0: empty). The bounds come
+    from the kernel's parameter vector prm (model/layout.py: MU, RELMAX, ASLMIN, EMAX, RPMIN, VMIN,
+    VMAX)."""
+    mu, rel_max, asl_min, e_max = prm[P_MU], prm[P_RELMAX], prm[P_ASLMIN], prm[P_EMAX]
+    rp_min, v_min, v_max = prm[P_RPMIN], prm[P_VMIN], prm[P_VMAX]
     rr = math.sqrt(rvec[0] ** 2 + rvec[1] ** 2 + rvec[2] ** 2)
     x0, x1, x2 = rvec[0] / rr, rvec[1] / rr, rvec[2] / rr
     y0 = n[1] * x2 - n[2] * x1
@@ -242,12 +247,11 @@ ANGLE_SCAN = 241
 
 
 @nb.njit(**JIT)
-def nearest_feasible_angle(g, glo, ghi, rvec, vt, s, n, mu, rel_max, asl_min, e_max, rp_min, v_min, v_max,
-                           olo, ohi):
+def nearest_feasible_angle(g, glo, ghi, rvec, vt, s, n, prm, olo, ohi):
     """Angle search of IC repair: the angle nearest to g, among g itself and the ANGLE_SCAN evenly
     spaced angles of [glo, ghi], whose speed set is not empty; returns (angle, interval count)
     with the set in olo/ohi, or (nan, 0) when no angle of the grid has one."""
-    m = speed_set(g, rvec, vt, s, n, mu, rel_max, asl_min, e_max, rp_min, v_min, v_max, olo, ohi)
+    m = speed_set(g, rvec, vt, s, n, prm, olo, ohi)
     if m > 0:
         return g, m
     if not (ghi > glo):
@@ -264,7 +268,7 @@ def nearest_feasible_angle(g, glo, ghi, rvec, vt, s, n, mu, rel_max, asl_min, e_
         else:
             a = above
             hi_k += 1
-        m = speed_set(a, rvec, vt, s, n, mu, rel_max, asl_min, e_max, rp_min, v_min, v_max, olo, ohi)
+        m = speed_set(a, rvec, vt, s, n, prm, olo, ohi)
         if m > 0:
             return a, m
     return math.nan, 0
@@ -298,9 +302,9 @@ def feasible_speeds(gamma, r, v_target, sun, normal, *, rel_max=10.5, asl_min=np
     """Python view of :func:`speed_set`: list of (lo, hi) km/s intervals (empty list: none)."""
     lo = np.empty(MAX_IV)
     hi = np.empty(MAX_IV)
+    prm = ic_vector(mu=mu, rel_max=rel_max, asl_min=asl_min, e_max=e_max, rp_min=rp_min, v_min=v_min, v_max=v_max)
     n = speed_set(float(gamma), np.asarray(r, float), np.asarray(v_target, float), np.asarray(sun, float),
-                  np.asarray(normal, float), float(mu), float(rel_max), float(asl_min), float(e_max),
-                  float(rp_min), float(v_min), float(v_max), lo, hi)
+                  np.asarray(normal, float), prm, lo, hi)
     return [(float(lo[i]), float(hi[i])) for i in range(n)]
 
 
@@ -309,8 +313,8 @@ def nearest_feasible(gamma, gamma_lo, gamma_hi, r, v_target, sun, normal, *, rel
     """Python view of :func:`nearest_feasible_angle`: (angle or nan, [(lo, hi) km/s])."""
     lo = np.empty(MAX_IV)
     hi = np.empty(MAX_IV)
+    prm = ic_vector(mu=mu, rel_max=rel_max, asl_min=asl_min, e_max=e_max, rp_min=rp_min, v_min=v_min, v_max=v_max)
     a, n = nearest_feasible_angle(float(gamma), float(gamma_lo), float(gamma_hi), np.asarray(r, float),
                                   np.asarray(v_target, float), np.asarray(sun, float), np.asarray(normal, float),
-                                  float(mu), float(rel_max), float(asl_min), float(e_max), float(rp_min),
-                                  float(v_min), float(v_max), lo, hi)
+                                  prm, lo, hi)
     return float(a), [(float(lo[i]), float(hi[i])) for i in range(n)]

@@ -16,73 +16,82 @@ from typing import Any
 import numpy as np
 
 from msfi_core.astro import kepler
-from msfi_core.astro.constants import G0, MU_EARTH, R_EARTH
+from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.targets import KeplerTarget, TleTarget
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError, parse_tle
+from msfi_core.model.settings import MAX_TARGETS, default
+from msfi_core.model.settings import section as settings_section
+from msfi_core.model.settings import setting, show
 
 
 class ScenarioError(ValueError):
     """A scenario refused; the message names the key and the problem."""
 
 
+def _d(path: str):
+    """The default of a setting (model/settings.py)."""
+    return default(path)
+
+
 @dataclass(frozen=True)
 class Constraints:
-    asl_min_deg: float = 50.0
-    rel_vel_max_km_s: float = 10.5          # math.inf: unbounded (null in the file)
-    dv_max_m_s: float = 1000.0
-    perigee_alt_min_km: float = 200.0
-    leg_time_min_h: float = 2.0
-    leg_time_max_h: float = 24.0
-    initial_slide_s: float = 300.0
-    end_slide_s: float = 300.0
-    min_impulse_spacing_s: float = 300.0
+    asl_min_deg: float = _d("constraints.asl_min_deg")
+    rel_vel_max_km_s: float = _d("constraints.rel_vel_max_km_s")      # math.inf: unbounded (null in the file)
+    dv_max_m_s: float = _d("constraints.dv_max_m_s")
+    perigee_alt_min_km: float = _d("constraints.perigee_alt_min_km")
+    leg_time_min_h: float = _d("constraints.leg_time_min_h")
+    leg_time_max_h: float = _d("constraints.leg_time_max_h")
+    initial_slide_s: float = _d("constraints.initial_slide_s")
+    end_slide_s: float = _d("constraints.end_slide_s")
+    min_impulse_spacing_s: float = _d("constraints.min_impulse_spacing_s")
 
 
 @dataclass(frozen=True)
 class RepairSettings:
-    gamma_min_deg: float = 75.0
-    gamma_max_deg: float = 105.0
-    v_min_km_s: float = 0.0
-    v_max_km_s: float = 11.2
-    e_max: float = 0.7
-    t1_samples: int = 89
-    final_arc_s: float = 300.0
-    angle_search: bool = False          # IC repair searches the angle (off: the paper's repair)
+    gamma_min_deg: float = _d("repair.gamma_min_deg")
+    gamma_max_deg: float = _d("repair.gamma_max_deg")
+    v_min_km_s: float = _d("repair.v_min_km_s")
+    v_max_km_s: float = _d("repair.v_max_km_s")
+    e_max: float = _d("repair.e_max")
+    t1_samples: int = _d("repair.t1_samples")
+    final_arc_s: float = _d("repair.final_arc_s")
+    angle_search: bool = _d("repair.angle_search")       # IC repair searches the angle (off: the paper's repair)
 
 
 @dataclass(frozen=True)
 class Penalties:
-    dv: float = 1e6
-    perigee: float = 1e5
-    asl: float = 1e7
-    rel_vel: float = 1e4
+    dv: float = _d("optimizer.penalties.dv")
+    perigee: float = _d("optimizer.penalties.perigee")
+    asl: float = _d("optimizer.penalties.asl")
+    rel_vel: float = _d("optimizer.penalties.rel_vel")
 
 
 @dataclass(frozen=True)
 class OptimizerSettings:
-    population: int = 600
-    generations: int = 700
-    p_crossover: float = 0.8
-    p_mutation: float = 0.7
-    tournament: int = 3
+    population: int = _d("optimizer.population")
+    generations: int = _d("optimizer.generations")
+    p_crossover: float = _d("optimizer.p_crossover")
+    p_mutation: float = _d("optimizer.p_mutation")
+    tournament: int = _d("optimizer.tournament")
     penalties: Penalties = field(default_factory=Penalties)
-    seed: int | None = None
-    time_limit_s: float | None = None
-    method: str = "repair"
+    seed: int | None = _d("optimizer.seed")
+    time_limit_s: float | None = _d("optimizer.time_limit_s")
+    method: str = _d("optimizer.method")
     # project additions (documented in docs/MODEL-DECISIONS.md)
-    elite: int = 0                      # 0: 2 % of the population, at least 1
-    lamarckian: bool = False            # write repaired schemes back into the chromosome
-    rev_window: int = 1                 # Lambert revolution margin (docs/MODEL-DECISIONS.md)
+    elite: int = _d("optimizer.elite")                   # 0: 2 % of the population, at least 1
+    lamarckian: bool = _d("optimizer.lamarckian")        # write repaired schemes back into the chromosome
+    rev_window: int = _d("optimizer.rev_window")         # Lambert revolution margin (docs/MODEL-DECISIONS.md)
+    algorithm: str = _d("optimizer.algorithm")           # the optimiser (search/base.py ALGORITHMS)
 
 
 @dataclass(frozen=True)
 class ServicerSpec:
     r0: np.ndarray                      # km, GCRF at the epoch
     v0: np.ndarray                      # km/s
-    mass_kg: float = 2000.0
-    isp_s: float = 290.82
-    g0_m_s2: float = G0
+    mass_kg: float = _d("servicer.mass_kg")
+    isp_s: float = _d("servicer.isp_s")
+    g0_m_s2: float = _d("servicer.g0_m_s2")
 
 
 @dataclass(frozen=True)
@@ -152,20 +161,22 @@ class Scenario:
 # ---------------------------------------------------------------------------------------------
 # loading
 
-#: bounds on the size of one problem (the node's parameters use the same numbers)
-MAX_POPULATION = 100_000
-MAX_GENERATIONS = 1_000_000
-MAX_TARGETS = 100
-MAX_LEG_HOURS = 240.0
-
-
-def show(value, limit: int = 60) -> str:
-    """value as JSON for an error message, cut to limit characters (never echo a huge input whole)."""
+def _read(d: dict, path: str, where: str | None = None):
+    """The value of setting `path` (model/settings.py) in section dict d, checked; its default if absent."""
+    s = setting(path)
+    if s.key not in d:
+        return s.default
     try:
-        text = json.dumps(value)
-    except (TypeError, ValueError, RecursionError):
-        text = repr(type(value).__name__)
-    return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
+        value = s.check(d[s.key], where)
+    except ValueError as exc:
+        raise ScenarioError(f"scenario key {exc}") from None
+    return s.null_means if value is None else value
+
+
+def _read_section(raw: dict, name: str, where: str | None = None) -> dict:
+    """Every setting of section `name` in raw (checked), as dataclass keyword arguments."""
+    d = _section(raw, name) if where is None else raw
+    return {s.key: _read(d, s.path, f"{where or name}.{s.key}") for s in settings_section(name)}
 
 
 def _num(d: dict, key: str, path: str, default, lo=None, hi=None, lo_open=False, integer=False,
@@ -187,13 +198,6 @@ def _num(d: dict, key: str, path: str, default, lo=None, hi=None, lo_open=False,
     if hi is not None and value > hi:
         raise ScenarioError(f"scenario key '{where}': must be <= {hi}, got {value}")
     return int(value) if integer else float(value)
-
-
-def _flag(d: dict, key: str, path: str, default: bool) -> bool:
-    value = d.get(key, default)
-    if not isinstance(value, bool):
-        raise ScenarioError(f"scenario key '{path}.{key}': expected true or false, got {show(value)}")
-    return value
 
 
 def _section(raw: dict, key: str) -> dict:
@@ -256,9 +260,7 @@ def _servicer(raw: dict) -> ServicerSpec:
     else:
         raise ScenarioError("scenario key 'servicer': missing 'elements' or 'state'")
     return ServicerSpec(np.asarray(r0, dtype=float), np.asarray(v0, dtype=float),
-                        _num(s, "mass_kg", "servicer", 2000.0, lo=0.0, lo_open=True, hi=1e9),
-                        _num(s, "isp_s", "servicer", 290.82, lo=0.0, lo_open=True, hi=1e5),
-                        _num(s, "g0_m_s2", "servicer", G0, lo=0.0, lo_open=True, hi=100.0))
+                        **_read_section(s, "servicer", "servicer"))
 
 
 def _targets(raw: dict) -> tuple[TargetSpec, ...]:
@@ -299,22 +301,7 @@ def _targets(raw: dict) -> tuple[TargetSpec, ...]:
 
 
 def _constraints(raw: dict) -> Constraints:
-    c = _section(raw, "constraints")
-    d = Constraints()
-    rel = _num(c, "rel_vel_max_km_s", "constraints", d.rel_vel_max_km_s, lo=0.0, lo_open=True, allow_null=True)
-    out = Constraints(
-        asl_min_deg=_num(c, "asl_min_deg", "constraints", d.asl_min_deg, lo=0.0, hi=180.0),
-        rel_vel_max_km_s=math.inf if rel is None else rel,
-        dv_max_m_s=_num(c, "dv_max_m_s", "constraints", d.dv_max_m_s, lo=0.0, lo_open=True),
-        perigee_alt_min_km=_num(c, "perigee_alt_min_km", "constraints", d.perigee_alt_min_km, lo=-R_EARTH),
-        leg_time_min_h=_num(c, "leg_time_min_h", "constraints", d.leg_time_min_h, lo=0.0, lo_open=True,
-                            hi=MAX_LEG_HOURS),
-        leg_time_max_h=_num(c, "leg_time_max_h", "constraints", d.leg_time_max_h, lo=0.0, lo_open=True,
-                            hi=MAX_LEG_HOURS),
-        initial_slide_s=_num(c, "initial_slide_s", "constraints", d.initial_slide_s, lo=0.0),
-        end_slide_s=_num(c, "end_slide_s", "constraints", d.end_slide_s, lo=0.0),
-        min_impulse_spacing_s=_num(c, "min_impulse_spacing_s", "constraints", d.min_impulse_spacing_s, lo=0.0),
-    )
+    out = Constraints(**_read_section(raw, "constraints"))
     if out.leg_time_max_h <= out.leg_time_min_h:
         raise ScenarioError("scenario key 'constraints.leg_time_max_h': must exceed leg_time_min_h")
     slack = out.initial_slide_s + out.end_slide_s + out.min_impulse_spacing_s
@@ -325,18 +312,7 @@ def _constraints(raw: dict) -> Constraints:
 
 
 def _repair(raw: dict) -> RepairSettings:
-    r = _section(raw, "repair")
-    d = RepairSettings()
-    out = RepairSettings(
-        gamma_min_deg=_num(r, "gamma_min_deg", "repair", d.gamma_min_deg, lo=0.0, hi=180.0),
-        gamma_max_deg=_num(r, "gamma_max_deg", "repair", d.gamma_max_deg, lo=0.0, hi=180.0),
-        v_min_km_s=_num(r, "v_min_km_s", "repair", d.v_min_km_s, lo=0.0),
-        v_max_km_s=_num(r, "v_max_km_s", "repair", d.v_max_km_s, lo=0.0, lo_open=True),
-        e_max=_num(r, "e_max", "repair", d.e_max, lo=0.0, hi=0.999),
-        t1_samples=_num(r, "t1_samples", "repair", d.t1_samples, lo=2, hi=10000, integer=True),
-        final_arc_s=_num(r, "final_arc_s", "repair", d.final_arc_s, lo=0.0, lo_open=True),
-        angle_search=_flag(r, "angle_search", "repair", d.angle_search),
-    )
+    out = RepairSettings(**_read_section(raw, "repair"))
     if out.gamma_max_deg <= out.gamma_min_deg:
         raise ScenarioError("scenario key 'repair.gamma_max_deg': must exceed gamma_min_deg")
     if out.v_max_km_s <= out.v_min_km_s:
@@ -346,31 +322,11 @@ def _repair(raw: dict) -> RepairSettings:
 
 def _optimizer(raw: dict) -> OptimizerSettings:
     o = _section(raw, "optimizer")
-    d = OptimizerSettings()
     p = o.get("penalties", {}) or {}
     if not isinstance(p, dict):
         raise ScenarioError("scenario key 'optimizer.penalties': expected an object")
-    pen = Penalties(**{k: _num(p, k, "optimizer.penalties", getattr(Penalties(), k), lo=0.0)
-                       for k in ("dv", "perigee", "asl", "rel_vel")})
-    method = o.get("method", d.method)
-    if method not in ("repair", "nonrepair"):
-        raise ScenarioError(f"scenario key 'optimizer.method': expected \"repair\" or \"nonrepair\", got {show(method)}")
-    seed = _num(o, "seed", "optimizer", None, lo=0, integer=True, allow_null=True)
-    lam = _flag(o, "lamarckian", "optimizer", d.lamarckian)
-    return OptimizerSettings(
-        population=_num(o, "population", "optimizer", d.population, lo=4, hi=MAX_POPULATION, integer=True),
-        generations=_num(o, "generations", "optimizer", d.generations, lo=1, hi=MAX_GENERATIONS, integer=True),
-        p_crossover=_num(o, "p_crossover", "optimizer", d.p_crossover, lo=0.0, hi=1.0),
-        p_mutation=_num(o, "p_mutation", "optimizer", d.p_mutation, lo=0.0, hi=1.0),
-        tournament=_num(o, "tournament", "optimizer", d.tournament, lo=1, hi=100, integer=True),
-        penalties=pen,
-        seed=seed,
-        time_limit_s=_num(o, "time_limit_s", "optimizer", None, lo=0.0, lo_open=True, hi=1e7, allow_null=True),
-        method=method,
-        elite=_num(o, "elite", "optimizer", d.elite, lo=0, integer=True),
-        lamarckian=lam,
-        rev_window=_num(o, "rev_window", "optimizer", d.rev_window, lo=0, hi=50, integer=True),
-    )
+    return OptimizerSettings(penalties=Penalties(**_read_section(p, "optimizer.penalties", "optimizer.penalties")),
+                             **_read_section(o, "optimizer", "optimizer"))
 
 
 def scenario_from_dict(raw: Any) -> Scenario:

@@ -14,11 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from msfi_core.model import legs
 from msfi_core.astro.constants import R_EARTH
-from msfi_core.model.problem import Problem
-from msfi_core.model.scenario import show
 from msfi_core.astro.timescales import MissionClock
+from msfi_core.model import legs
+from msfi_core.model.constraints import bit as constraint_bit
+from msfi_core.model.constraints import limit as constraint_limit
+from msfi_core.model.problem import Problem
+from msfi_core.model.settings import show
 
 
 class PlanError(ValueError):
@@ -29,13 +31,19 @@ def _vec(a, scale=1.0):
     return [float(x) * scale for x in np.asarray(a, dtype=float)]
 
 
+def leg_values(dv1_m_s, dv2_m_s, rel_km_s: float, asl_deg: float, perigee_alt_km: float) -> dict:
+    """The plan's value of each bounded constraint of model/constraints.py for one leg, in the
+    constraint's units (its name -> value)."""
+    return {"impulse_1": float(np.linalg.norm(dv1_m_s)), "impulse_2": float(np.linalg.norm(dv2_m_s)),
+            "relative_velocity": rel_km_s, "asl": asl_deg, "perigee": perigee_alt_km}
+
+
 def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, stats: dict) -> dict:
     """The plan of one individual (perm, genes), re-evaluated in detail."""
     ev = problem.evaluate(perm[None], genes[None], detail=True)
     d = ev.details
     clock = problem.clock
     c = problem.scenario.constraints
-    rp_min_alt = c.perigee_alt_min_km
     out_legs, violations = [], []
     for k in range(problem.n):
         j = int(d.target[0, k])
@@ -64,15 +72,11 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
             "repaired": bool(d.repaired[0, k]),
         })
         bits = int(d.bits[0, k])
-        checks = [(legs.V_DV1, "impulse_1", float(np.linalg.norm(dv1)), c.dv_max_m_s),
-                  (legs.V_DV2, "impulse_2", float(np.linalg.norm(dv2)), c.dv_max_m_s),
-                  (legs.V_REL, "relative_velocity", rel, c.rel_vel_max_km_s),
-                  (legs.V_ASL, "asl", asl, c.asl_min_deg),
-                  (legs.V_PERIGEE, "perigee", float(d.rp[0, k]) - R_EARTH, rp_min_alt)]
-        for bit, name, value, limit in checks:
-            if bits & bit:
+        measured = leg_values(dv1, dv2, rel, asl, float(d.rp[0, k]) - R_EARTH)
+        for name, value in measured.items():
+            if bits & constraint_bit(name):
                 violations.append({"leg": k + 1, "constraint": name, "value": value,
-                                   "limit": None if math.isinf(limit) else limit, "target": tid})
+                                   "limit": constraint_limit(name, c), "target": tid})
     total = sum(float(np.linalg.norm(i["dv_m_s"])) for leg in out_legs for i in leg["impulses"])
     sv = problem.scenario.servicer
     fuel = sv.mass_kg * (1.0 - math.exp(-total / (sv.isp_s * sv.g0_m_s2)))

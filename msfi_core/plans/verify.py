@@ -33,10 +33,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
-from msfi_core.model.scenario import Scenario
-from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.sun import in_shadow, sun_direction
 from msfi_core.astro.targets import KeplerTarget
+from msfi_core.astro.timescales import MissionClock
+from msfi_core.model.constraints import BY_NAME, holds, limit
+from msfi_core.model.scenario import Scenario
 
 MISS_KM = 1.0
 TOL = {"asl_deg": 1e-6, "rel_km_s": 1e-6, "dv_m_s": 1e-6, "perigee_km": 1e-3, "time_s": 1e-3,
@@ -97,12 +98,18 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     sv = scenario.servicer
     clock = scenario.clock
     targets = _TargetStates(scenario)
-    rp_min = R_EARTH + c.perigee_alt_min_km
     failures: list[str] = []
     rows = []
 
     def fail(leg, what):
         failures.append(f"leg {leg}: {what}" if leg else what)
+
+    def check(leg, name, value, tol, where=""):
+        """A constraint of model/constraints.py on a re-propagated value (its units)."""
+        if not holds(name, value, c, tol):
+            con = BY_NAME[name]
+            fail(leg, f"{name}{where} is {value:.6g} {con.unit} ({'>' if con.sense == 'max' else '<'} "
+                      f"{limit(name, c):g} {con.unit}: {con.doc})")
 
     unknown = [leg["target"] for leg in plan["legs"] if leg["target"] not in targets.by_id]
     if unknown:
@@ -153,8 +160,7 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
             mag = float(np.linalg.norm(dv))
             total += mag
             row[f"dv{q}_m_s"] = mag
-            if mag > c.dv_max_m_s + TOL["dv_m_s"]:
-                fail(k, f"impulse {q} is {mag:.3f} m/s (> {c.dv_max_m_s} m/s)")
+            check(k, f"impulse_{q}", mag, TOL["dv_m_s"])
             y = y.copy()
             y[3:] += dv / 1000.0
             y_open = y_open.copy()
@@ -175,13 +181,10 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         s = sun_at(np.array([t_e]))[0] if sun_at is not None else sun_direction(*clock.tt(t_e))
         asl = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(s, d) / rel)))))
         row.update(rel_vel_km_s=rel, asl_deg=asl, perigee_alt_min_km=min(perigees[1:]) - R_EARTH)
-        if asl < c.asl_min_deg - TOL["asl_deg"]:
-            fail(k, f"ASL {asl:.4f} deg (< {c.asl_min_deg} deg)")
-        if rel > c.rel_vel_max_km_s + TOL["rel_km_s"]:
-            fail(k, f"relative speed {rel:.6f} km/s (> {c.rel_vel_max_km_s} km/s)")
+        check(k, "asl", asl, TOL["asl_deg"])
+        check(k, "relative_velocity", rel, TOL["rel_km_s"])
         for q, rp in enumerate(perigees[1:], start=1):
-            if rp < rp_min - TOL["perigee_km"]:
-                fail(k, f"perigee altitude {rp - R_EARTH:.3f} km after impulse {q} (< {c.perigee_alt_min_km} km)")
+            check(k, "perigee", rp - R_EARTH, TOL["perigee_km"], f" after impulse {q}")
         lit = not bool(in_shadow(r_t, s))
         row["lit"] = lit
         if not lit:

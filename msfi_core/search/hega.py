@@ -15,7 +15,6 @@ is numpy's PCG64 from ``seed``: the same seed and settings give the same result.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numba as nb
 import numpy as np
@@ -23,37 +22,11 @@ import numpy as np
 from msfi_core.jit import JIT
 from msfi_core.model.problem import N_GENES, Problem
 from msfi_core.model.scenario import OptimizerSettings
+from msfi_core.search.base import Progress, Result
 
 ETA_C, ETA_M = 15.0, 20.0
 #: individuals evaluated between two looks at ``interrupt`` (about 0.1 s of repair on 2 cores)
 CHUNK = 512
-
-
-@dataclass
-class GenerationInfo:
-    generation: int
-    generations: int
-    best_cost: float
-    best_dv_m_s: float
-    best_feasible: bool
-    feasible_fraction: float
-    evaluations: int
-    elapsed_s: float
-
-
-@dataclass
-class GaResult:
-    perm: np.ndarray
-    genes: np.ndarray
-    cost: float
-    dv_m_s: float
-    feasible: bool
-    generations: int
-    evaluations: int
-    wall_s: float
-    first_feasible_generation: int | None
-    history: list = field(default_factory=list)
-    stopped: str = "generations"          # generations | time_limit | cancelled
 
 
 @nb.njit(**JIT)
@@ -128,9 +101,9 @@ def _evaluate(problem: Problem, perm, genes, interrupt):
     return ev, ev.cost.shape[0]
 
 
-def run_ga(problem: Problem, settings: OptimizerSettings, seed: int, callback=None,
-           time_limit_s: float | None = None, interrupt=None) -> GaResult:
-    """Optimise problem with settings; callback(GenerationInfo) -> False stops after that
+def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=None,
+        time_limit_s: float | None = None, interrupt=None) -> Result:
+    """The optimiser of search/base.py. callback(Progress) -> False stops after that
     generation (cancel). interrupt() -> True stops within a generation (checked every CHUNK
     evaluations; the result is the best of the last whole generation). time_limit_s (or
     settings.time_limit_s) stops at the first generation end past the limit. Returns the best
@@ -142,7 +115,7 @@ def run_ga(problem: Problem, settings: OptimizerSettings, seed: int, callback=No
     elite = settings.elite or max(1, int(round(0.02 * pop)))
     elite = min(elite, pop - 1) if pop > 1 else 0
     limit = time_limit_s if time_limit_s is not None else settings.time_limit_s
-    lamarck = settings.lamarckian and problem.method == "repair"
+    lamarck = settings.lamarckian and problem.repairs
     t0 = time.perf_counter()
 
     perm = np.argsort(rng.random((pop, n)), axis=1)
@@ -151,7 +124,7 @@ def run_ga(problem: Problem, settings: OptimizerSettings, seed: int, callback=No
     if done < pop:                       # interrupted in the initial population: its evaluated part
         perm, genes = perm[:done], genes[:done]
         best = int(np.argmin(ev.cost))
-        return GaResult(perm[best].copy(), genes[best].copy(), float(ev.cost[best]), float(ev.dv[best] * 1000.0),
+        return Result(perm[best].copy(), genes[best].copy(), float(ev.cost[best]), float(ev.dv[best] * 1000.0),
                         bool(ev.feasible[best]), 0, done, time.perf_counter() - t0, None, [], "cancelled")
     if lamarck:
         genes = _write_back(genes, ev.repaired_genes)
@@ -217,7 +190,7 @@ def run_ga(problem: Problem, settings: OptimizerSettings, seed: int, callback=No
         history.append(float(cost[best]))
         if first_feasible is None and c_feas[best]:
             first_feasible = g
-        info = GenerationInfo(g, gens, float(cost[best]), float(c_dv[best] * 1000.0), bool(c_feas[best]),
+        info = Progress(g, gens, float(cost[best]), float(c_dv[best] * 1000.0), bool(c_feas[best]),
                               float(c_feas.mean()), evaluations, time.perf_counter() - t0)
         if callback is not None and callback(info) is False:
             stopped = "cancelled"
@@ -226,7 +199,7 @@ def run_ga(problem: Problem, settings: OptimizerSettings, seed: int, callback=No
             stopped = "time_limit"
             break
     best = int(np.argmin(cost))
-    return GaResult(perm[best].copy(), genes[best].copy(), float(cost[best]), float(ev.dv[best] * 1000.0),
+    return Result(perm[best].copy(), genes[best].copy(), float(cost[best]), float(ev.dv[best] * 1000.0),
                     bool(ev.feasible[best]), g, evaluations, time.perf_counter() - t0, first_feasible, history,
                     stopped)
 

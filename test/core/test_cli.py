@@ -6,8 +6,8 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import ROOT
+
 from msfi_core.cli import main
 from msfi_core.plans.plan import plan_to_json, write_plan
 
@@ -142,8 +142,8 @@ def test_plan_writer_never_leaves_half_a_file(tmp_path):
 def test_verification_is_well_posed_for_an_ill_conditioned_exact_plan(capsys):
     """A 9-target plan whose open-loop chain amplifies rounding to >1000 km (see
     docs/MODEL-DECISIONS.md): every leg re-propagated from its verified start lands on its target."""
-    from msfi_core.plans.plan import load_plan
     from msfi_core.model.scenario import builtin_scenario
+    from msfi_core.plans.plan import load_plan
     from msfi_core.plans.verify import verify_plan
     plan = load_plan(ROOT / "test" / "data" / "nonrepair-9-targets-ill-conditioned.json")
     rep = verify_plan(builtin_scenario("paper_example2"), plan)
@@ -160,6 +160,7 @@ def test_angle_search_plans_are_verified_and_repair_more_legs(tmp_path, capsys):
     """--angle-search: the plan holds under the independent check; on a random population it
     makes at least as many legs feasible as the paper's repair (bench/repair_share.py measures how many)."""
     import numpy as np
+
     from msfi_core.model.problem import Problem
     from msfi_core.model.scenario import builtin_scenario
     out = tmp_path / "plan.json"

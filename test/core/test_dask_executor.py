@@ -9,10 +9,10 @@ import warnings
 import numpy as np
 from dask.distributed import Client, LocalCluster
 
-from msfi_core.search.hega import run_ga
-from msfi_core.search.runner import optimize
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario
+from msfi_core.search.hega import run as run_ga
+from msfi_core.search.runner import optimize
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 

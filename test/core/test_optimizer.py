@@ -8,12 +8,12 @@ import warnings
 import numpy as np
 import pytest
 
-from msfi_core.model import legs
-from msfi_core.search.runner import optimize
-from msfi_core.plans.plan import build_plan, load_plan, write_plan
+from msfi_core.model import layout, legs
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario
+from msfi_core.plans.plan import build_plan, load_plan, write_plan
 from msfi_core.plans.verify import verify_plan
+from msfi_core.search.runner import optimize
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 IDS = ["1", "2", "3"]
@@ -93,7 +93,7 @@ def test_warm_started_sweep_gives_the_cold_started_evaluation():
     sc = builtin_scenario("paper_example2")
     warm = Problem(sc, method="repair")
     cold = Problem(sc, method="repair")
-    cold.prm[legs.P_WARM] = 0.0
+    cold.prm[layout.P_WARM] = 0.0
     perm, genes = random_population(warm.n, 200, seed=9)
     e_w = warm.evaluate(perm, genes, detail=True)
     e_c = cold.evaluate(perm, genes, detail=True)
@@ -112,9 +112,9 @@ def _known_feasible_scheme(pb, k_grid=30, t_e=6 * 3600.0, dv1=(0.010, 0.040, 0.0
     prm = pb.prm
     a = kepler.state_to_elements(pb.r0, pb.v0)["a"]
     t_ss = kepler.period(a)
-    t1_lo, t1_hi = prm[legs.P_IST], min(prm[legs.P_IST] + t_ss, t_e - prm[legs.P_EST] - prm[legs.P_MSTI])
-    t1 = t1_lo + k_grid * (t1_hi - t1_lo) / (prm[legs.P_NT1] - 1)
-    t2 = t_e - prm[legs.P_FINAL]
+    t1_lo, t1_hi = prm[layout.P_IST], min(prm[layout.P_IST] + t_ss, t_e - prm[layout.P_EST] - prm[layout.P_MSTI])
+    t1 = t1_lo + k_grid * (t1_hi - t1_lo) / (prm[layout.P_NT1] - 1)
+    t2 = t_e - prm[layout.P_FINAL]
     r1, v1 = kepler.propagate(pb.r0, pb.v0, t1)
     x, y, z = lvlh_basis(r1, pb.normal)
     v1 = v1 + dv1[0] * x + dv1[1] * y
@@ -147,10 +147,10 @@ def test_tpc_sweep_finds_a_feasible_scheme_where_its_grid_holds_one(problems):
         sun = np.cross(d, x)
         sun /= np.linalg.norm(sun)                                            # ASL = 90 deg
         (cost, t1, pen, bits, rp, rel, asl), dv = _sweep(pb, t_e, rf, vf, vt, sun)
-        assert rel <= pb.prm[legs.P_RELMAX] and asl >= pb.prm[legs.P_ASLMIN]
+        assert rel <= pb.prm[layout.P_RELMAX] and asl >= pb.prm[layout.P_ASLMIN]
         assert pen == 0.0 and bits == 0, bits
         assert cost <= fuel_known * (1 + 1e-9), (cost, fuel_known)
-        assert pb.prm[legs.P_IST] <= t1 <= t_e - 600.0
+        assert pb.prm[layout.P_IST] <= t1 <= t_e - 600.0
 
 
 def test_tpc_sweep_reports_what_it_cannot_mend(problems):
@@ -162,7 +162,7 @@ def test_tpc_sweep_reports_what_it_cannot_mend(problems):
     x = rf / np.linalg.norm(rf)
     vlow = 0.93 * vf - 0.05 * np.linalg.norm(vf) * x                      # slower: perigee ~ -100 km
     from msfi_core.astro import kepler
-    assert kepler.perigee_radius(rf, vlow) < pb.prm[legs.P_RPMIN]
+    assert kepler.perigee_radius(rf, vlow) < pb.prm[layout.P_RPMIN]
     (cost, t1, pen, bits, rp, rel, asl), _ = _sweep(pb, t_e, rf, vlow, vf, x)
     assert np.isfinite(cost) and pen > 0 and bits & legs.V_PERIGEE
 
@@ -206,7 +206,7 @@ def test_independent_runs_through_an_executor(scenario):
 
 
 def test_cancel_and_time_limit_stop_early(scenario):
-    from msfi_core.search.hega import run_ga
+    from msfi_core.search.hega import run as run_ga
     sc = scenario.with_overrides(optimizer=dict(population=40, generations=500))
     pb = Problem(sc)
     seen = []
@@ -222,19 +222,19 @@ def test_chunked_evaluation_gives_the_same_run_and_interrupt_stops_inside_a_gene
     from msfi_core.search import hega as ga
     sc = scenario.with_overrides(optimizer=dict(population=2 * ga.CHUNK + 37, generations=3))
     pb = Problem(sc)
-    whole = ga.run_ga(pb, sc.optimizer, 9)
+    whole = ga.run(pb, sc.optimizer, 9)
     asked = []
-    chunked = ga.run_ga(pb, sc.optimizer, 9, interrupt=lambda: asked.append(1) and False)
+    chunked = ga.run(pb, sc.optimizer, 9, interrupt=lambda: asked.append(1) and False)
     assert len(asked) == 2 * 4                          # between the 3 chunks of each of 4 populations
     assert np.array_equal(whole.perm, chunked.perm) and np.array_equal(whole.genes, chunked.genes)
     assert whole.cost == chunked.cost and whole.history == chunked.history
     # interrupted after the first chunk of generation 2: generation 1 stands, mid-generation work stops
     calls = []
-    res = ga.run_ga(pb, sc.optimizer, 9, interrupt=lambda: calls.append(1) or len(calls) > 4)
+    res = ga.run(pb, sc.optimizer, 9, interrupt=lambda: calls.append(1) or len(calls) > 4)
     pop = sc.optimizer.population
     assert res.stopped == "cancelled" and res.generations == 1
     assert res.evaluations == 2 * pop + ga.CHUNK
     # interrupted in the initial population: the best of its evaluated part
-    res = ga.run_ga(pb, sc.optimizer, 9, interrupt=lambda: True)
+    res = ga.run(pb, sc.optimizer, 9, interrupt=lambda: True)
     assert res.stopped == "cancelled" and res.generations == 0 and res.evaluations == ga.CHUNK
     assert sorted(res.perm) == [0, 1, 2]

@@ -4,7 +4,6 @@ import json
 
 import numpy as np
 import pytest
-
 from reference_plans import CASES, DATA, run_case
 
 RECORDED = {r["name"]: r for r in json.loads(DATA.read_text())}

@@ -6,8 +6,8 @@ import erfa
 import numpy as np
 import pytest
 import sgp4
-from sgp4.api import WGS72, Satrec
 from astropy.utils import iers
+from sgp4.api import WGS72, Satrec
 
 from msfi_core.astro.frames import flight_direction_angle, lvlh_basis, lvlh_components, teme_to_gcrf_matrix
 from msfi_core.astro.targets import TleTarget

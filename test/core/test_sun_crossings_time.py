@@ -112,6 +112,7 @@ def test_bad_epochs_are_refused(text):
 
 def test_anchored_sun_matches_its_measurement_and_moves_at_the_analytic_rate():
     import pickle
+
     from msfi_core.astro.sun import AnchoredSun
     clock = MissionClock.from_iso("2021-07-31T20:00:00Z")
     analytic = lambda t: sun_direction(*clock.tt(t))

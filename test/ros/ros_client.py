@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from ament_index_python.packages import get_package_prefix
+from conftest import ros_environment, start_process, wait_for_line
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Path as PathMsg
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 
-from conftest import ros_environment, start_process, wait_for_line
 from msfi_core.model.scenario import builtin_scenario
 from msfi_msgs.action import PlanInspection as PlanAction
 from msfi_msgs.msg import ImpulseSchedule, PlannerSettings, ServicerState, TargetTle, TargetTleArray

@@ -13,9 +13,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))   # conftest
 
+from ros_client import Client, example_request, example_tles, start_planner  # noqa: E402
+
 from msfi_msgs.action import PlanInspection as PlanAction  # noqa: E402
 from msfi_ros.mcap_log import read_log  # noqa: E402
-from ros_client import Client, example_request, example_tles, start_planner  # noqa: E402
 
 STATUS_CANCELED = 5
 

@@ -3,16 +3,23 @@ filled with non-default values survives rclpy serialisation unchanged."""
 import math
 
 import pytest
-from rclpy.serialization import deserialize_message, serialize_message
-
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, PoseStamped, Vector3
-from msfi_msgs.action import PlanInspection as PlanAction
-from msfi_msgs.msg import (FlybyReport, Impulse, ImpulseSchedule, PlannerSettings, ServicerState,
-                           TargetTle, TargetTleArray)
-from msfi_msgs.srv import PlanInspection
 from nav_msgs.msg import Path
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Header
+
+from msfi_msgs.action import PlanInspection as PlanAction
+from msfi_msgs.msg import (
+    FlybyReport,
+    Impulse,
+    ImpulseSchedule,
+    PlannerSettings,
+    ServicerState,
+    TargetTle,
+    TargetTleArray,
+)
+from msfi_msgs.srv import PlanInspection
 
 # The contract of spec/ROS.md: field name -> rosidl type string.
 REQUEST_FIELDS = {

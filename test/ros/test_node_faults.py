@@ -1,22 +1,18 @@
 """The planner node under faults, load and bad input (issue: no crash, no silent drop, nothing lost):
 a full disk, a burst of calls, unbounded requests, cancel inside a generation, the service
 deadline, SIGINT/SIGTERM during a plan, an empty record directory."""
-import math
 import os
-import shutil
 import signal
 import subprocess
 import time
-import uuid
-from pathlib import Path
 
 import pytest
+from ros_client import Client, example_request, example_tles, start_planner, stop_planner
 
 from msfi_msgs.action import PlanInspection as PlanAction
 from msfi_msgs.srv import PlanInspection
 from msfi_ros.mcap_log import read_log
 from msfi_ros.qos import SERVICE
-from ros_client import Client, example_request, example_tles, start_planner, stop_planner
 
 CODES = PlanInspection.Response
 STATUS_CANCELED = 5

@@ -11,10 +11,10 @@ import yaml
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from rclpy.serialization import deserialize_message
+from ros_client import Client, example_request, example_tles, start_planner, stop_planner
 
 from msfi_msgs.srv import PlanInspection
 from msfi_ros.mcap_log import message_class, read_log
-from ros_client import Client, example_request, example_tles, start_planner, stop_planner
 
 CODES = PlanInspection.Response
 ISS = ("1 25544U 98067A   21212.50000000  .00001264  00000-0  31595-4 0  9993",

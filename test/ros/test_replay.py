@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 from ament_index_python.packages import get_package_prefix
+from ros_client import start_planner, stop_planner
 
 from msfi_ros.mcap_log import last, read_log
-from ros_client import start_planner, stop_planner
 
 LOGS = sorted((Path(__file__).resolve().parent / "logs").glob("*.mcap"))
 

@@ -7,7 +7,6 @@ import time
 from pathlib import Path
 
 from ament_index_python.packages import get_package_prefix
-
 from conftest import PROCS, PYTHON, start_process, wait_for_line
 
 

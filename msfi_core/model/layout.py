@@ -1,0 +1,124 @@
+"""The compiled leg kernel's arrays, declared once by name: its parameter vector (``prm``), its
+output row (one per individual) and its scratch buffer. The compiled code (model/legs.py,
+model/repair.py) indexes them through the constants made here, so a new entry is one row.
+
+- :data:`PARAMS`: (name, meaning, value for a problem). ``pack(problem)`` builds the vector; the
+  constant ``P_<NAME>`` is its index. Values in the kernel's units (km, km/s, s, rad).
+- :data:`OUTPUTS`: (name, width, meaning) of a leg's result row; ``O_<NAME>`` is its first column.
+- :data:`SCRATCH`: (name, width) of the per-individual scratch buffer; ``S_<NAME>`` its offset.
+
+The two tuning knobs of the leg evaluation are named here too (:data:`REV_CAP`, :data:`WARM_START`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from msfi_core.astro.constants import MU_EARTH, R_EARTH
+
+#: most revolutions of a Lambert branch considered by the TPC sweep
+REV_CAP = 60
+#: the TPC sweep starts each Lambert branch (and the propagation to t1) from the previous t1's
+#: roots (1) or cold (0: the reference, the same results to the iterations' tolerance, slower)
+WARM_START = 1.0
+
+
+def _c(name):
+    return lambda pb: getattr(pb.scenario.constraints, name)
+
+
+def _r(name):
+    return lambda pb: getattr(pb.scenario.repair, name)
+
+
+def _pen(name):
+    return lambda pb: getattr(pb.scenario.optimizer.penalties, name)
+
+
+PARAMS = (
+    ("MU", "gravitational parameter [km^3/s^2]", lambda pb: MU_EARTH),
+    ("IST", "initial slide: coast before the first impulse [s]", _c("initial_slide_s")),
+    ("EST", "end slide: coast after the second impulse [s]", _c("end_slide_s")),
+    ("MSTI", "minimum spacing of the two impulses [s]", _c("min_impulse_spacing_s")),
+    ("DVMAX", "impulse cap [km/s]", lambda pb: pb.scenario.constraints.dv_max_m_s / 1000.0),
+    ("RELMAX", "relative speed bound [km/s] (inf: none)", _c("rel_vel_max_km_s")),
+    ("ASLMIN", "sun exclusion angle bound [rad]", lambda pb: math.radians(pb.scenario.constraints.asl_min_deg)),
+    ("RPMIN", "perigee radius bound [km]", lambda pb: R_EARTH + pb.scenario.constraints.perigee_alt_min_km),
+    ("GMIN", "IC repair: lowest flight-direction angle [rad]", lambda pb: math.radians(pb.scenario.repair.gamma_min_deg)),
+    ("GMAX", "IC repair: highest flight-direction angle [rad]", lambda pb: math.radians(pb.scenario.repair.gamma_max_deg)),
+    ("VMIN", "IC repair: lowest flyby speed [km/s]", _r("v_min_km_s")),
+    ("VMAX", "IC repair: highest flyby speed [km/s]", _r("v_max_km_s")),
+    ("EMAX", "IC repair: highest flyby-orbit eccentricity", _r("e_max")),
+    ("NT1", "TPC repair: first-impulse times swept", _r("t1_samples")),
+    ("FINAL", "TPC repair: coast from the second impulse to the flyby [s]", _r("final_arc_s")),
+    ("REVWIN", "Lambert revolution margin", lambda pb: pb.scenario.optimizer.rev_window),
+    ("PEN_DV", "penalty factor of the impulse cap [per m/s]", _pen("dv")),
+    ("PEN_REL", "penalty factor of the relative speed bound [per m/s]", _pen("rel_vel")),
+    ("PEN_ASL", "penalty factor of the sun exclusion angle [per rad]", _pen("asl")),
+    ("PEN_RP", "penalty factor of the perigee bound [per m]", _pen("perigee")),
+    ("M0", "servicer initial mass [kg]", lambda pb: pb.scenario.servicer.mass_kg),
+    ("VEXH", "exhaust speed Isp g0 [m/s]", lambda pb: pb.scenario.servicer.isp_s * pb.scenario.servicer.g0_m_s2),
+    ("REPAIR", "1: repair method, 0: nonrepair", lambda pb: 1.0 if pb.repairs else 0.0),
+    ("REVCAP", "most Lambert revolutions (REV_CAP)", lambda pb: REV_CAP),
+    ("WARM", "warm-started TPC sweep (WARM_START)", lambda pb: WARM_START),
+    ("ANGLE", "1: IC repair searches the angle", lambda pb: 1.0 if pb.scenario.repair.angle_search else 0.0),
+)
+N_PARAMS = len(PARAMS)
+(P_MU, P_IST, P_EST, P_MSTI, P_DVMAX, P_RELMAX, P_ASLMIN, P_RPMIN, P_GMIN, P_GMAX, P_VMIN, P_VMAX,
+ P_EMAX, P_NT1, P_FINAL, P_REVWIN, P_PEN_DV, P_PEN_REL, P_PEN_ASL, P_PEN_RP, P_M0, P_VEXH, P_REPAIR,
+ P_REVCAP, P_WARM, P_ANGLE) = range(N_PARAMS)
+
+def pack(problem) -> np.ndarray:
+    """The kernel's parameter vector for a problem (model.problem.Problem)."""
+    return np.array([float(value(problem)) for _, _, value in PARAMS])
+
+
+def ic_vector(*, mu=MU_EARTH, rel_max=10.5, asl_min=math.radians(50.0), e_max=0.7, rp_min=R_EARTH + 200.0,
+              v_min=0.0, v_max=11.2) -> np.ndarray:
+    """A parameter vector holding only the IC repair bounds (for calling the repair sets directly)."""
+    prm = np.zeros(N_PARAMS)
+    prm[P_MU], prm[P_RELMAX], prm[P_ASLMIN], prm[P_EMAX] = mu, rel_max, asl_min, e_max
+    prm[P_RPMIN], prm[P_VMIN], prm[P_VMAX] = rp_min, v_min, v_max
+    return prm
+
+
+def _offsets(rows):
+    out, k = {}, 0
+    for name, width, *_ in rows:
+        out[name] = k
+        k += width
+    return out, k
+
+
+OUTPUTS = (
+    ("DV1", 3, "first impulse [km/s]"),
+    ("DV2", 3, "second impulse [km/s]"),
+    ("T1", 1, "first impulse time [s]"),
+    ("T2", 1, "second impulse time [s]"),
+    ("VFLY", 3, "servicer velocity at the flyby [km/s]"),
+    ("REL", 1, "relative speed at the flyby [km/s]"),
+    ("ASL", 1, "sun exclusion angle at the flyby [rad]"),
+    ("RP", 1, "lowest perigee radius of the leg's arcs after each impulse [km]"),
+    ("RP_FIRST", 1, "perigee radius of the arc before the first impulse [km]"),
+    ("PEN", 1, "penalty (SI)"),
+    ("BITS", 1, "violation bits (model/constraints.py)"),
+    ("STATUS", 1, "LEG_OK, LEG_FAILED or LEG_SKIPPED"),
+    ("REPAIRED", 1, "1: the leg was repaired"),
+    ("GENES", 4, "the repaired scheme as genes dv1, theta1, tau1, tau2 (NaN: not repaired)"),
+)
+_O, N_OUT = _offsets(OUTPUTS)
+(O_DV1, O_DV2, O_T1, O_T2, O_VFLY, O_REL, O_ASL, O_RP, O_RP_FIRST, O_PEN, O_BITS, O_STATUS, O_REPAIRED,
+ O_GENES) = (_O[name] for name, _, _ in OUTPUTS)
+
+SCRATCH = (("W", 18), ("R1", 3), ("V1", 3), ("R2", 3), ("V2", 3), ("VDEP", 3), ("VARR", 3), ("X", 3),
+           ("Y", 3), ("VNEW", 3), ("BEST_DV", 6), ("TPC", 6))
+_S, N_SCRATCH = _offsets(SCRATCH)
+(S_W, S_R1, S_V1, S_R2, S_V2, S_VDEP, S_VARR, S_X, S_Y, S_VNEW, S_BEST_DV, S_TPC) = (_S[n] for n, _ in SCRATCH)
+
+
+def output(out: np.ndarray, name: str) -> np.ndarray:
+    """The column(s) `name` of a (P, N_OUT) output array: (P,) for width 1, else (P, width)."""
+    width = dict((n, w) for n, w, _ in OUTPUTS)[name]
+    k = _O[name]
+    return out[:, k] if width == 1 else out[:, k:k + width]

@@ -1,0 +1,203 @@
+"""The one table of settings: every scenario key with its default, bounds and units, and the name
+it has as a node parameter, a request field and a CLI flag.
+
+The scenario loader (model/scenario.py) checks each key against its row; the dataclasses there take
+their defaults from here; the CLI (cli.py) builds its override flags from the rows that name one;
+the node (msfi_ros/params.py) declares a parameter for each row that names one, with the row's
+default and bounds converted to SI, and converts a request back through the same rows
+(msfi_ros/convert.py). A new setting is one row here (and, for a new section key, one field of
+the dataclass that holds it).
+
+Units: the file's units are the row's ``unit``; the node's are SI (:data:`UNITS` converts).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from msfi_core.astro.constants import G0, R_EARTH
+from msfi_core.search.base import ALGORITHMS, DEFAULT_ALGORITHM
+
+#: bounds on the size of one problem (the node's parameters use the same numbers)
+MAX_POPULATION = 100_000
+MAX_GENERATIONS = 1_000_000
+MAX_TARGETS = 100
+MAX_LEG_HOURS = 240.0
+MAX_SEED = 2 ** 63 - 1
+
+#: file unit -> (to SI, from SI, SI unit). Functions rather than factors, so that a value goes
+#: there and back unchanged (degrees: math.radians / math.degrees).
+UNITS = {
+    "deg": (math.radians, math.degrees, "rad"),
+    "km": (lambda x: x * 1000.0, lambda x: x / 1000.0, "m"),
+    "km/s": (lambda x: x * 1000.0, lambda x: x / 1000.0, "m/s"),
+    "h": (lambda x: x * 3600.0, lambda x: x / 3600.0, "s"),
+}
+
+
+@dataclass(frozen=True)
+class Setting:
+    section: str                    # scenario section: constraints, repair, optimizer, optimizer.penalties, servicer
+    key: str                        # key in that section (file units)
+    default: object                 # file units; None: not set
+    doc: str
+    unit: str = ""                  # file unit ("" for none); SI in the node, see UNITS
+    kind: str = "float"             # float | int | bool | choice
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False           # lo excluded
+    null: bool = False              # null allowed in the file (null_means says what it means)
+    null_means: object = None       # the value a null stands for (math.inf: unbounded)
+    choices: tuple = ()
+    param: str | None = None        # node parameter (SI); None: not a parameter
+    param_default: object = None    # the node's default when it differs from the file's (SI)
+    request: bool = False           # msfi_msgs/PlannerSettings has a field named as the parameter
+    cli: str | None = None          # CLI flag of `msfi plan`
+
+    @property
+    def path(self) -> str:
+        return f"{self.section}.{self.key}"
+
+    def to_si(self, value):
+        if value is None or self.unit not in UNITS:
+            return value
+        return UNITS[self.unit][0](value)
+
+    def from_si(self, value):
+        if value is None or self.unit not in UNITS:
+            return value
+        return UNITS[self.unit][1](value)
+
+    @property
+    def si_unit(self) -> str:
+        return UNITS[self.unit][2] if self.unit in UNITS else self.unit
+
+    def check(self, value, where: str | None = None):
+        """value (file units) as the row's type, or ValueError saying why (`where` names the key)."""
+        where = where or self.path
+        if value is None:
+            if self.null:
+                return None
+            raise ValueError(f"'{where}': must not be null")
+        if self.kind == "bool":
+            if not isinstance(value, bool):
+                raise ValueError(f"'{where}': expected true or false, got {show(value)}")
+            return value
+        if self.kind == "choice":
+            if value not in self.choices:
+                raise ValueError(f"'{where}': expected {' or '.join(show(c) for c in self.choices)}, got {show(value)}")
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"'{where}': expected a number, got {show(value)}")
+        if self.kind == "int" and not float(value).is_integer():
+            raise ValueError(f"'{where}': expected a whole number, got {value}")
+        if not math.isfinite(value):
+            raise ValueError(f"'{where}': must be finite, got {value}")
+        if self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo):
+            raise ValueError(f"'{where}': must be {'>' if self.lo_open else '>='} {self.lo:g}, got {value}")
+        if self.hi is not None and value > self.hi:
+            raise ValueError(f"'{where}': must be <= {self.hi:g}, got {value}")
+        return int(value) if self.kind == "int" else float(value)
+
+
+def show(value, limit: int = 60) -> str:
+    """value as JSON for an error message, cut to limit characters (never echo a huge input whole)."""
+    import json
+    try:
+        text = json.dumps(value)
+    except (TypeError, ValueError, RecursionError):
+        text = repr(type(value).__name__)
+    return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
+
+
+_C, _R, _O, _P, _S = "constraints", "repair", "optimizer", "optimizer.penalties", "servicer"
+
+SETTINGS: tuple[Setting, ...] = (
+    # ---- constraints (the constraint table, model/constraints.py, says how each is applied) ----
+    Setting(_C, "asl_min_deg", 50.0, "Minimum sun exclusion angle at each flyby", "deg", lo=0.0, hi=180.0,
+            param="asl_min", request=True, cli="--asl-min"),
+    Setting(_C, "rel_vel_max_km_s", 10.5, "Maximum relative speed at each flyby; null (.inf): unbounded",
+            "km/s", lo=1e-3, hi=math.inf, null=True, null_means=math.inf, param="relative_speed_max",
+            request=True, cli="--rel-vel-max"),
+    Setting(_C, "dv_max_m_s", 1000.0, "Maximum magnitude of one impulse", "m/s", lo=1e-3, hi=1e6,
+            param="delta_v_max", request=True),
+    Setting(_C, "perigee_alt_min_km", 200.0, "Minimum perigee altitude of every coast arc", "km",
+            lo=-R_EARTH, hi=1e5, param="perigee_altitude_min", request=True),
+    Setting(_C, "leg_time_min_h", 2.0, "Minimum duration of one inspection leg", "h", lo=0.0, lo_open=True,
+            hi=MAX_LEG_HOURS, param="leg_time_min"),
+    Setting(_C, "leg_time_max_h", 24.0, "Maximum duration of one inspection leg", "h", lo=0.0, lo_open=True,
+            hi=MAX_LEG_HOURS, param="leg_time_max"),
+    Setting(_C, "initial_slide_s", 300.0, "Coast before the first impulse of a leg", "s", lo=0.0, hi=1e6,
+            param="initial_slide"),
+    Setting(_C, "end_slide_s", 300.0, "Coast after the second impulse of a leg", "s", lo=0.0, hi=1e6,
+            param="end_slide"),
+    Setting(_C, "min_impulse_spacing_s", 300.0, "Minimum time between the two impulses of a leg", "s", lo=0.0,
+            hi=1e6, param="min_impulse_spacing"),
+    # ---- repair ----
+    Setting(_R, "gamma_min_deg", 75.0, "IC repair: lowest flyby flight-direction angle", "deg", lo=0.0, hi=180.0,
+            param="gamma_min"),
+    Setting(_R, "gamma_max_deg", 105.0, "IC repair: highest flyby flight-direction angle", "deg", lo=0.0,
+            hi=180.0, param="gamma_max"),
+    Setting(_R, "v_min_km_s", 0.0, "IC repair: lowest flyby speed", "km/s", lo=0.0, hi=100.0,
+            param="flyby_speed_min"),
+    Setting(_R, "v_max_km_s", 11.2, "IC repair: highest flyby speed", "km/s", lo=0.0, lo_open=True, hi=100.0,
+            param="flyby_speed_max"),
+    Setting(_R, "e_max", 0.7, "IC repair: highest eccentricity of the flyby orbit", lo=0.0, hi=0.999,
+            param="eccentricity_max"),
+    Setting(_R, "t1_samples", 89, "TPC repair: number of first-impulse times swept", kind="int", lo=2, hi=10000,
+            param="t1_samples"),
+    Setting(_R, "final_arc_s", 300.0, "TPC repair: coast from the second impulse to the flyby", "s", lo=0.0,
+            lo_open=True, hi=1e6, param="final_arc"),
+    Setting(_R, "angle_search", False, "IC repair moves to the nearest flight-direction angle whose speed set is "
+            "not empty (false: the paper's repair, the gene's angle only)", kind="bool", param="angle_search",
+            param_default=True, cli="--angle-search"),
+    # ---- optimiser ----
+    Setting(_O, "algorithm", DEFAULT_ALGORITHM, "Optimiser: " + "; ".join(f"{k}: {v[1]}" for k, v in
+            ALGORITHMS.items()), kind="choice", choices=tuple(ALGORITHMS), param="algorithm", request=True, cli="--algorithm"),
+    Setting(_O, "method", "repair", "Method of hega: repair (with constraint repair) or nonrepair (penalties "
+            "only)", kind="choice", choices=("repair", "nonrepair"), param="method", request=True, cli="--method"),
+    Setting(_O, "population", 600, "GA population size", kind="int", lo=4, hi=MAX_POPULATION, param="population",
+            request=True, cli="--population"),
+    Setting(_O, "generations", 700, "GA generations", kind="int", lo=1, hi=MAX_GENERATIONS, param="generations",
+            request=True, cli="--generations"),
+    Setting(_O, "seed", None, "Random seed; null: a fresh seed (recorded in the plan)", kind="int", lo=0,
+            hi=MAX_SEED, null=True, cli="--seed"),
+    Setting(_O, "time_limit_s", None, "Wall-time limit of one run; null: none", "s", lo=0.0, lo_open=True,
+            hi=1e7, null=True, cli="--time-limit"),
+    Setting(_O, "p_crossover", 0.8, "Crossover probability", lo=0.0, hi=1.0, param="p_crossover"),
+    Setting(_O, "p_mutation", 0.7, "Mutation probability", lo=0.0, hi=1.0, param="p_mutation"),
+    Setting(_O, "tournament", 3, "Tournament size", kind="int", lo=1, hi=100, param="tournament"),
+    Setting(_O, "elite", 0, "Elite size; 0: 2 % of the population, at least 1", kind="int", lo=0,
+            hi=MAX_POPULATION),
+    Setting(_O, "lamarckian", False, "Write repaired schemes back into the chromosome", kind="bool"),
+    Setting(_O, "rev_window", 1, "Lambert revolution margin (docs/MODEL-DECISIONS.md)", kind="int", lo=0, hi=50),
+    Setting(_P, "dv", 1e6, "Penalty factor of the impulse cap [per m/s]", lo=0.0, hi=1e15, param="penalty_dv"),
+    Setting(_P, "perigee", 1e5, "Penalty factor of the perigee bound [per m]", lo=0.0, hi=1e15,
+            param="penalty_perigee"),
+    Setting(_P, "asl", 1e7, "Penalty factor of the sun exclusion angle [per rad]", lo=0.0, hi=1e15,
+            param="penalty_asl"),
+    Setting(_P, "rel_vel", 1e4, "Penalty factor of the relative speed bound [per m/s]", lo=0.0, hi=1e15,
+            param="penalty_rel_vel"),
+    # ---- servicer (the node's defaults when a request gives 0) ----
+    Setting(_S, "mass_kg", 2000.0, "Servicer initial mass (node: when the request gives 0)", "kg", lo=0.0,
+            lo_open=True, hi=1e9, param="mass"),
+    Setting(_S, "isp_s", 290.82, "Engine specific impulse (node: when the request gives 0)", "s", lo=0.0,
+            lo_open=True, hi=1e5, param="specific_impulse"),
+    Setting(_S, "g0_m_s2", G0, "g0 of the propellant formula", "m/s^2", lo=0.0, lo_open=True, hi=100.0,
+            param="standard_gravity"),
+)
+
+BY_PATH = {s.path: s for s in SETTINGS}
+BY_PARAM = {s.param: s for s in SETTINGS if s.param}
+
+
+def setting(path: str) -> Setting:
+    return BY_PATH[path]
+
+
+def default(path: str):
+    return BY_PATH[path].default
+
+
+def section(name: str) -> tuple[Setting, ...]:
+    return tuple(s for s in SETTINGS if s.section == name)
