@@ -2,22 +2,8 @@
 # (scripts/write-params-yaml). Installed to share/msfi_ros/config/planner.yaml.
 msfi_planner:
   ros__parameters:
-    method: "repair"  # Optimisation method: repair (HEGA with constraint repair) or nonrepair (penalties only)
-    population: 600  # GA population size
-    generations: 700  # GA generations
-    seed: -1  # Random seed; < 0: a fresh seed per request (recorded in the run's log)
-    time_limit: 0.0  # Wall-time limit of one run [s]; 0: none
-    runs: 1  # Independent runs per request, the best is kept
-    workers: 0  # Processes for independent runs; 0: one per core
-    p_crossover: 0.8  # Crossover probability
-    p_mutation: 0.7  # Mutation probability
-    tournament: 3  # Tournament size
-    penalty_dv: 1000000.0  # Penalty factor of the impulse cap [per m/s]
-    penalty_perigee: 100000.0  # Penalty factor of the perigee bound [per m]
-    penalty_asl: 10000000.0  # Penalty factor of the sun exclusion angle [per rad]
-    penalty_rel_vel: 10000.0  # Penalty factor of the relative speed bound [per m/s]
     asl_min: 0.8726646259971648  # Minimum sun exclusion angle at each flyby [rad]
-    relative_speed_max: 10500.0  # Maximum relative speed at each flyby [m/s]; .inf: unbounded
+    relative_speed_max: 10500.0  # Maximum relative speed at each flyby; null (.inf): unbounded [m/s]
     delta_v_max: 1000.0  # Maximum magnitude of one impulse [m/s]
     perigee_altitude_min: 200000.0  # Minimum perigee altitude of every coast arc [m]
     leg_time_min: 7200.0  # Minimum duration of one inspection leg [s]
@@ -33,12 +19,27 @@ msfi_planner:
     t1_samples: 89  # TPC repair: number of first-impulse times swept
     final_arc: 300.0  # TPC repair: coast from the second impulse to the flyby [s]
     angle_search: True  # IC repair moves to the nearest flight-direction angle whose speed set is not empty (false: the paper's repair, the gene's angle only)
-    mass: 2000.0  # Servicer initial mass when the request gives 0 [kg]
-    specific_impulse: 290.82  # Engine specific impulse when the request gives 0 [s]
+    algorithm: "hega"  # Optimiser: hega: the paper's hybrid-encoding GA (method repair or nonrepair)
+    method: "repair"  # Method of hega: repair (with constraint repair) or nonrepair (penalties only)
+    population: 600  # GA population size
+    generations: 700  # GA generations
+    seed: -1  # Random seed; null (node: < 0): a fresh seed per request, recorded in the plan
+    time_limit: 0.0  # Wall-time limit of one run; null (node: 0): none [s]
+    p_crossover: 0.8  # Crossover probability
+    p_mutation: 0.7  # Mutation probability
+    tournament: 3  # Tournament size
+    penalty_dv: 1000000.0  # Penalty factor of the impulse cap [per m/s]
+    penalty_perigee: 100000.0  # Penalty factor of the perigee bound [per m]
+    penalty_asl: 10000000.0  # Penalty factor of the sun exclusion angle [per rad]
+    penalty_rel_vel: 10000.0  # Penalty factor of the relative speed bound [per m/s]
+    mass: 2000.0  # Servicer initial mass (node: when the request gives 0) [kg]
+    specific_impulse: 290.82  # Engine specific impulse (node: when the request gives 0) [s]
     standard_gravity: 9.80665  # g0 of the propellant formula [m/s^2]
+    runs: 1  # Independent runs per request, the best is kept
+    workers: 0  # Processes for independent runs; 0: one per core
     record_directory: "~/.ros/msfi_runs"  # Directory of the MCAP file written for every plan request (not empty)
     trajectory_step: 60.0  # Time step of the published trajectory samples [s]
-    service_deadline: 600.0  # Wall-time deadline of a plan_inspection service call [s]: the best plan so far is returned then (the action has cancel instead)
+    service_deadline: 600.0  # Wall-time deadline of a plan_inspection service call: the best plan so far is returned then (the action has cancel instead) [s]
     max_plan_time: 3600.0  # Requests whose estimated run time exceeds this are refused with INVALID_REQUEST and the estimate [s]
     max_targets: 50  # Most targets in one request (an empty target_ids means the whole catalogue, which must not be larger)
     portable_kernels: True  # Compile the optimiser's kernels for a generic x86-64/aarch64 CPU (NUMBA_CPU_NAME=generic, about 5 % slower) so that a seed gives the same plan on every machine; recorded in the run log

@@ -1,8 +1,11 @@
 """The ``msfi`` command line (needs no ROS environment).
 
-    msfi plan SCENARIO.json -o PLAN.json [--method repair|nonrepair] [--population N]
-              [--generations N] [--seed S] [--runs R] [--workers W] [--time-limit SEC]
-              [--targets ID,ID,...] [--asl-min DEG] [--rel-vel-max KM_S|inf]
+    msfi plan SCENARIO.json -o PLAN.json [--algorithm hega] [--method repair|nonrepair]
+              [--population N] [--generations N] [--seed S] [--time-limit SEC] [--asl-min DEG]
+              [--rel-vel-max KM_S|inf] [--angle-search] [--runs R] [--workers W] [--targets ID,...]
+
+The setting flags (from --algorithm to --angle-search) override the scenario's keys; they are
+made from the rows of model/settings.py that name a flag.
     msfi verify SCENARIO.json PLAN.json
     msfi report PLAN.json --out DIR [--scenario SCENARIO.json]
 
@@ -13,7 +16,6 @@ Exit codes: 0 success (``plan``: also when no feasible plan was found, the plan 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 import warnings
@@ -46,33 +48,51 @@ def _int_at_least(lo):
 
 
 _positive_int = _int_at_least(1)
-_nonneg_int = _int_at_least(0)
 
 
-def _positive_float(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return v
+def _setting_type(row):
+    """argparse type of a setting's flag: the text as the row's type, checked against its bounds
+    (model/settings.py); "inf" (or "none") for a setting whose null means unbounded."""
+    def parse(text):
+        if row.null and text.strip().lower() in ("inf", "infinity", "none", "unbounded"):
+            return row.null_means
+        try:
+            value = int(text) if row.kind == "int" else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {'a whole number' if row.kind == 'int' else 'a number'}, "
+                                             f"got {text!r}") from None
+        try:
+            return row.check(value)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[-1]) from None
+    return parse
 
 
-def _angle(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected degrees, got {text!r}") from None
-    if not 0.0 <= v <= 180.0:
-        raise argparse.ArgumentTypeError(f"must be within [0, 180] degrees, got {v}")
-    return v
+def _add_setting_flags(p: argparse.ArgumentParser) -> None:
+    """One flag per setting row that names one (model/settings.py): an override of the scenario."""
+    from msfi_core.model.settings import SETTINGS
+    for row in SETTINGS:
+        if not row.cli:
+            continue
+        unit = f" [{row.unit}]" if row.unit else ""
+        text = f"{row.doc}{unit} (scenario key {row.path})"
+        dest = "setting:" + row.path
+        if row.kind == "bool":
+            p.add_argument(row.cli, dest=dest, action="store_true", default=None, help=text)
+        elif row.kind == "choice":
+            p.add_argument(row.cli, dest=dest, choices=row.choices, help=text)
+        else:
+            p.add_argument(row.cli, dest=dest, type=_setting_type(row), metavar=row.key.upper(), help=text)
 
 
-def _speed_or_inf(text):
-    if text.strip().lower() in ("inf", "infinity", "none", "unbounded"):
-        return math.inf
-    return _positive_float(text)
+def _overrides(args) -> dict:
+    """The settings given as flags, as with_overrides keyword arguments by section."""
+    out: dict = {}
+    for dest, value in vars(args).items():
+        if dest.startswith("setting:") and value is not None:
+            section, key = dest[len("setting:"):].split(".", 1)
+            out.setdefault(section, {})[key] = value
+    return out
 
 
 class _Progress:
@@ -84,10 +104,9 @@ class _Progress:
         self.last = 0.0
 
     def __call__(self, info):
-        if isinstance(info, tuple):                     # a finished run of several
-            _, done, runs, res = info
-            self.stream.write(f"run {done}/{runs}: dv {res.dv_m_s:.2f} m/s, "
-                              f"{'feasible' if res.feasible else 'not feasible'}, {res.wall_s:.1f} s\n")
+        if info.finished:                               # a finished run of several
+            self.stream.write(f"run {info.run}/{info.runs}: dv {info.best_dv_m_s:.2f} m/s, "
+                              f"{'feasible' if info.best_feasible else 'not feasible'}, {info.elapsed_s:.1f} s\n")
             self.stream.flush()
             return True
         now = time.perf_counter()
@@ -113,32 +132,19 @@ def cmd_plan(args) -> int:
     from msfi_core.search.runner import optimize
 
     sc = _scenario(args.scenario)
-    constraints = {}
-    if args.asl_min is not None:
-        constraints["asl_min_deg"] = args.asl_min
-    if args.rel_vel_max is not None:
-        constraints["rel_vel_max_km_s"] = args.rel_vel_max
-    optimizer = {}
-    for key in ("population", "generations"):
-        if getattr(args, key) is not None:
-            optimizer[key] = getattr(args, key)
-    if optimizer.get("population", 4) < 4:
-        raise UsageError("--population must be at least 4")
     ids = [i.strip() for i in args.targets.split(",")] if args.targets else None
     if ids is not None and any(not i for i in ids):
         raise UsageError("--targets: empty id in the list")
-    repair = {"angle_search": True} if args.angle_search else None
-    sc = sc.with_overrides(constraints=constraints, optimizer=optimizer, target_ids=ids, repair=repair)
-    method = args.method or sc.optimizer.method
+    sc = sc.with_overrides(target_ids=ids, **_overrides(args))
+    method = sc.optimizer.method
     out = Path(args.output)
     if out.exists() and out.is_dir():
         raise UsageError(f"-o {out}: is a directory")
     progress = _Progress()
-    print(f"msfi plan: {sc.name}, {len(sc.targets)} targets, method {method}, population "
+    print(f"msfi plan: {sc.name}, {len(sc.targets)} targets, algorithm {sc.optimizer.algorithm}, method {method}, population "
           f"{sc.optimizer.population}, generations {sc.optimizer.generations}, runs {args.runs}",
           file=sys.stderr)
-    plan, best, _ = optimize(sc, method=method, runs=args.runs, seed=args.seed, workers=args.workers,
-                             callback=progress, time_limit_s=args.time_limit)
+    plan, best, _ = optimize(sc, runs=args.runs, workers=args.workers, callback=progress)
     write_plan(plan, out)
     rep = plan["verification"]
     print(format_report(rep), file=sys.stderr)
@@ -190,19 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="optimise a scenario and write a verified plan")
     p.add_argument("scenario")
     p.add_argument("-o", "--output", required=True, help="plan file to write (JSON)")
-    p.add_argument("--method", choices=("repair", "nonrepair"))
-    p.add_argument("--population", type=_positive_int)
-    p.add_argument("--generations", type=_positive_int)
-    p.add_argument("--seed", type=_nonneg_int, help="random seed (default: the scenario's, else random)")
+    _add_setting_flags(p)
     p.add_argument("--runs", type=_positive_int, default=1, help="independent runs, the best is kept")
     p.add_argument("--workers", type=_positive_int, help="processes for --runs (default: one per core)")
-    p.add_argument("--time-limit", type=_positive_float, metavar="SEC", help="stop each run after SEC seconds")
     p.add_argument("--targets", metavar="ID,ID,...", help="plan for these targets only")
-    p.add_argument("--asl-min", type=_angle, metavar="DEG", help="sun exclusion angle lower bound")
-    p.add_argument("--rel-vel-max", type=_speed_or_inf, metavar="KM_S|inf", help="relative speed bound")
-    p.add_argument("--angle-search", action="store_true",
-                   help="IC repair moves to the nearest flight-direction angle with feasible speeds "
-                        "(default: the paper's repair, the gene's angle only)")
     p.set_defaults(func=cmd_plan)
 
     v = sub.add_parser("verify", help="check a plan independently (DOP853 re-propagation)")

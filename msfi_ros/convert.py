@@ -17,10 +17,10 @@ from nav_msgs.msg import Path
 from std_msgs.msg import Header
 
 from msfi_core.astro.tle import TleError, parse_tle
-from msfi_core.model.settings import show
+from msfi_core.model.settings import from_param, show
 from msfi_msgs.msg import FlybyReport, Impulse, ImpulseSchedule, TargetTle
 
-from .params import PARAMETERS
+from .params import ROWS, check_parameter
 
 FRAME = "gcrf"
 _EPOCH0 = datetime(1970, 1, 1, tzinfo=timezone.utc)
@@ -112,77 +112,57 @@ def scenario_dict(request, catalogue: dict, params: dict) -> dict:
     if len(set(ids)) != len(ids):
         raise RequestError(codes.INVALID_REQUEST, "target_ids repeat")
     st = request.settings
-    floats = (st.time_limit, st.asl_min, st.delta_v_max, st.perigee_altitude_min)
-    if any(isinstance(v, float) and math.isinf(v) for v in floats) or (
-            isinstance(st.relative_speed_max, float) and math.isinf(st.relative_speed_max) and st.relative_speed_max < 0):
-        raise RequestError(codes.INVALID_REQUEST, "settings: infinite value (only relative_speed_max may be +inf)")
+    values = {}
+    for name, row in ROWS.items():
+        value = params[name]
+        if row.request:
+            given = getattr(st, name)
+            if isinstance(given, float) and math.isinf(given) and not (row.null and given > 0):
+                raise RequestError(codes.INVALID_REQUEST, f"settings.{name}: infinite value (only "
+                                   f"relative_speed_max may be +inf)")
+            if not _unset(name, given):
+                why = check_parameter(name, given)
+                if why:
+                    raise RequestError(codes.INVALID_REQUEST, f"settings.{why}")
+                value = given
+        values[name] = value
+    out = {"name": "ros-request", "epoch": time_to_iso(sv.epoch),
+           "servicer": {"state": {"r_km": pos.tolist(), "v_km_s": vel.tolist()}},
+           "targets": [{"id": i, "name": targets[i].name or i, "tle": [targets[i].line1, targets[i].line2]}
+                       for i in ids],
+           "runs": int(values["runs"])}
+    for name, row in ROWS.items():
+        if row.section == "node":
+            continue
+        section = out
+        for part in row.section.split("."):
+            section = section.setdefault(part, {})
+        section[row.key] = from_param(row, values[name])
+    if sv.mass:
+        out["servicer"]["mass_kg"] = sv.mass
+    if sv.specific_impulse:
+        out["servicer"]["isp_s"] = sv.specific_impulse
+    return out
 
-    def pick(value, name, zero_is_default=True):
-        """Request override, or the parameter when 0, '' or NaN."""
-        if isinstance(value, str):
-            return value or params[name]
-        if isinstance(value, float) and math.isnan(value):
-            return params[name]
-        if zero_is_default and value == 0:
-            return params[name]
-        return value
 
-    method = pick(st.method, "method")
-    if method not in ("repair", "nonrepair"):
-        raise RequestError(codes.INVALID_REQUEST, f"settings.method must be repair or nonrepair, got {show(method)}")
-    rel = pick(st.relative_speed_max, "relative_speed_max")
-    seed = int(st.seed) if st.seed >= 0 else int(params["seed"])
-    limit = pick(st.time_limit, "time_limit")
-    for name in ("population", "generations", "runs", "time_limit", "asl_min", "relative_speed_max",
-                 "delta_v_max", "perigee_altitude_min"):        # settings fields named as their parameters
-        _in_range(f"settings.{name}", pick(getattr(st, name), name), name)
-    return {
-        "name": "ros-request",
-        "epoch": time_to_iso(sv.epoch),
-        "servicer": {"state": {"r_km": pos.tolist(), "v_km_s": vel.tolist()},
-                     "mass_kg": sv.mass or params["mass"], "isp_s": sv.specific_impulse or params["specific_impulse"],
-                     "g0_m_s2": params["standard_gravity"]},
-        "targets": [{"id": i, "name": targets[i].name or i, "tle": [targets[i].line1, targets[i].line2]} for i in ids],
-        "constraints": {
-            "asl_min_deg": math.degrees(pick(st.asl_min, "asl_min")),
-            "rel_vel_max_km_s": None if math.isinf(rel) else rel / 1000.0,
-            "dv_max_m_s": pick(st.delta_v_max, "delta_v_max"),
-            "perigee_alt_min_km": pick(st.perigee_altitude_min, "perigee_altitude_min") / 1000.0,
-            "leg_time_min_h": params["leg_time_min"] / 3600.0,
-            "leg_time_max_h": params["leg_time_max"] / 3600.0,
-            "initial_slide_s": params["initial_slide"],
-            "end_slide_s": params["end_slide"],
-            "min_impulse_spacing_s": params["min_impulse_spacing"],
-        },
-        "repair": {
-            "gamma_min_deg": math.degrees(params["gamma_min"]), "gamma_max_deg": math.degrees(params["gamma_max"]),
-            "v_min_km_s": params["flyby_speed_min"] / 1000.0, "v_max_km_s": params["flyby_speed_max"] / 1000.0,
-            "e_max": params["eccentricity_max"], "t1_samples": params["t1_samples"], "final_arc_s": params["final_arc"],
-            "angle_search": bool(params["angle_search"]),
-        },
-        "optimizer": {
-            "population": pick(st.population, "population"), "generations": pick(st.generations, "generations"),
-            "p_crossover": params["p_crossover"], "p_mutation": params["p_mutation"],
-            "tournament": params["tournament"], "method": method,
-            "seed": seed if seed >= 0 else None,
-            "time_limit_s": limit if limit > 0 else None,
-            "penalties": {"dv": params["penalty_dv"], "perigee": params["penalty_perigee"],
-                          "asl": params["penalty_asl"], "rel_vel": params["penalty_rel_vel"]},
-        },
-        "runs": int(pick(st.runs, "runs")),
-    }
+def _unset(name: str, value) -> bool:
+    """A request field that leaves the parameter in force: 0, "" or NaN (msg/PlannerSettings.msg);
+    for the seed, any negative value (0 is a seed)."""
+    if isinstance(value, str):
+        return value == ""
+    if isinstance(value, float) and math.isnan(value):
+        return True
+    if name == "seed":
+        return value < 0
+    return value == 0
 
 
 def _in_range(field: str, value, name: str) -> None:
     """value within the range of the node parameter `name` (msfi_ros/params.py), else RequestError."""
     from msfi_msgs.srv import PlanInspection
-    rng = PARAMETERS[name][2]
-    if rng is None:
-        return
-    lo, hi = rng
-    if not (lo <= value <= hi):
-        raise RequestError(PlanInspection.Response.INVALID_REQUEST,
-                           f"{field} must be within [{lo:g}, {hi:g}], got {value:g}")
+    why = check_parameter(name, value)
+    if why:
+        raise RequestError(PlanInspection.Response.INVALID_REQUEST, f"{field}: {why}")
 
 
 def _vec3(values, scale=1.0) -> Vector3:

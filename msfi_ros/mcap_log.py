@@ -17,6 +17,29 @@ def message_class(type_name: str):
     return getattr(getattr(module, base), part)
 
 
+#: types that gained string fields at their end, and how many: a message recorded before has
+#: them missing, and reads as if they were empty (msg/PlannerSettings.msg: `algorithm`, the last
+#: field of PlannerSettings, itself the last field of the plan request and of the action goal)
+APPENDED_STRINGS = {"msfi_msgs/srv/PlanInspection_Request": 1, "msfi_msgs/action/PlanInspection_Goal": 1,
+                    "msfi_msgs/msg/PlannerSettings": 1}
+
+
+def _decode(data: bytes, cls, type_name: str):
+    """deserialize_message; for a type of APPENDED_STRINGS recorded before its new fields, the
+    bytes completed with empty strings (CDR: 4-byte aligned length 1 and the terminating NUL)."""
+    try:
+        return deserialize_message(data, cls)
+    except Exception:                       # noqa: BLE001 - rclpy raises its RMWError
+        missing = APPENDED_STRINGS.get(type_name)
+        if not missing:
+            raise
+        padded = bytearray(data)
+        for _ in range(missing):
+            padded += b"\x00" * ((-(len(padded) - 4)) % 4)      # alignment counts after the 4-byte header
+            padded += b"\x01\x00\x00\x00\x00"
+        return deserialize_message(bytes(padded), cls)
+
+
 def read_log(path):
     """[(topic, message, log_time_ns)] of a run log, in file order."""
     out = []
@@ -24,7 +47,7 @@ def read_log(path):
         reader = make_reader(f)
         for schema, channel, message in reader.iter_messages():
             cls = message_class(schema.name)
-            out.append((channel.topic, deserialize_message(message.data, cls), message.log_time))
+            out.append((channel.topic, _decode(message.data, cls, schema.name), message.log_time))
     return out
 
 

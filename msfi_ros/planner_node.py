@@ -50,10 +50,10 @@ from msfi_msgs.msg import ImpulseSchedule, TargetTleArray
 from msfi_msgs.srv import PlanInspection
 
 from . import convert
-from .params import PARAMETERS, estimate_seconds
+from .params import PARAMETERS, check_parameter, estimate_seconds
 from .qos import LATCHED, SERVICE, STREAM
 from .recorder import RunRecorder
-from .worker import run_job
+from .worker import Job, Outcome, SunAnchor, run_job
 
 CODES = PlanInspection.Response
 T_REQUEST, T_FEEDBACK, T_RESPONSE = "plan_inspection/request", "plan_inspection/feedback", "plan_inspection/response"
@@ -160,9 +160,11 @@ class PlannerNode(Node):
 
     @staticmethod
     def _check_parameters(params) -> SetParametersResult:
+        """Every parameter set is checked against its row (msfi_ros/params.py), bounds included."""
         for p in params:
-            if p.name == "record_directory" and not str(p.value).strip():
-                return SetParametersResult(successful=False, reason="record_directory must not be empty")
+            why = check_parameter(p.name, p.value)
+            if why:
+                return SetParametersResult(successful=False, reason=why)
         return SetParametersResult(successful=True)
 
     # ---- in-flight plan callbacks (the shutdown waits for them) -------------------------------------
@@ -229,107 +231,92 @@ class PlannerNode(Node):
         """A graph name as recorded in the run logs: fully qualified, as rosbag2 records it."""
         return self.resolve_topic_name(name)
 
+    # ---- the plan path: request -> scenario -> worker -> response, logged around it once -----------
     def plan(self, request, feedback, cancelled, deadline_s: float | None = None) -> dict:
-        """The planning path of both interfaces: returns the response fields. A run log that
-        cannot be written never costs the answer: the message says so."""
+        """The planning path of both interfaces: returns the response fields. The run log gets the
+        request once and the response once, whatever the outcome; a log that cannot be written
+        never costs the answer: the message says so."""
         path = self._record_path()
-        recorder = RunRecorder(path, kernels=self.kernels)
+        log = _RunLog(RunRecorder(path, kernels=self.kernels), self.topic)
         out = None
         try:
             if self._stopping.is_set() or not self._busy.acquire(blocking=False):
-                recorder.write(self.topic(T_REQUEST), request, LATCHED)
                 why = ("the planner is shutting down" if self._stopping.is_set()
                        else "a plan is already running; try again when it has finished")
-                out = self._response(CODES.BUSY, why, None, str(path))
-                recorder.write(self.topic(T_RESPONSE), self._as_response(out), LATCHED)
+                out = _response(CODES.BUSY, why, path)
                 return out
             try:
-                out = self._plan_locked(request, feedback, cancelled, recorder, path, deadline_s)
-                return out
+                out = self._plan_locked(request, feedback, cancelled, log, path, deadline_s)
+            except _Refusal as exc:
+                out = _response(exc.code, str(exc), path)
             finally:
                 self._busy.release()
+            return out
         finally:
-            recorder.close()
-            if recorder.error is not None and out is not None:
-                note = f"run log FAILED ({recorder.error.strerror or recorder.error}): {path} is incomplete or missing"
+            log.finish(request, out)
+            if log.recorder.error is not None and out is not None:
+                note = (f"run log FAILED ({log.recorder.error.strerror or log.recorder.error}): {path} is "
+                        f"incomplete or missing")
                 out["message"] = f"{out['message']}; {note}"
                 self.get_logger().error(note)
 
-    def _response(self, code, message, schedule, record_path, trajectory=None):
-        return {"error_code": code, "message": message,
-                "schedule": schedule if schedule is not None else ImpulseSchedule(),
-                "trajectory": trajectory if trajectory is not None else Path(), "record_path": record_path}
-
-    @staticmethod
-    def _as_response(out: dict):
-        resp = PlanInspection.Response()
-        for k, v in out.items():
-            setattr(resp, k, v)
-        return resp
-
-    def _refuse(self, recorder, request, path, code, message) -> dict:
-        recorder.write(self.topic(T_REQUEST), request, LATCHED)
-        out = self._response(code, message, None, str(path))
-        recorder.write(self.topic(T_RESPONSE), self._as_response(out), LATCHED)
-        return out
-
-    def _plan_locked(self, request, feedback, cancelled, recorder, path, deadline_s=None):
+    def _plan_locked(self, request, feedback, cancelled, log, path, deadline_s=None) -> dict:
         t_start = time.monotonic()
         params = self.params()
         with self._data_lock:
             catalogue = dict(self.catalogue)
             sun = self.sun_vector
-        recorder.write(self.topic("targets/tle"), TargetTleArray(targets=list(catalogue.values())), LATCHED)
+        log.write("targets/tle", TargetTleArray(targets=list(catalogue.values())), LATCHED)
+        sc_dict, runs, scenario = self._scenario(request, catalogue, params)
+        log.request(request)
+        job_sun, sun_note, sun_used = _sun_model(request, sun, scenario)
+        log.write("sun_vector", sun_used, STREAM)
+        job = Job(scenario=sc_dict, runs=runs, workers=_workers(params["workers"], runs), sun=job_sun)
+        outcome, deadline_hit = self._run_worker(job, log, feedback, cancelled, t_start, deadline_s)
+        if outcome.error is not None:
+            if outcome.error == "internal":
+                self.get_logger().error(f"plan failed: {outcome.message}\n{outcome.details}")
+            code = CODES.INVALID_REQUEST if outcome.error == "invalid" else CODES.INTERNAL_ERROR
+            return _response(code, outcome.message, path)
+        return self._publish(outcome, request, scenario, params, log, path, sun_note, deadline_hit, deadline_s)
+
+    def _scenario(self, request, catalogue, params):
+        """Step 1: the request as a checked scenario (dict, runs, Scenario), its seed fixed so that
+        the log replays exactly; refused (_Refusal) when invalid or too costly."""
         try:
             sc_dict = convert.scenario_dict(request, catalogue, params)
             if sc_dict["optimizer"]["seed"] is None:
                 sc_dict["optimizer"]["seed"] = resolve_seed(None)
-            request.settings.seed = int(sc_dict["optimizer"]["seed"])     # the log replays exactly
+            request.settings.seed = int(sc_dict["optimizer"]["seed"])
             runs = sc_dict.pop("runs")
             scenario = scenario_from_dict(sc_dict)
         except convert.RequestError as exc:
-            return self._refuse(recorder, request, path, exc.code, str(exc))
+            raise _Refusal(exc.code, str(exc)) from None
         except ScenarioError as exc:
-            return self._refuse(recorder, request, path, CODES.INVALID_REQUEST,
-                                str(exc).replace("scenario key", "request field"))
+            raise _Refusal(CODES.INVALID_REQUEST, str(exc).replace("scenario key", "request field")) from None
         o = sc_dict["optimizer"]
         estimate = estimate_seconds(o["method"], o["population"], o["generations"], runs, len(scenario.targets),
                                     o["time_limit_s"])
         if estimate > params["max_plan_time"]:
-            return self._refuse(recorder, request, path, CODES.INVALID_REQUEST,
-                                f"the request would run about {estimate:.0f} s, more than max_plan_time = "
-                                f"{params['max_plan_time']:g} s: lower population, generations or runs, "
-                                f"or set settings.time_limit")
-        recorder.write(self.topic(T_REQUEST), request, LATCHED)
-        clock = MissionClock.from_iso(scenario.epoch)
-        if sun is not None:
-            t_ref = convert.time_seconds(sun.header.stamp) - convert.time_seconds(request.servicer.epoch)
-            if sun.header.stamp.sec == 0 and sun.header.stamp.nanosec == 0:
-                t_ref = 0.0
-            job_sun = {"t_ref": t_ref, "vector": [sun.vector.x, sun.vector.y, sun.vector.z]}
-            sun_note = "sun: anchored to the latest sun_vector"
-            recorder.write(self.topic("sun_vector"), sun, STREAM)
-        else:
-            job_sun = None
-            sun_note = "sun: analytic ephemeris (no sun_vector received)"
-            s = sun_direction(*clock.tt(0.0))
-            used = Vector3Stamped()
-            used.header.stamp = request.servicer.epoch
-            used.header.frame_id = convert.FRAME
-            used.vector.x, used.vector.y, used.vector.z = (float(x) for x in s)
-            recorder.write(self.topic("sun_vector"), used, STREAM)
+            raise _Refusal(CODES.INVALID_REQUEST,
+                           f"the request would run about {estimate:.0f} s, more than max_plan_time = "
+                           f"{params['max_plan_time']:g} s: lower population, generations or runs, "
+                           f"or set settings.time_limit")
+        return sc_dict, runs, scenario
 
-        job = {"scenario": sc_dict, "seed": sc_dict["optimizer"]["seed"], "runs": runs, "sun": job_sun}
+    def _run_worker(self, job, log, feedback, cancelled, t_start, deadline_s):
+        """Step 2: the job in a worker process; its progress forwarded as feedback and logged;
+        cancel, shutdown and the deadline stop it. Returns (Outcome, whether the deadline hit)."""
         progress_q, result_q = self._ctx.Queue(), self._ctx.Queue()
         cancel_ev = self._ctx.Event()
         proc = self._ctx.Process(target=run_job, args=(job, progress_q, cancel_ev, result_q), daemon=False)
         proc.start()
+
         def forward(p):
-            fb = PlanAction.Feedback(generation=p["generation"], generations=p["generations"],
-                                     best_total_delta_v=float(p["best_total_delta_v"]),
-                                     feasible_fraction=float(p["feasible_fraction"]),
-                                     evaluations=int(p["evaluations"]), elapsed=float(p["elapsed"]))
-            recorder.write(self.topic(T_FEEDBACK), fb, STREAM)
+            fb = PlanAction.Feedback(generation=p.generation, generations=p.generations,
+                                     best_total_delta_v=float(p.best_dv_m_s), feasible_fraction=float(p.feasible_fraction),
+                                     evaluations=int(p.evaluations), elapsed=float(p.elapsed_s))
+            log.write(T_FEEDBACK, fb, STREAM)
             if feedback is not None and not self._stopping.is_set():
                 try:
                     feedback(fb)
@@ -337,7 +324,7 @@ class PlannerNode(Node):
                     self.get_logger().warning(f"could not send feedback: {exc}")
 
         def drain(wait):
-            """Forward every progress message queued (waiting up to `wait` s for the first)."""
+            """Forward every progress record queued (waiting up to `wait` s for the first)."""
             try:
                 forward(progress_q.get(timeout=wait) if wait else progress_q.get_nowait())
                 while True:
@@ -345,39 +332,35 @@ class PlannerNode(Node):
             except (queue.Empty, OSError, ValueError):
                 pass
 
-        result = None
+        outcome = None
         deadline_hit = False
         try:
-            while result is None:
+            while outcome is None:
                 drain(0.1)
                 late = deadline_s is not None and time.monotonic() - t_start > deadline_s
                 if (cancelled() or self._stopping.is_set() or late) and not cancel_ev.is_set():
                     deadline_hit = late and not (cancelled() or self._stopping.is_set())
                     cancel_ev.set()
                 try:
-                    result = result_q.get_nowait()
+                    outcome = result_q.get_nowait()
                 except queue.Empty:
                     if not proc.is_alive() and result_q.empty():
                         time.sleep(0.2)
                         if result_q.empty():
-                            result = {"error": "internal", "message": f"the optimiser process ended ({proc.exitcode})"}
+                            outcome = Outcome(error="internal", message=f"the optimiser process ended ({proc.exitcode})")
         finally:
             drain(0)                                           # progress queued before the result
             proc.join(timeout=10)
             if proc.is_alive():
                 proc.terminate()
                 proc.join(timeout=5)
-        if "error" in result:
-            code = CODES.INVALID_REQUEST if result["error"] == "invalid" else CODES.INTERNAL_ERROR
-            if code == CODES.INTERNAL_ERROR:
-                self.get_logger().error(f"plan failed: {result['message']}\n{result.get('traceback', '')}")
-            out = self._response(code, result["message"], None, str(path))
-            recorder.write(self.topic(T_RESPONSE), self._as_response(out), LATCHED)
-            return out
-        plan = result["plan"]
+        return outcome, deadline_hit
+
+    def _publish(self, outcome, request, scenario, params, log, path, sun_note, deadline_hit, deadline_s) -> dict:
+        """Step 3: the plan as schedule and trajectory (published and logged) and the response."""
+        plan = outcome.plan
         schedule = convert.plan_to_schedule(plan, request.servicer.epoch)
-        t, r, _ = sample_plan(scenario.servicer.r0, scenario.servicer.v0, plan,
-                              step_s=float(params["trajectory_step"]))
+        t, r, _ = sample_plan(scenario.servicer.r0, scenario.servicer.v0, plan, step_s=float(params["trajectory_step"]))
         trajectory = convert.samples_to_path(t, r, request.servicer.epoch)
         if not self._stopping.is_set():
             try:
@@ -385,31 +368,95 @@ class PlannerNode(Node):
                 self.path_pub.publish(trajectory)
             except Exception as exc:       # noqa: BLE001 - the context may be shutting down
                 self.get_logger().warning(f"could not publish the result: {exc}")
-        recorder.write(self.topic("impulse_schedule"), schedule, LATCHED)
-        recorder.write(self.topic("trajectory"), trajectory, LATCHED)
-        if result["stopped"] == "cancelled" and deadline_hit:
-            code = CODES.SUCCESS if plan["feasible"] else CODES.NO_FEASIBLE_PLAN
-            what = (f"stopped at the service deadline ({deadline_s:g} s), the best plan so far is "
-                    f"{'feasible' if plan['feasible'] else 'not feasible'}")
-        elif result["stopped"] == "cancelled":
-            code, what = CODES.CANCELED, "cancelled: the best plan so far"
-        elif plan["feasible"]:
-            code, what = CODES.SUCCESS, "feasible plan"
-        else:
-            code, what = CODES.NO_FEASIBLE_PLAN, f"no feasible plan found ({len(plan['violations'])} violations)"
+        log.write("impulse_schedule", schedule, LATCHED)
+        log.write("trajectory", trajectory, LATCHED)
+        code, what = _outcome_code(outcome, plan, deadline_hit, deadline_s)
         verified = "verified" if plan["verification"]["ok"] else "NOT verified"
         message = (f"{what}: total dv {plan['total_dv_m_s']:.2f} m/s, {plan['fuel_kg']:.2f} kg, "
                    f"{plan['mission_time_h']:.2f} h, sequence {','.join(plan['sequence'])}, {verified}, "
                    f"seed {plan['seed']}; {sun_note}")
-        out = self._response(code, message, schedule, str(path), trajectory)
-        recorder.write(self.topic(T_RESPONSE), self._as_response(out), LATCHED)
         self.get_logger().info(message + f"; log {path}")
-        return out
+        return _response(code, message, path, schedule, trajectory)
 
     def begin_shutdown(self) -> None:
         """Stop taking plans: a running one is cancelled (its worker stops within a chunk of the
         population) and ends with its log finished and its answer sent."""
         self._stopping.set()
+
+
+class _Refusal(Exception):
+    """A request answered without planning: `code` is a PlanInspection error code."""
+
+    def __init__(self, code: int, message: str):
+        super().__init__(message)
+        self.code = code
+
+
+class _RunLog:
+    """The run log of one request: messages on fully qualified topics, the request once and the
+    response once (finish), in that order around everything else."""
+
+    def __init__(self, recorder: RunRecorder, topic):
+        self.recorder, self.topic, self.logged_request = recorder, topic, False
+
+    def write(self, name: str, msg, qos) -> None:
+        self.recorder.write(self.topic(name), msg, qos)
+
+    def request(self, request) -> None:
+        if not self.logged_request:
+            self.logged_request = True
+            self.write(T_REQUEST, request, LATCHED)
+
+    def finish(self, request, out: dict | None) -> None:
+        try:
+            self.request(request)
+            if out is not None:
+                resp = PlanInspection.Response()
+                for k, v in out.items():
+                    setattr(resp, k, v)
+                self.write(T_RESPONSE, resp, LATCHED)
+        finally:
+            self.recorder.close()
+
+
+def _response(code, message, record_path, schedule=None, trajectory=None) -> dict:
+    return {"error_code": code, "message": message,
+            "schedule": schedule if schedule is not None else ImpulseSchedule(),
+            "trajectory": trajectory if trajectory is not None else Path(), "record_path": str(record_path)}
+
+
+def _workers(param: int, runs: int) -> int:
+    """Processes for the runs of a request: the `workers` parameter (0: one per core), at most runs."""
+    return max(1, min(runs, param or os.cpu_count() or 1))
+
+
+def _sun_model(request, sun, scenario):
+    """The sun model of a request: (SunAnchor or None, the note for the response, the vector to log)."""
+    if sun is not None:
+        t_ref = convert.time_seconds(sun.header.stamp) - convert.time_seconds(request.servicer.epoch)
+        if sun.header.stamp.sec == 0 and sun.header.stamp.nanosec == 0:
+            t_ref = 0.0
+        anchor = SunAnchor(t_ref=t_ref, vector=[sun.vector.x, sun.vector.y, sun.vector.z])
+        return anchor, "sun: anchored to the latest sun_vector", sun
+    s = sun_direction(*MissionClock.from_iso(scenario.epoch).tt(0.0))
+    used = Vector3Stamped()
+    used.header.stamp = request.servicer.epoch
+    used.header.frame_id = convert.FRAME
+    used.vector.x, used.vector.y, used.vector.z = (float(x) for x in s)
+    return None, "sun: analytic ephemeris (no sun_vector received)", used
+
+
+def _outcome_code(outcome, plan, deadline_hit, deadline_s):
+    """The response code and the first words of its message for a finished run."""
+    if outcome.stopped == "cancelled" and deadline_hit:
+        return (CODES.SUCCESS if plan["feasible"] else CODES.NO_FEASIBLE_PLAN,
+                f"stopped at the service deadline ({deadline_s:g} s), the best plan so far is "
+                f"{'feasible' if plan['feasible'] else 'not feasible'}")
+    if outcome.stopped == "cancelled":
+        return CODES.CANCELED, "cancelled: the best plan so far"
+    if plan["feasible"]:
+        return CODES.SUCCESS, "feasible plan"
+    return CODES.NO_FEASIBLE_PLAN, f"no feasible plan found ({len(plan['violations'])} violations)"
 
 
 def _spin_while(executor, condition, limit_s: float) -> None:

@@ -1,17 +1,44 @@
 """The optimisation of one plan request, in a process of its own (the node's threads stay free:
-the GIL would otherwise starve them). Talks to the node through multiprocessing queues:
-progress dicts per generation, one result dict at the end; a cancel event stops it within a chunk
-of the population's evaluation, with the best plan of the last whole generation. If the node dies
-(even by SIGKILL), the worker sees its parent gone at the next chunk and stops: no orphan keeps
-computing."""
+the GIL would otherwise starve them), and the typed protocol between it and the node.
+
+The node puts a :class:`Job` in; the worker sends :class:`~msfi_core.search.base.Progress`
+records (one per generation of each run) on the progress queue and one :class:`Outcome` on the
+result queue at the end. A cancel event stops it within a chunk of the population's evaluation,
+with the best plan of the last whole generation. If the node dies (even by SIGKILL), the worker
+sees its parent gone at the next chunk and stops: no orphan keeps computing."""
 from __future__ import annotations
 
 import os
 import traceback
 import warnings
+from dataclasses import dataclass, field
 
 
-def run_job(job: dict, progress, cancel, result) -> None:
+@dataclass
+class SunAnchor:
+    """The sun model of a request: the unit vector `vector` (GCRF) at `t_ref` s after the epoch."""
+    t_ref: float
+    vector: list
+
+
+@dataclass
+class Job:
+    scenario: dict                  # docs/spec/FORMATS.md, checked again by the worker
+    runs: int = 1
+    workers: int = 1                # processes for the runs (1: one after another, each on every core)
+    sun: SunAnchor | None = None    # None: the analytic ephemeris
+
+
+@dataclass
+class Outcome:
+    plan: dict | None = None        # the verified plan (FORMATS.md), None on error
+    stopped: str = ""               # generations | time_limit | cancelled
+    error: str | None = None        # None, "invalid" (the scenario was refused) or "internal"
+    message: str = ""
+    details: str = field(default="", repr=False)     # traceback of an internal error
+
+
+def run_job(job: Job, progress, cancel, result) -> None:
     warnings.filterwarnings("ignore", message=".*dubious year.*")
     parent = os.getppid()
     try:
@@ -20,29 +47,23 @@ def run_job(job: dict, progress, cancel, result) -> None:
         from msfi_core.search.runner import optimize
 
         try:
-            sc = scenario_from_dict(job["scenario"])
+            sc = scenario_from_dict(job.scenario)
         except ScenarioError as exc:
-            result.put({"error": "invalid", "message": str(exc)})
+            result.put(Outcome(error="invalid", message=str(exc)))
             return
-        sun = None
-        if job.get("sun") is not None:
-            sun = AnchoredSun(sc.clock, job["sun"]["t_ref"], job["sun"]["vector"])
+        sun = None if job.sun is None else AnchoredSun(sc.clock, job.sun.t_ref, job.sun.vector)
 
         def callback(info):
             if os.getppid() != parent:
                 return False                    # the node is gone: stop
-            progress.put({"generation": info.generation, "generations": info.generations,
-                          "best_total_delta_v": info.best_dv_m_s, "feasible_fraction": info.feasible_fraction,
-                          "evaluations": info.evaluations, "elapsed": info.elapsed_s,
-                          "best_feasible": info.best_feasible})
+            progress.put(info)
             return not cancel.is_set()
 
         def interrupt():
             return cancel.is_set() or os.getppid() != parent
 
-        plan, best, _ = optimize(sc, runs=job.get("runs", 1), seed=job.get("seed"), callback=callback,
-                                 sun_at=sun, inline=True, interrupt=interrupt)
-        result.put({"plan": plan, "stopped": best.stopped})
+        plan, best, _ = optimize(sc, runs=job.runs, workers=job.workers, callback=callback, sun_at=sun,
+                                 inline=job.workers <= 1, interrupt=interrupt)
+        result.put(Outcome(plan=plan, stopped=best.stopped))
     except Exception as exc:        # noqa: BLE001 - reported to the caller as INTERNAL_ERROR
-        result.put({"error": "internal", "message": f"{type(exc).__name__}: {exc}",
-                    "traceback": traceback.format_exc()})
+        result.put(Outcome(error="internal", message=f"{type(exc).__name__}: {exc}", details=traceback.format_exc()))

@@ -42,7 +42,7 @@ class Setting:
     default: object                 # file units; None: not set
     doc: str
     unit: str = ""                  # file unit ("" for none); SI in the node, see UNITS
-    kind: str = "float"             # float | int | bool | choice
+    kind: str = "float"             # float | int | bool | choice | text
     lo: float | None = None
     hi: float | None = None
     lo_open: bool = False           # lo excluded
@@ -51,6 +51,7 @@ class Setting:
     choices: tuple = ()
     param: str | None = None        # node parameter (SI); None: not a parameter
     param_default: object = None    # the node's default when it differs from the file's (SI)
+    param_null: object = None       # the parameter value that stands for the file's null (e.g. -1, 0)
     request: bool = False           # msfi_msgs/PlannerSettings has a field named as the parameter
     cli: str | None = None          # CLI flag of `msfi plan`
 
@@ -82,6 +83,10 @@ class Setting:
         if self.kind == "bool":
             if not isinstance(value, bool):
                 raise ValueError(f"'{where}': expected true or false, got {show(value)}")
+            return value
+        if self.kind == "text":
+            if not isinstance(value, str):
+                raise ValueError(f"'{where}': expected text, got {show(value)}")
             return value
         if self.kind == "choice":
             if value not in self.choices:
@@ -160,10 +165,10 @@ SETTINGS: tuple[Setting, ...] = (
             request=True, cli="--population"),
     Setting(_O, "generations", 700, "GA generations", kind="int", lo=1, hi=MAX_GENERATIONS, param="generations",
             request=True, cli="--generations"),
-    Setting(_O, "seed", None, "Random seed; null: a fresh seed (recorded in the plan)", kind="int", lo=0,
-            hi=MAX_SEED, null=True, cli="--seed"),
-    Setting(_O, "time_limit_s", None, "Wall-time limit of one run; null: none", "s", lo=0.0, lo_open=True,
-            hi=1e7, null=True, cli="--time-limit"),
+    Setting(_O, "seed", None, "Random seed; null (node: < 0): a fresh seed per request, recorded in the plan",
+            kind="int", lo=0, hi=MAX_SEED, null=True, cli="--seed", param="seed", param_null=-1, request=True),
+    Setting(_O, "time_limit_s", None, "Wall-time limit of one run; null (node: 0): none", "s", lo=0.0,
+            lo_open=True, hi=1e7, null=True, cli="--time-limit", param="time_limit", param_null=0.0, request=True),
     Setting(_O, "p_crossover", 0.8, "Crossover probability", lo=0.0, hi=1.0, param="p_crossover"),
     Setting(_O, "p_mutation", 0.7, "Mutation probability", lo=0.0, hi=1.0, param="p_mutation"),
     Setting(_O, "tournament", 3, "Tournament size", kind="int", lo=1, hi=100, param="tournament"),
@@ -189,6 +194,34 @@ SETTINGS: tuple[Setting, ...] = (
 
 BY_PATH = {s.path: s for s in SETTINGS}
 BY_PARAM = {s.param: s for s in SETTINGS if s.param}
+
+
+def param_default(s: Setting):
+    """A setting's default as a node parameter (SI; param_null for a null default)."""
+    if s.param_default is not None:
+        return s.param_default
+    if s.default is None:
+        return s.param_null
+    return s.to_si(s.default)
+
+
+def param_range(s: Setting):
+    """A numeric setting's (from, to) as a node parameter (SI, closed), or None."""
+    if s.kind not in ("int", "float"):
+        return None
+    lo, hi = s.to_si(s.lo), s.to_si(s.hi)
+    if s.param_null is not None and (lo is None or s.param_null < lo):
+        lo = s.param_null
+    return (lo, hi)
+
+
+def from_param(s: Setting, value):
+    """A node parameter's (or request field's) value in the scenario's units (None for param_null)."""
+    if s.param_null is not None and (value == s.param_null or (s.kind == "int" and value < 0 <= s.lo)):
+        return None
+    if s.null and isinstance(value, float) and math.isinf(value):
+        return None
+    return s.from_si(value)
 
 
 def setting(path: str) -> Setting:

@@ -12,8 +12,9 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
+import queue
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -42,16 +43,53 @@ def resolve_seed(seed: int | None) -> int:
 
 
 def _one_run(scenario: Scenario, algorithm: str, method: str, seed: int, threads: int | None, time_limit_s,
-             sun_at=None) -> Result:
+             sun_at=None, run: int = 1, runs: int = 1, channel=None) -> Result:
     """One run in a pool worker; it stops at the next generation if the process that started the
-    pool has died (a pool worker would otherwise go on computing for nobody)."""
+    pool has died (a pool worker would otherwise go on computing for nobody). channel: (progress
+    queue, stop event) of a multiprocessing manager: its Progress records go to the queue, and
+    the event stops it within a generation."""
     if threads:
         import numba
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     problem = Problem(scenario, method=method, sun_at=sun_at)
     parent = os.getppid()
-    return optimizer(algorithm)(problem, scenario.optimizer, seed, time_limit_s=time_limit_s,
-                                callback=lambda _info: os.getppid() == parent)
+
+    def callback(info):
+        if os.getppid() != parent:
+            return False
+        if channel is None:
+            return True
+        channel[0].put(replace(info, run=run, runs=runs))
+        return not channel[1].is_set()
+
+    interrupt = None if channel is None else (lambda: channel[1].is_set() or os.getppid() != parent)
+    return optimizer(algorithm)(problem, scenario.optimizer, seed, time_limit_s=time_limit_s, callback=callback,
+                                interrupt=interrupt)
+
+
+class _Combined:
+    """The progress of several runs as one stream: each record keeps its run's generation and
+    carries the best over all runs so far (feasible first) and the evaluations of all runs."""
+
+    def __init__(self, callback, runs: int):
+        self.callback, self.runs = callback, runs
+        self.best: tuple | None = None
+        self.evaluations: dict[int, int] = {}
+
+    def __call__(self, info: Progress) -> bool:
+        if self.callback is None:
+            return True
+        self.evaluations[info.run] = info.evaluations
+        mine = (not info.best_feasible, info.best_cost, info.best_dv_m_s, info.best_feasible)
+        if self.best is None or mine[:2] < self.best[:2]:
+            self.best = mine
+        _, cost, dv, feasible = self.best
+        return self.callback(replace(info, best_cost=cost, best_dv_m_s=dv, best_feasible=feasible,
+                                     evaluations=sum(self.evaluations.values()), runs=self.runs)) is not False
+
+    def finished(self, run: int, res: Result, generations: int) -> None:
+        self(Progress(res.generations, generations, res.cost, res.dv_m_s, res.feasible, float(res.feasible),
+                      res.evaluations, res.wall_s, run=run, runs=self.runs, finished=True))
 
 
 def _better(a: Result, b: Result | None) -> bool:
@@ -68,9 +106,10 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
              interrupt=None, algorithm: str | None = None):
     """Returns (plan, best Result, [(seed, Result) per run]). See the module docstring.
     sun_at: a picklable sun model (default: the analytic ephemeris). inline: several runs one after
-    another in this process (each on every core), with the per-generation callback; a callback
-    returning False then stops all runs (the ROS node's cancel); interrupt() -> True stops them
-    within a generation (in-process runs only)."""
+    another in this process (each on every core). Otherwise several runs go to `workers` processes
+    (default: one per core), or to `executor`. callback(Progress) sees every generation of every
+    run (with this process's pool, not with a foreign executor) and one record per finished run;
+    returning False stops all runs, and so does interrupt() -> True, within a generation."""
     method = method or scenario.optimizer.method
     algorithm = algorithm or scenario.optimizer.algorithm
     run = optimizer(algorithm)
@@ -79,32 +118,52 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
     t0 = time.perf_counter()
     results: list[tuple[int, Result]] = []
     problem = None
-    if (runs == 1 or inline) and executor is None:
+    combined = _Combined(callback, runs)
+    gens = scenario.optimizer.generations
+    if (runs == 1 or inline or (workers == 1 and executor is None)) and executor is None:
         problem = Problem(scenario, method=method, sun_at=sun_at)
-        for s in seeds:
-            res = run(problem, scenario.optimizer, s, callback=callback, time_limit_s=time_limit_s,
-                      interrupt=interrupt)
+        for k, s in enumerate(seeds, start=1):
+            res = run(problem, scenario.optimizer, s, time_limit_s=time_limit_s, interrupt=interrupt,
+                      callback=None if callback is None else (lambda info, k=k: combined(replace(info, run=k))))
             results.append((s, res))
+            if runs > 1:
+                combined.finished(k, res, gens)
             if res.stopped == "cancelled":
                 break
     else:
         own = executor is None
-        n_workers = workers or os.cpu_count() or 1
+        n_workers = min(workers or os.cpu_count() or 1, runs)
+        ctx = mp.get_context("spawn")
+        manager = ctx.Manager() if own else None
+        channel = (manager.Queue(), manager.Event()) if own else None
         if own:
-            executor = cf.ProcessPoolExecutor(max_workers=min(n_workers, runs), mp_context=mp.get_context("spawn"))
-        threads = max(1, (os.cpu_count() or 1) // min(n_workers, runs))
+            executor = cf.ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx)
+        threads = max(1, (os.cpu_count() or 1) // n_workers)
         try:
-            futures = {executor.submit(_one_run, scenario, algorithm, method, s, threads, time_limit_s, sun_at): s for s in seeds}
-            for done, fut in enumerate(cf.as_completed(futures), start=1):
-                res = fut.result()
-                results.append((futures[fut], res))
-                if callback is not None:
-                    callback(Progress(res.generations, scenario.optimizer.generations, res.cost, res.dv_m_s,
-                                      res.feasible, float(res.feasible), res.evaluations, res.wall_s,
-                                      run=done, runs=runs, finished=True))
+            futures = {executor.submit(_one_run, scenario, algorithm, method, s, threads, time_limit_s, sun_at,
+                                       k, runs, channel): (k, s) for k, s in enumerate(seeds, start=1)}
+            pending = set(futures)
+            while pending:
+                done, pending = cf.wait(pending, timeout=0.1, return_when=cf.FIRST_COMPLETED)
+                stop = interrupt is not None and interrupt()
+                while channel is not None:
+                    try:
+                        info = channel[0].get_nowait()
+                    except queue.Empty:
+                        break
+                    if combined(info) is False:
+                        stop = True
+                for fut in done:
+                    k, s = futures[fut]
+                    res = fut.result()
+                    results.append((s, res))
+                    combined.finished(k, res, gens)
+                if stop and channel is not None:
+                    channel[1].set()
         finally:
             if own:
                 executor.shutdown(wait=True, cancel_futures=True)
+                manager.shutdown()
         results.sort(key=lambda x: x[0])
     best_seed, best = None, None
     for s, res in results:

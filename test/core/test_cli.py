@@ -76,7 +76,7 @@ def test_bad_scenarios_are_refused_by_name(tmp_path, capsys, data, needle):
     (["--targets", "1,,2"], "empty id"),
     (["--targets", "1,1"], "repeat"),
     (["--population", "0"], "--population"),
-    (["--population", "3"], "at least 4"),
+    (["--population", "3"], ">= 4"),
     (["--generations", "x"], "--generations"),
     (["--asl-min", "200"], "--asl-min"),
     (["--rel-vel-max", "-1"], "--rel-vel-max"),

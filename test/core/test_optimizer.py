@@ -238,3 +238,25 @@ def test_chunked_evaluation_gives_the_same_run_and_interrupt_stops_inside_a_gene
     res = ga.run(pb, sc.optimizer, 9, interrupt=lambda: True)
     assert res.stopped == "cancelled" and res.generations == 0 and res.evaluations == ga.CHUNK
     assert sorted(res.perm) == [0, 1, 2]
+
+
+def test_runs_in_worker_processes_report_every_generation_and_stop_on_cancel():
+    """Several runs on a pool: the callback sees generations of each run (best over all runs), one
+    record per finished run, and the same plans as the runs one after another; returning False
+    stops every run within a generation."""
+    from msfi_core.search.runner import optimize
+    sc = builtin_scenario("paper_example2").with_overrides(
+        target_ids=["1", "2", "3"], optimizer={"population": 40, "generations": 6, "seed": 3})
+    seen = []
+    plan, best, results = optimize(sc, runs=2, workers=2, callback=lambda p: seen.append(p) or True, verify=False)
+    assert {p.run for p in seen if not p.finished} == {1, 2}
+    assert sorted(p.run for p in seen if p.finished) == [1, 2]
+    assert all(p.runs == 2 for p in seen)
+    steps = [p for p in seen if not p.finished]
+    assert all(b.best_cost <= a.best_cost for a, b in zip(steps, steps[1:]))      # best over all runs so far
+    _, _, inline = optimize(sc, runs=2, inline=True, verify=False)
+    assert [(s, r.cost) for s, r in results] == [(s, r.cost) for s, r in inline]
+    stops = []
+    _, best, results = optimize(sc.with_overrides(optimizer={"generations": 400}), runs=2, workers=2,
+                                callback=lambda p: stops.append(p) or len(stops) < 4, verify=False)
+    assert all(r.stopped == "cancelled" and r.generations < 400 for _, r in results)

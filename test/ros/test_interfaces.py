@@ -48,7 +48,7 @@ CONTRACT = {
     PlannerSettings: {"method": "string", "population": "uint32", "generations": "uint32", "seed": "int64",
                       "time_limit": "double", "runs": "uint32", "asl_min": "double",
                       "relative_speed_max": "double", "delta_v_max": "double",
-                      "perigee_altitude_min": "double"},
+                      "perigee_altitude_min": "double", "algorithm": "string"},
     PlanInspection.Request: REQUEST_FIELDS,
     PlanInspection.Response: RESPONSE_FIELDS,
     PlanAction.Goal: REQUEST_FIELDS,

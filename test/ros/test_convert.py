@@ -1,0 +1,67 @@
+"""A plan request becomes a scenario through the settings table: unset fields take the node's
+parameters (converted to the file's units), set ones are checked against the parameter's row."""
+import math
+
+import pytest
+from ros_client import example_request, example_tles
+
+from msfi_core.model.scenario import scenario_from_dict
+from msfi_core.model.settings import SETTINGS
+from msfi_msgs.msg import TargetTle
+from msfi_ros import convert
+from msfi_ros.params import PARAMETERS, ROWS, check_parameter
+
+
+def _catalogue():
+    return {i: TargetTle(id=i, name=n, line1=a, line2=b) for i, n, a, b in example_tles()}
+
+
+def _params(**over):
+    p = {name: default for name, (default, _, _) in PARAMETERS.items()}
+    p.update(over)
+    return p
+
+
+def test_unset_request_fields_take_the_parameters_in_file_units():
+    req = example_request(population=0, generations=0, seed=-1, method="")
+    d = convert.scenario_dict(req, _catalogue(), _params(asl_min=math.radians(40.0), leg_time_max=36000.0,
+                                                           relative_speed_max=math.inf, seed=5))
+    assert d["constraints"]["asl_min_deg"] == pytest.approx(40.0)
+    assert d["constraints"]["leg_time_max_h"] == 10.0
+    assert d["constraints"]["rel_vel_max_km_s"] is None                 # .inf: unbounded
+    assert d["optimizer"]["seed"] == 5 and d["optimizer"]["time_limit_s"] is None
+    assert d["optimizer"]["algorithm"] == "hega" and d["optimizer"]["method"] == "repair"
+    assert d["repair"]["angle_search"] is True                           # the node's default
+    sc = scenario_from_dict({k: v for k, v in d.items() if k != "runs"})
+    for row in SETTINGS:                                                 # every parameter row arrived
+        if row.param and row.section != "servicer":
+            section = sc
+            for part in row.section.split("."):
+                section = getattr(section, part)
+            assert hasattr(section, row.key), row.path
+
+
+def test_set_request_fields_override_and_are_checked():
+    req = example_request(population=80, generations=3, seed=0)
+    req.settings.relative_speed_max = math.inf
+    req.settings.algorithm = "hega"
+    d = convert.scenario_dict(req, _catalogue(), _params())
+    assert d["optimizer"]["population"] == 80 and d["optimizer"]["seed"] == 0     # 0 is a seed
+    assert d["constraints"]["rel_vel_max_km_s"] is None
+    for field, value, needle in (("population", 3, "population"), ("algorithm", "annealing", "algorithm"),
+                                 ("time_limit", math.inf, "time_limit"), ("asl_min", -math.inf, "asl_min"),
+                                 ("delta_v_max", 1e9, "delta_v_max")):
+        bad = example_request()
+        setattr(bad.settings, field, value)
+        with pytest.raises(convert.RequestError, match=needle):
+            convert.scenario_dict(bad, _catalogue(), _params())
+
+
+def test_parameter_checks_use_the_rows_bounds():
+    assert check_parameter("population", 600) is None
+    assert "population" in check_parameter("population", 3)
+    assert check_parameter("leg_time_min", 0.0) is not None              # lo is open
+    assert check_parameter("time_limit", 0.0) is None                    # 0: none
+    assert check_parameter("record_directory", "  ") is not None
+    assert check_parameter("algorithm", "hega") is None and check_parameter("algorithm", "x") is not None
+    assert set(ROWS) == set(PARAMETERS)
