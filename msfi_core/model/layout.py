@@ -117,8 +117,9 @@ _S, N_SCRATCH = _offsets(SCRATCH)
 (S_W, S_R1, S_V1, S_R2, S_V2, S_VDEP, S_VARR, S_X, S_Y, S_VNEW, S_BEST_DV, S_TPC) = (_S[n] for n, _ in SCRATCH)
 
 
+_COLUMNS = {name: (_O[name] if w == 1 else slice(_O[name], _O[name] + w)) for name, w, _ in OUTPUTS}
+
+
 def output(out: np.ndarray, name: str) -> np.ndarray:
     """The column(s) `name` of a (P, N_OUT) output array: (P,) for width 1, else (P, width)."""
-    width = dict((n, w) for n, w, _ in OUTPUTS)[name]
-    k = _O[name]
-    return out[:, k] if width == 1 else out[:, k:k + width]
+    return out[:, _COLUMNS[name]]

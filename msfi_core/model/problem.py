@@ -18,6 +18,7 @@ from msfi_core.astro.crossings import plane_crossings
 from msfi_core.astro.sun import sun_direction
 from msfi_core.model import layout, legs
 from msfi_core.model.scenario import Scenario
+from msfi_core.model.settings import setting
 
 N_GENES = 5
 G_N, G_DV, G_TH, G_TAU1, G_TAU2 = range(N_GENES)
@@ -79,8 +80,10 @@ class Problem:
     def __init__(self, scenario: Scenario, method: str | None = None, sun_at=None):
         self.scenario = scenario
         self.method = method or scenario.optimizer.method
-        if self.method not in ("repair", "nonrepair"):
-            raise ValueError(f"method must be 'repair' or 'nonrepair', got {self.method!r}")
+        try:
+            setting("optimizer.method").check(self.method)
+        except ValueError as exc:
+            raise ValueError(f"method {exc}") from None
         self.clock = scenario.clock
         self.targets = scenario.build_targets()
         self.ids = [t.id for t in self.targets]
@@ -141,7 +144,7 @@ class Problem:
         lam = np.full((p, n, N_GENES), np.nan)
         scale = np.array([1.0, self.prm[layout.P_DVMAX], 2.0 * math.pi, 1.0, 1.0])
         out = np.zeros((p, layout.N_OUT))
-        col = lambda name: layout.output(out, name)             # noqa: E731
+        col = {name: layout.output(out, name) for name, _, _ in layout.OUTPUTS}     # views of out, by name
         det = None
         if detail:
             det = LegDetails(**{f.name: _detail_array(f.name, p, n) for f in fields(LegDetails)})
@@ -180,37 +183,38 @@ class Problem:
             sun[~active] = (1.0, 0.0, 0.0)
             legs.evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, np.ascontiguousarray(phys), self.normal,
                               self.prm, out)
-            status = col("STATUS").astype(np.int64)
+            status = col["STATUS"].astype(np.int64)
             ok = active & (status == legs.LEG_OK)
-            dv_leg = np.linalg.norm(col("DV1"), axis=1) + np.linalg.norm(col("DV2"), axis=1)
+            dv1, dv2 = np.ascontiguousarray(col["DV1"]), np.ascontiguousarray(col["DV2"])   # faster norms
+            dv_leg = np.linalg.norm(dv1, axis=1) + np.linalg.norm(dv2, axis=1)
             dv_total[ok] += dv_leg[ok]
-            pen_total += np.where(ok, col("PEN"), legs.BIG)
-            rep = ok & (col("REPAIRED") != 0.0)
+            pen_total += np.where(ok, col["PEN"], legs.BIG)
+            rep = ok & (col["REPAIRED"] != 0.0)
             if rep.any():
-                gl = col("GENES")[rep] / scale[1:]
+                gl = col["GENES"][rep] / scale[1:]
                 lam[rows[rep], j[rep], 1:] = np.clip(gl, 0.0, 1.0)
                 lam[rows[rep], j[rep], 0] = genes[rows[rep], j[rep], 0]
             if det is not None:
                 det.t_start[:, k] = ts
                 det.t_flyby[:, k] = np.where(active, te, np.nan)
-                det.t1[:, k] = col("T1")
-                det.t2[:, k] = col("T2")
-                det.dv1[:, k] = col("DV1")
-                det.dv2[:, k] = col("DV2")
+                det.t1[:, k] = col["T1"]
+                det.t2[:, k] = col["T2"]
+                det.dv1[:, k] = col["DV1"]
+                det.dv2[:, k] = col["DV2"]
                 det.r_flyby[:, k] = rf
-                det.v_servicer[:, k] = col("VFLY")
+                det.v_servicer[:, k] = col["VFLY"]
                 det.v_target[:, k] = vt
                 det.sun[:, k] = sun
-                det.rel[:, k] = col("REL")
-                det.asl[:, k] = col("ASL")
-                det.rp[:, k] = col("RP")
-                det.rp_first[:, k] = col("RP_FIRST")
-                det.pen[:, k] = np.where(ok, col("PEN"), legs.BIG)
-                det.bits[:, k] = np.where(ok, col("BITS").astype(np.int64), legs.V_FAILED)
+                det.rel[:, k] = col["REL"]
+                det.asl[:, k] = col["ASL"]
+                det.rp[:, k] = col["RP"]
+                det.rp_first[:, k] = col["RP_FIRST"]
+                det.pen[:, k] = np.where(ok, col["PEN"], legs.BIG)
+                det.bits[:, k] = np.where(ok, col["BITS"].astype(np.int64), legs.V_FAILED)
                 det.status[:, k] = np.where(active, status, legs.LEG_SKIPPED)
                 det.repaired[:, k] = rep
             rs[ok] = rf[ok]
-            vs[ok] = col("VFLY")[ok]
+            vs[ok] = col["VFLY"][ok]
             ts[ok] = te[ok]
             alive = ok
         fuel = self.fuel(dv_total)
