@@ -1,5 +1,6 @@
 """How much of a population IC repair makes feasible, with and without the angle search
-(repair.angle_search), side by side: the share of legs that come out feasible and the share of
+(repair.angle_search), and with the angle search and N decoded over the candidates that have a
+feasible angle ("+ decodable", what angle_search now does), side by side: the share of legs that come out feasible and the share of
 whole individuals (every leg feasible), on random populations of several seeds.
 
     python bench/repair_share.py [--population 600] [--seeds 1,2,3]
@@ -36,9 +37,10 @@ def tle_demo_scenario():
     return scenario_from_dict(raw)
 
 
-def shares(scenario, angle_search: bool, population: int, seed: int):
+def shares(scenario, angle_search: bool, population: int, seed: int, filtered: bool = True):
     sc = scenario.with_overrides(repair={"angle_search": angle_search})
     pb = Problem(sc, method="repair")
+    pb.filtered = pb.filtered and filtered          # off: N decodes over every candidate (the old decoding)
     rng = np.random.default_rng(seed)
     perm = np.argsort(rng.random((population, pb.n)), axis=1)
     genes = rng.random((population, pb.n, 5))
@@ -61,9 +63,9 @@ def main(argv=None) -> int:
     print(f"{'case':<22} {'IC repair':<14} {'legs feasible':>24} {'first legs feasible':>24} {'individuals feasible':>26}")
     fmt = lambda xs: f"{np.median(xs):7.3f} [{min(xs):.3f}, {max(xs):.3f}]"   # noqa: E731
     for name, sc in cases:
-        for angle in (False, True):
-            rows = [shares(sc, angle, args.population, s) for s in seeds]
-            label = "angle search" if angle else "paper (gene)"
+        for angle, filtered, label in ((False, False, "paper (gene)"), (True, False, "angle search"),
+                                       (True, True, "+ decodable")):
+            rows = [shares(sc, angle, args.population, s, filtered) for s in seeds]
             print(f"{name:<22} {label:<14} {fmt([r[0] for r in rows]):>24} {fmt([r[1] for r in rows]):>24} "
                   f"{fmt([r[2] for r in rows]):>26}")
     return 0

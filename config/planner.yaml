@@ -19,12 +19,13 @@ msfi_planner:
     t1_samples: 89  # TPC repair: number of first-impulse times swept
     final_arc: 300.0  # TPC repair: coast from the second impulse to the flyby [s]
     angle_search: True  # IC repair moves to the nearest flight-direction angle whose speed set is not empty (false: the paper's repair, the gene's angle only)
-    algorithm: "hega"  # Optimiser: hega: the paper's hybrid-encoding GA (method repair or nonrepair)
+    algorithm: "memetic"  # Optimiser: hega: the paper's hybrid-encoding GA (method repair or nonrepair); memetic: HEGA seeded from the decomposition search, its best polished; beam: decomposition: beam search over orders, leg by leg, then the polish
     method: "repair"  # Method of hega: repair (with constraint repair) or nonrepair (penalties only)
     population: 600  # GA population size
     generations: 700  # GA generations
     seed: -1  # Random seed; null (node: < 0): a fresh seed per request, recorded in the plan
     time_limit: 0.0  # Wall-time limit of one run; null (node: 0): none [s]
+    beam_width: 30  # Decomposition search (beam, memetic): partial missions kept per leg
     p_crossover: 0.8  # Crossover probability
     p_mutation: 0.7  # Mutation probability
     tournament: 3  # Tournament size

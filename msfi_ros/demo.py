@@ -84,6 +84,8 @@ def main(argv=None) -> int:
     ap.add_argument("--population", type=int, default=600)
     ap.add_argument("--generations", type=int, default=250)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--time-limit", type=float, default=60.0, help="wall-time limit of the run [s]; 0: none")
+    ap.add_argument("--algorithm", default="", help="optimiser (default: the node's parameter, memetic)")
     ap.add_argument("--record-dir", default=os.environ.get("MSFI_RECORD_DIR", str(Path.cwd() / "records")))
     args = ap.parse_args(argv)
 
@@ -141,9 +143,11 @@ def main(argv=None) -> int:
         req.servicer.velocity.x, req.servicer.velocity.y, req.servicer.velocity.z = (float(x) for x in v)
         req.settings = PlannerSettings(method="repair", population=args.population, generations=args.generations,
                                        seed=args.seed, relative_speed_max=float("nan"), asl_min=float("nan"),
-                                       delta_v_max=float("nan"), perigee_altitude_min=float("nan"))
-        print(f"calling plan_inspection: 9 targets, repair, population {args.population}, "
-              f"generations {args.generations}, seed {args.seed}")
+                                       delta_v_max=float("nan"), perigee_altitude_min=float("nan"),
+                                       time_limit=args.time_limit, algorithm=args.algorithm)
+        print(f"calling plan_inspection: 9 targets, algorithm {args.algorithm or 'the node default'}, repair, "
+              f"population {args.population}, generations {args.generations}, time limit {args.time_limit:g} s, "
+              f"seed {args.seed}")
         t0 = time.monotonic()
         future = client.call_async(req)
         rclpy.spin_until_future_complete(node, future, timeout_sec=600.0)

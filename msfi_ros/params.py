@@ -71,12 +71,23 @@ def check_parameter(name: str, value) -> str | None:
 LEG_RATE = {"repair": 15_000.0, "nonrepair": 400_000.0}
 
 
+#: legs per second of the decomposition search's TPC sweeps on 2 cores (bench/quality.py: about
+#: 40,000 on example 2), and the flyby samples it tries per candidate
+BEAM_LEG_RATE = 30_000.0
+BEAM_ROWS_PER_CANDIDATE = 27 * 9
+
+
 def estimate_seconds(method: str, population: int, generations: int, runs: int, targets: int,
-                     time_limit: float | None) -> float:
+                     time_limit: float | None, algorithm: str = "hega", beam_width: int = 30) -> float:
     """Rough wall time of a request (s): every run evaluates (generations + 1) populations of
-    `targets` legs, or stops at the first generation end past its time limit."""
+    `targets` legs (hega, memetic), and the beam search about width x targets^2 / 2 x 243 legs
+    (beam, memetic); a run stops at its time limit (plus a generation)."""
     generation = population * targets / LEG_RATE.get(method, LEG_RATE["repair"])
-    run = (generations + 1) * generation
+    run = 0.0
+    if algorithm in ("hega", "memetic"):
+        run += (generations + 1) * generation
+    if algorithm in ("beam", "memetic"):
+        run += beam_width * targets * targets / 2.0 * BEAM_ROWS_PER_CANDIDATE / BEAM_LEG_RATE
     if time_limit:
         run = min(run, time_limit + generation)
     return runs * run

@@ -296,11 +296,11 @@ class PlannerNode(Node):
             raise _Refusal(CODES.INVALID_REQUEST, str(exc).replace("scenario key", "request field")) from None
         o = sc_dict["optimizer"]
         estimate = estimate_seconds(o["method"], o["population"], o["generations"], runs, len(scenario.targets),
-                                    o["time_limit_s"])
+                                    o["time_limit_s"], o["algorithm"], o["beam_width"])
         if estimate > params["max_plan_time"]:
             raise _Refusal(CODES.INVALID_REQUEST,
                            f"the request would run about {estimate:.0f} s, more than max_plan_time = "
-                           f"{params['max_plan_time']:g} s: lower population, generations or runs, "
+                           f"{params['max_plan_time']:g} s: lower population, generations, beam width or runs, "
                            f"or set settings.time_limit")
         return sc_dict, runs, scenario
 

@@ -170,12 +170,14 @@ def _fuel(dv_km_s, prm):
 
 
 @nb.njit(**JIT)
-def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_dv):
+def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_dv, final=math.nan,
+              t1_fixed=math.nan):
     """TPC repair for one leg: the desired flyby state (rf, vnew) at t_e, the second impulse at
-    t2 = t_e - final_arc, and t1 swept over n_t1 evenly spaced times in [t_s + IST,
-    min(t_s + IST + T_SS, t_e - EST - MSTI)]; each t1 is joined to the flyby arc by the least-cost
-    Lambert branch. Keeps the t1 of least fuel + penalty. best_dv (6) receives dv1, dv2 (km/s).
-    Returns (cost, t1, penalty, violation bits, lowest perigee, rel, asl); cost inf: no transfer."""
+    t2 = t_e - final (default: the final arc of prm), and t1 swept over n_t1 evenly spaced times in
+    [t_s + IST, min(t_s + IST + T_SS, t_e - EST - MSTI)], or t1 = t1_fixed alone; each t1 is joined
+    to the flyby arc by the least-cost Lambert branch. Keeps the t1 of least fuel + penalty. best_dv
+    (6) receives dv1, dv2 (km/s). Returns (cost, t1, penalty, violation bits, lowest perigee, rel,
+    asl); cost inf: no transfer."""
     mu = prm[P_MU]
     ist, est, msti = prm[P_IST], prm[P_EST], prm[P_MSTI]
     win = int(prm[P_REVWIN])
@@ -186,7 +188,8 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
     v2d = np.empty(3)
     vdep = scratch[0:3]
     varr = scratch[3:6]
-    final = prm[P_FINAL]
+    if math.isnan(final):
+        final = prm[P_FINAL]
     t2r = t_e - final
     kepler_one(rf, vnew, -final, mu, r2d, v2d)
     rel_new, asl_new = _ic_values(vnew, vt, s)
@@ -198,6 +201,11 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
     if math.isfinite(t_ss):
         t1_hi = min(t1_lo + t_ss, t1_hi)
     n_t1 = int(prm[P_NT1])
+    if not math.isnan(t1_fixed):
+        if not (t1_lo <= t1_fixed <= t_e - est - msti):
+            return math.inf, math.nan, 0.0, 0, math.nan, rel_new, asl_new
+        t1_lo = t1_hi = t1_fixed
+        n_t1 = 1
     best = math.inf
     b_t1 = math.nan
     b_pen = 0.0
@@ -211,7 +219,7 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
     x_warm = np.full(2 * (2 * cap + 1), math.nan)
     chi_warm = np.full(2, math.nan)
     for k in range(n_t1):
-        t1k = t1_lo + k * (t1_hi - t1_lo) / (n_t1 - 1)
+        t1k = t1_lo + k * (t1_hi - t1_lo) / (n_t1 - 1) if n_t1 > 1 else t1_lo
         if t2r - t1k < msti:
             continue
         lo_m, hi_m = _rev_window_between(t2r - t1k, t_ss, t_fly, win, cap)
@@ -239,6 +247,23 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
             best_dv[0], best_dv[1], best_dv[2] = e1x, e1y, e1z
             best_dv[3], best_dv[4], best_dv[5] = e2x, e2y, e2z
     return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
+
+
+@nb.njit(**JIT)
+def _encode(rs, vs, t_s, t_e, t1, t2, dv, normal, prm, r1, v1, x, y, o):
+    """The genes (dv1 km/s, theta1 rad, tau1, tau2) of the non-repaired scheme that flies a leg
+    whose first impulse dv[0:3] is at t1 and second at t2, into o[O_GENES:O_GENES + 4]."""
+    mu, ist, est, msti = prm[P_MU], prm[P_IST], prm[P_EST], prm[P_MSTI]
+    kepler_one(rs, vs, t1 - t_s, mu, r1, v1)
+    _lvlh_xy(r1, normal, x, y)
+    n1 = math.sqrt(dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2])
+    th = math.atan2(dv[0] * y[0] + dv[1] * y[1] + dv[2] * y[2], dv[0] * x[0] + dv[1] * x[1] + dv[2] * x[2])
+    o[O_GENES] = n1
+    o[O_GENES + 1] = th % (2.0 * math.pi)
+    den1 = t_e - est - msti - t_s - ist
+    o[O_GENES + 2] = (t1 - t_s - ist) / den1 if den1 > 0 else 0.0
+    den2 = t_e - est - t1 - msti
+    o[O_GENES + 3] = min(1.0, max(0.0, (t2 - t1 - msti) / den2)) if den2 > 0 else 1.0
 
 
 @nb.njit(**PARALLEL)
@@ -379,13 +404,53 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm, out):
         o[O_PEN] = b_pen
         o[O_BITS] = b_bits
         # the repaired scheme as genes (Lamarckian write-back)
-        kepler_one(rsi, vsi, b_t1 - t_s, mu, r1, v1)
-        _lvlh_xy(r1, normal, x, y)
-        n1 = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
-        th = math.atan2(b[0] * y[0] + b[1] * y[1] + b[2] * y[2], b[0] * x[0] + b[1] * x[1] + b[2] * x[2])
-        o[O_GENES] = n1
-        o[O_GENES + 1] = th % (2.0 * math.pi)
-        den1 = t_e - est - msti - t_s - ist
-        o[O_GENES + 2] = (b_t1 - t_s - ist) / den1 if den1 > 0 else 0.0
-        den2 = t_e - est - b_t1 - msti
-        o[O_GENES + 3] = min(1.0, max(0.0, (t2r - b_t1 - msti) / den2)) if den2 > 0 else 1.0
+        _encode(rsi, vsi, t_s, t_e, b_t1, t2r, b, normal, prm, r1, v1, x, y, o)
+
+
+@nb.njit(**PARALLEL)
+def leg_to_flyby(rs, vs, ts, te, rf, vt, sun, gamma, speed, final, t1, normal, prm, out):
+    """The least-cost leg of each row i to a chosen flyby state: from the servicer state (rs, vs)
+    at ts to the flyby point rf at te with velocity of flight-direction angle gamma[i] (rad, in the
+    plane's LVLH at rf) and magnitude speed[i] (km/s), by the TPC sweep (t2 = te - final[i], NaN:
+    the final arc of prm; t1 = t1[i], NaN: swept). out (P, N_OUT) as evaluate_leg's, with the genes that fly it (GENES) and STATUS
+    LEG_FAILED where no transfer exists. Used by the decomposition search and the polish."""
+    for i in nb.prange(rs.shape[0]):
+        o = out[i]
+        buf = np.empty(N_SCRATCH)
+        w = buf[S_W:S_W + 18]
+        r1 = buf[S_R1:S_R1 + 3]
+        v1 = buf[S_V1:S_V1 + 3]
+        x = buf[S_X:S_X + 3]
+        y = buf[S_Y:S_Y + 3]
+        vnew = buf[S_VNEW:S_VNEW + 3]
+        b = buf[S_BEST_DV:S_BEST_DV + 6]
+        rsi, vsi, rfi, vti, si = rs[i], vs[i], rf[i], vt[i], sun[i]
+        o[O_RP_FIRST] = perigee_radius_one(rsi, vsi, prm[P_MU])
+        _lvlh_xy(rfi, normal, x, y)
+        cg, sg = math.cos(gamma[i]), math.sin(gamma[i])
+        for q in range(3):
+            vnew[q] = speed[i] * (cg * x[q] + sg * y[q])
+        best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new = tpc_sweep(
+            rsi, vsi, ts[i], te[i], rfi, vnew, vti, si, normal, prm, w, buf[S_TPC:S_TPC + 6], b, final[i], t1[i])
+        o[O_REL] = rel_new
+        o[O_ASL] = asl_new
+        o[O_REPAIRED] = 0.0
+        if not math.isfinite(best):
+            o[O_STATUS] = LEG_FAILED
+            o[O_PEN] = BIG
+            o[O_BITS] = V_FAILED
+            for q in range(4):
+                o[O_GENES + q] = math.nan
+            continue
+        t2r = te[i] - (prm[P_FINAL] if math.isnan(final[i]) else final[i])
+        o[O_STATUS] = LEG_OK
+        o[O_T1] = b_t1
+        o[O_T2] = t2r
+        for q in range(3):
+            o[O_DV1 + q] = b[q]
+            o[O_DV2 + q] = b[3 + q]
+            o[O_VFLY + q] = vnew[q]
+        o[O_RP] = b_rp
+        o[O_PEN] = b_pen
+        o[O_BITS] = b_bits
+        _encode(rsi, vsi, ts[i], te[i], b_t1, t2r, b, normal, prm, r1, v1, x, y, o)

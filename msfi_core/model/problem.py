@@ -16,7 +16,7 @@ import numpy as np
 
 from msfi_core.astro.crossings import plane_crossings
 from msfi_core.astro.sun import sun_direction
-from msfi_core.model import layout, legs
+from msfi_core.model import layout, legs, repair
 from msfi_core.model.scenario import Scenario
 from msfi_core.model.settings import setting
 
@@ -116,6 +116,42 @@ class Problem:
             if k:
                 self.cand_s[j, :k] = self.sun_at(cr.t[lit])
         self.prm = self._params()
+        # the candidates N decodes over: all lit crossings, or, with the angle-searching repair, those
+        # whose flyby IC repair can make feasible (when a leg's window has any)
+        self.ic_feasible = np.zeros((self.n, m), dtype=bool)
+        repair.feasible_angle_table(self.cand_r, self.cand_v, self.cand_s, self.cand_count, self.normal, self.prm,
+                                    self.ic_feasible)
+        self.filtered = self.repairs and scenario.repair.angle_search
+        self._decodable = [np.nonzero(self.ic_feasible[j, :self.cand_count[j]])[0] for j in range(self.n)]
+
+    def choices(self, j: int, t_start: float) -> np.ndarray:
+        """The candidate indices gene N decodes over for target j on a leg starting at t_start (time
+        order): floor(N * len) picks one."""
+        ct = self.cand_t[j, :self.cand_count[j]]
+        lo = np.searchsorted(ct, t_start + self.t_min, side="left")
+        hi = np.searchsorted(ct, t_start + self.t_max, side="right")
+        plain = np.arange(lo, hi)
+        if not self.filtered:
+            return plain
+        dec = self._decodable[j]
+        mine = dec[(dec >= lo) & (dec < hi)]
+        return mine if mine.size else plain
+
+    def _decode(self, tj: int, t_start: np.ndarray, n_gene: np.ndarray):
+        """Vectorised choices(): (has a candidate, candidate index) per row."""
+        ct = self.cand_t[tj, : self.cand_count[tj]]
+        lo = np.searchsorted(ct, t_start + self.t_min, side="left")
+        hi = np.searchsorted(ct, t_start + self.t_max, side="right")
+        cnt = hi - lo
+        idx = lo + np.minimum(np.floor(n_gene * cnt).astype(np.int64), np.maximum(cnt - 1, 0))
+        if self.filtered and self._decodable[tj].size:
+            dec = self._decodable[tj]
+            flo = np.searchsorted(dec, lo, side="left")
+            fhi = np.searchsorted(dec, hi, side="left")
+            fcnt = fhi - flo
+            pos = flo + np.minimum(np.floor(n_gene * fcnt).astype(np.int64), np.maximum(fcnt - 1, 0))
+            idx = np.where(fcnt > 0, dec[np.minimum(pos, dec.size - 1)], idx)
+        return cnt > 0, idx
 
     @property
     def repairs(self) -> bool:
@@ -162,11 +198,7 @@ class Problem:
                 if sel.size == 0:
                     continue
                 ct = self.cand_t[tj, : self.cand_count[tj]]
-                lo = np.searchsorted(ct, ts[sel] + self.t_min, side="left")
-                hi = np.searchsorted(ct, ts[sel] + self.t_max, side="right")
-                cnt = hi - lo
-                ok = cnt > 0
-                idx = lo + np.minimum(np.floor(g[sel, G_N] * cnt).astype(np.int64), np.maximum(cnt - 1, 0))
+                ok, idx = self._decode(tj, ts[sel], g[sel, G_N])
                 sel_ok = sel[ok]
                 ix = idx[ok]
                 has[sel_ok] = True

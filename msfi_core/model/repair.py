@@ -40,7 +40,18 @@ import numpy as np
 
 from msfi_core.astro.constants import MU_EARTH
 from msfi_core.jit import JIT
-from msfi_core.model.layout import P_ASLMIN, P_EMAX, P_MU, P_RELMAX, P_RPMIN, P_VMAX, P_VMIN, ic_vector
+from msfi_core.model.layout import (
+    P_ASLMIN,
+    P_EMAX,
+    P_GMAX,
+    P_GMIN,
+    P_MU,
+    P_RELMAX,
+    P_RPMIN,
+    P_VMAX,
+    P_VMIN,
+    ic_vector,
+)
 
 MAX_IV = 8
 INF = np.inf
@@ -272,6 +283,96 @@ def nearest_feasible_angle(g, glo, ghi, rvec, vt, s, n, prm, olo, ohi):
         if m > 0:
             return a, m
     return math.nan, 0
+
+
+@nb.njit(**JIT)
+def feasible_angle_table(cand_r, cand_v, cand_s, counts, normal, prm, out):
+    """out[j, c] = True where candidate c of target j (flyby point cand_r, target velocity cand_v,
+    sun cand_s) has a flight-direction angle in the repair's gamma interval whose speed set is not
+    empty (the angle search's grid, nearest_feasible_angle): IC repair can make its flyby feasible."""
+    lo = np.empty(MAX_IV)
+    hi = np.empty(MAX_IV)
+    for j in range(cand_r.shape[0]):
+        for c in range(counts[j]):
+            rf = cand_r[j, c]
+            rr = math.sqrt(rf[0] ** 2 + rf[1] ** 2 + rf[2] ** 2)
+            glo, ghi = gamma_interval(rr, prm[P_RPMIN], prm[P_GMIN], prm[P_GMAX], prm[P_EMAX])
+            if math.isnan(glo):
+                out[j, c] = False
+                continue
+            g, m = nearest_feasible_angle(0.5 * (glo + ghi), glo, ghi, rf, cand_v[j, c], cand_s[j, c], normal, prm,
+                                          lo, hi)
+            out[j, c] = m > 0
+
+
+#: how far inside its speed interval a sampled flyby speed is put (km/s): plans flown from the
+#: samples keep this margin on the relative-speed and ASL bounds
+SAMPLE_MARGIN = 1e-6
+
+
+@nb.njit(**JIT)
+def flyby_samples(cand_r, cand_v, cand_s, counts, normal, prm, n_angles, out_g, out_v, out_n):
+    """Feasible flyby velocities of every candidate, for the decomposition search: among the
+    ANGLE_SCAN angles of the repair's gamma interval whose speed set is not empty (the angle
+    search's grid), n_angles spread evenly over them (all, if fewer); at each, the speed of the set
+    nearest to the local circular speed and the two ends of the set (SAMPLE_MARGIN inside).
+    out_g, out_v (targets, candidates, n_angles * 3): angles (rad) and speeds (km/s); out_n the
+    count per candidate."""
+    lo = np.empty(MAX_IV)
+    hi = np.empty(MAX_IV)
+    ok = np.empty(ANGLE_SCAN, dtype=np.bool_)
+    mu = prm[P_MU]
+    for j in range(cand_r.shape[0]):
+        for c in range(counts[j]):
+            rf = cand_r[j, c]
+            rr = math.sqrt(rf[0] ** 2 + rf[1] ** 2 + rf[2] ** 2)
+            k = 0
+            glo, ghi = gamma_interval(rr, prm[P_RPMIN], prm[P_GMIN], prm[P_GMAX], prm[P_EMAX])
+            if math.isnan(glo):
+                out_n[j, c] = 0
+                continue
+            n_ok = 0
+            for a in range(ANGLE_SCAN):
+                g = glo + (ghi - glo) * a / (ANGLE_SCAN - 1)
+                ok[a] = speed_set(g, rf, cand_v[j, c], cand_s[j, c], normal, prm, lo, hi) > 0
+                if ok[a]:
+                    n_ok += 1
+            v_circ = math.sqrt(mu / rr)
+            taken = 0
+            seen = 0
+            for a in range(ANGLE_SCAN):
+                if not ok[a]:
+                    continue
+                # the pick-th feasible angle, pick spread evenly over 0 .. n_ok - 1
+                want = (taken * (n_ok - 1)) // max(1, n_angles - 1) if n_ok > n_angles else seen
+                if seen != want or taken >= n_angles:
+                    seen += 1
+                    continue
+                seen += 1
+                taken += 1
+                g = glo + (ghi - glo) * a / (ANGLE_SCAN - 1)
+                m = speed_set(g, rf, cand_v[j, c], cand_s[j, c], normal, prm, lo, hi)
+                best = clamp_to_set(v_circ, lo, hi, m)
+                for s in range(3):
+                    q = 0 if s == 1 else m - 1
+                    if s == 0:
+                        for qq in range(m):
+                            if lo[qq] - 1e-6 <= best <= hi[qq] + 1e-6:
+                                q = qq
+                    if not (hi[q] - lo[q] > 2.0 * SAMPLE_MARGIN) or not math.isfinite(lo[q]):
+                        continue
+                    if s == 0:
+                        v = min(max(best, lo[q] + SAMPLE_MARGIN), hi[q] - SAMPLE_MARGIN)
+                    elif s == 1:
+                        v = lo[q] + SAMPLE_MARGIN
+                    else:
+                        v = hi[q] - SAMPLE_MARGIN
+                    if not math.isfinite(v) or v <= 0.0:
+                        continue
+                    out_g[j, c, k] = g
+                    out_v[j, c, k] = v
+                    k += 1
+            out_n[j, c] = k
 
 
 _INSIDE = 1e-9      # km/s: a clamped speed is put this far inside its interval (rounding margin)

@@ -83,6 +83,7 @@ class OptimizerSettings:
     lamarckian: bool = _d("optimizer.lamarckian")        # write repaired schemes back into the chromosome
     rev_window: int = _d("optimizer.rev_window")         # Lambert revolution margin (docs/MODEL-DECISIONS.md)
     algorithm: str = _d("optimizer.algorithm")           # the optimiser (search/base.py ALGORITHMS)
+    beam_width: int = _d("optimizer.beam_width")         # decomposition search (search/beam.py)
 
 
 @dataclass(frozen=True)

@@ -158,7 +158,8 @@ SETTINGS: tuple[Setting, ...] = (
             param_default=True, cli="--angle-search"),
     # ---- optimiser ----
     Setting(_O, "algorithm", DEFAULT_ALGORITHM, "Optimiser: " + "; ".join(f"{k}: {v[1]}" for k, v in
-            ALGORITHMS.items()), kind="choice", choices=tuple(ALGORITHMS), param="algorithm", request=True, cli="--algorithm"),
+            ALGORITHMS.items()), kind="choice", choices=tuple(ALGORITHMS), param="algorithm", param_default="memetic",
+            request=True, cli="--algorithm"),
     Setting(_O, "method", "repair", "Method of hega: repair (with constraint repair) or nonrepair (penalties "
             "only)", kind="choice", choices=("repair", "nonrepair"), param="method", request=True, cli="--method"),
     Setting(_O, "population", 600, "GA population size", kind="int", lo=4, hi=MAX_POPULATION, param="population",
@@ -169,6 +170,8 @@ SETTINGS: tuple[Setting, ...] = (
             kind="int", lo=0, hi=MAX_SEED, null=True, cli="--seed", param="seed", param_null=-1, request=True),
     Setting(_O, "time_limit_s", None, "Wall-time limit of one run; null (node: 0): none", "s", lo=0.0,
             lo_open=True, hi=1e7, null=True, cli="--time-limit", param="time_limit", param_null=0.0, request=True),
+    Setting(_O, "beam_width", 30, "Decomposition search (beam, memetic): partial missions kept per leg", kind="int",
+            lo=1, hi=10000, param="beam_width"),
     Setting(_O, "p_crossover", 0.8, "Crossover probability", lo=0.0, hi=1.0, param="p_crossover"),
     Setting(_O, "p_mutation", 0.7, "Mutation probability", lo=0.0, hi=1.0, param="p_mutation"),
     Setting(_O, "tournament", 3, "Tournament size", kind="int", lo=1, hi=100, param="tournament"),

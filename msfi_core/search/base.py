@@ -28,6 +28,8 @@ import numpy as np
 #: optimizer.algorithm, the CLI's --algorithm and the node's `algorithm` parameter take these names.
 ALGORITHMS = {
     "hega": ("msfi_core.search.hega", "the paper's hybrid-encoding GA (method repair or nonrepair)"),
+    "memetic": ("msfi_core.search.memetic", "HEGA seeded from the decomposition search, its best polished"),
+    "beam": ("msfi_core.search.beam", "decomposition: beam search over orders, leg by leg, then the polish"),
 }
 DEFAULT_ALGORITHM = "hega"
 

@@ -102,12 +102,13 @@ def _evaluate(problem: Problem, perm, genes, interrupt):
 
 
 def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=None,
-        time_limit_s: float | None = None, interrupt=None) -> Result:
+        time_limit_s: float | None = None, interrupt=None, initial=None) -> Result:
     """The optimiser of search/base.py. callback(Progress) -> False stops after that
     generation (cancel). interrupt() -> True stops within a generation (checked every CHUNK
     evaluations; the result is the best of the last whole generation). time_limit_s (or
     settings.time_limit_s) stops at the first generation end past the limit. Returns the best
-    individual found (the elite is never lost)."""
+    individual found (the elite is never lost). initial: (perms, genes) of individuals that
+    replace the first ones of the random initial population (the memetic variant's seeds)."""
     rng = np.random.default_rng(seed)
     pop = settings.population
     gens = settings.generations
@@ -120,6 +121,10 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
 
     perm = np.argsort(rng.random((pop, n)), axis=1)
     genes = rng.random((pop, n, N_GENES))
+    if initial is not None:              # seeded individuals replace the first random ones (same stream)
+        k = min(pop, len(initial[0]))
+        perm[:k] = np.asarray(initial[0])[:k]
+        genes[:k] = np.asarray(initial[1])[:k]
     ev, done = _evaluate(problem, perm, genes, interrupt)
     if done < pop:                       # interrupted in the initial population: its evaluated part
         perm, genes = perm[:done], genes[:done]

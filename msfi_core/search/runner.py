@@ -69,23 +69,20 @@ def _one_run(scenario: Scenario, algorithm: str, method: str, seed: int, threads
 
 class _Combined:
     """The progress of several runs as one stream: each record keeps its run's generation and
-    carries the best over all runs so far (feasible first) and the evaluations of all runs."""
+    carries the best of the runs' latest records (feasible first) and the evaluations of all runs."""
 
     def __init__(self, callback, runs: int):
         self.callback, self.runs = callback, runs
-        self.best: tuple | None = None
-        self.evaluations: dict[int, int] = {}
+        self.latest: dict[int, Progress] = {}
 
     def __call__(self, info: Progress) -> bool:
         if self.callback is None:
             return True
-        self.evaluations[info.run] = info.evaluations
-        mine = (not info.best_feasible, info.best_cost, info.best_dv_m_s, info.best_feasible)
-        if self.best is None or mine[:2] < self.best[:2]:
-            self.best = mine
-        _, cost, dv, feasible = self.best
-        return self.callback(replace(info, best_cost=cost, best_dv_m_s=dv, best_feasible=feasible,
-                                     evaluations=sum(self.evaluations.values()), runs=self.runs)) is not False
+        self.latest[info.run] = info
+        best = min(self.latest.values(), key=lambda p: (not p.best_feasible, p.best_cost))
+        return self.callback(replace(info, best_cost=best.best_cost, best_dv_m_s=best.best_dv_m_s,
+                                     best_feasible=best.best_feasible, runs=self.runs,
+                                     evaluations=sum(p.evaluations for p in self.latest.values()))) is not False
 
     def finished(self, run: int, res: Result, generations: int) -> None:
         self(Progress(res.generations, generations, res.cost, res.dv_m_s, res.feasible, float(res.feasible),

@@ -1,6 +1,8 @@
 """Plans of fixed seeds, recorded before the package was regrouped (test/data/reference_plans.json),
 and the code that makes them again: test_reference_plans.py checks that a refactoring changes no
-plan. Re-record only when a change is meant to change plans (and say so in the commit):
+plan. Re-record only when a change is meant to change plans (and say so in the commit). Re-recorded
+once: example2-repair-angle, when the angle-searching repair began to decode N over the candidates
+with a feasible angle (the other cases unchanged):
 
     . ./env.sh && python test/core/reference_plans.py --write
 """

@@ -1,0 +1,74 @@
+"""The paper's HEGA made strong: its initial population seeded from the decomposition search and
+its best individual polished (a memetic GA). The node's default optimiser.
+
+1. Seeds: the beam search (search/beam.py, width ``beam_width``) gives complete missions; the best
+   SEEDS become chromosomes, the first POLISHED_SEEDS of them polished (search/polish.py).
+2. HEGA (search/hega.py, the scenario's method, population and generations) from a population
+   whose first individuals are those seeds, the rest random as in the paper.
+3. The polish of the GA's best individual.
+
+With a time limit, the phases end at about 55 %, 85 % and 98 % of it (the beam search
+turns greedy past 80 % of its 40 %). Progress: the seeding
+and polish phases report generation 0 (and the generations of the GA), the GA its generations.
+Seeded and repeatable (the beam and the polish draw nothing; the GA's stream is the seed's).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from msfi_core.model.problem import Problem
+from msfi_core.model.scenario import OptimizerSettings
+from msfi_core.search import beam, hega, polish
+from msfi_core.search.base import Progress, Result
+
+SEEDS = 20
+POLISHED_SEEDS = 4
+
+
+def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=None,
+        time_limit_s: float | None = None, interrupt=None) -> Result:
+    t0 = time.perf_counter()
+    limit = time_limit_s if time_limit_s is not None else settings.time_limit_s
+    at = (lambda share: None) if limit is None else (lambda share: t0 + share * limit)   # noqa: E731
+    gens = settings.generations
+
+    def phase(info: Progress) -> bool:
+        if callback is None:
+            return True
+        return callback(replace(info, generation=0, generations=gens)) is not False
+
+    # 1. seeds from the decomposition
+    nodes, evaluations, stopped = beam.search(problem, settings.beam_width, deadline=at(0.4), interrupt=interrupt,
+                                              callback=phase, t0=t0)
+    if stopped == "cancelled":                    # cancelled while seeding: the best mission so far
+        perm, genes = beam._complete(problem, nodes[0])
+        ev = problem.evaluate(perm[None], genes[None])
+        return Result(perm, genes, float(ev.cost[0]), float(ev.dv[0] * 1000.0), bool(ev.feasible[0]), 0, evaluations,
+                      time.perf_counter() - t0, None, [], "cancelled")
+    complete = [nd for nd in nodes if len(nd["seq"]) == problem.n][:SEEDS]
+    seeds = [beam._complete(problem, nd) for nd in complete]
+    if seeds:
+        polished, evaluations = beam.polish_best(problem, seeds[:POLISHED_SEEDS], deadline=at(0.55),
+                                                 interrupt=interrupt, callback=phase, evaluations=evaluations,
+                                                 t0=t0, keep=POLISHED_SEEDS)
+        seeds = [(p, g) for _, _, _, p, g in polished] + seeds[POLISHED_SEEDS:]
+    initial = (np.array([p for p, _ in seeds]), np.array([g for _, g in seeds])) if seeds else None
+    # 2. the GA from the seeded population
+    remaining = None if limit is None else max(0.0, at(0.85) - time.perf_counter())
+    res = hega.run(problem, settings, seed, callback=callback, time_limit_s=remaining, interrupt=interrupt,
+                   initial=initial)
+    evaluations += res.evaluations
+    perm, genes = res.perm, res.genes
+    # 3. the polish of its best
+    if res.stopped != "cancelled" and not (interrupt is not None and interrupt()):
+        perm, genes, evals = polish.polish(problem, perm, genes, deadline=at(0.98), interrupt=interrupt)
+        evaluations += evals
+    ev = problem.evaluate(perm[None], genes[None])
+    cost = float(ev.cost[0])
+    history = list(res.history) + ([cost] if cost < (res.history[-1] if res.history else np.inf) else [])
+    return Result(perm, genes, cost, float(ev.dv[0] * 1000.0), bool(ev.feasible[0]), res.generations, evaluations,
+                  time.perf_counter() - t0, res.first_feasible_generation, history,
+                  "cancelled" if stopped == "cancelled" else res.stopped)
