@@ -12,7 +12,6 @@ over the seeds.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 from pathlib import Path
@@ -23,18 +22,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from msfi_core.model import legs  # noqa: E402
 from msfi_core.model.problem import Problem  # noqa: E402
-from msfi_core.model.scenario import builtin_scenario, scenario_from_dict  # noqa: E402
+from msfi_core.model.scenario import builtin_scenario  # noqa: E402
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
 
 def tle_demo_scenario():
-    from msfi_ros.demo import example_targets
-    raw = json.loads((Path(__file__).resolve().parent.parent / "msfi_core" / "data" / "paper_example2.json").read_text())
-    _, tles = example_targets()
-    raw["name"] = "TLE demo (paper example 2 as SGP4 TLEs)"
-    raw["targets"] = [{"id": i, "name": n, "tle": [a, b]} for i, n, a, b in tles]
-    return scenario_from_dict(raw)
+    return builtin_scenario("tle_demo")
 
 
 def shares(scenario, angle_search: bool, population: int, seed: int, filtered: bool = True):

@@ -9,7 +9,7 @@ made from the rows of model/settings.py that name a flag.
     msfi verify SCENARIO.json PLAN.json
     msfi report PLAN.json --out DIR [--scenario SCENARIO.json]
 
-SCENARIO may also name a built-in scenario: paper_example1, paper_example2.
+SCENARIO may also name a built-in scenario: paper_example1, paper_example2, tle_demo, leo_mixed_30.
 Exit codes: 0 success (``plan``: also when no feasible plan was found, the plan says so;
 ``verify``: the plan holds), 1 ``verify``: the plan does not hold, 2 bad input (one line on stderr).
 """
@@ -29,8 +29,8 @@ class UsageError(Exception):
 
 
 def _scenario(arg: str):
-    from msfi_core.model.scenario import builtin_scenario, load_scenario
-    if not Path(arg).exists() and arg in ("paper_example1", "paper_example2"):
+    from msfi_core.model.scenario import BUILTIN, builtin_scenario, load_scenario
+    if not Path(arg).exists() and arg in BUILTIN:
         return builtin_scenario(arg)
     return load_scenario(arg)
 
@@ -189,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="msfi",
         description="Multi-satellite flyby inspection planning (msfi_core, no ROS needed).",
-        epilog="SCENARIO may name a built-in scenario: paper_example1, paper_example2.")
+        epilog="SCENARIO may name a built-in scenario: paper_example1, paper_example2, tle_demo, leo_mixed_30.")
     parser.add_argument("--version", action="version", version=f"msfi {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 

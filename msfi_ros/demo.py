@@ -22,40 +22,14 @@ from pathlib import Path
 
 import numpy as np
 
-from msfi_core.astro.constants import MU_EARTH
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.model.scenario import builtin_scenario
 
 
-def elements_to_tle(satnum: int, name: str, elements: dict, epoch_iso: str) -> tuple[str, str]:
-    """A TLE whose SGP4 mean elements at the epoch are the given classical elements."""
-    from sgp4.api import WGS72, Satrec
-    from sgp4.exporter import export_tle
-
-    clock = MissionClock.from_iso(epoch_iso)
-    u1, u2 = clock.utc(0.0)
-    a = elements["a_km"]
-    e = elements["e"]
-    nu = math.radians(elements["nu_deg"])
-    ecc_anom = 2 * math.atan2(math.sqrt(1 - e) * math.sin(nu / 2), math.sqrt(1 + e) * math.cos(nu / 2))
-    mean_anom = (ecc_anom - e * math.sin(ecc_anom)) % (2 * math.pi)
-    n_rad_min = math.sqrt(MU_EARTH / a ** 3) * 60.0
-    sat = Satrec()
-    sat.sgp4init(WGS72, "i", satnum, (float(u1) - 2433281.5) + float(u2), 0.0, 0.0, 0.0, e,
-                 math.radians(elements["argp_deg"]) % (2 * math.pi), math.radians(elements["i_deg"]),
-                 mean_anom, n_rad_min, math.radians(elements["raan_deg"]) % (2 * math.pi))
-    sat.classification = "U"
-    sat.intldesg = "21001A"
-    return export_tle(sat)
-
-
 def example_targets():
-    sc = builtin_scenario("paper_example2")
-    out = []
-    for k, t in enumerate(sc.targets, start=1):
-        l1, l2 = elements_to_tle(90000 + k, t.name, t.elements, sc.epoch)
-        out.append((t.id, t.name, l1, l2))
-    return sc, out
+    """The paper's example 2 (its servicer) and the TLE demo's targets as (id, name, line1, line2)."""
+    demo = builtin_scenario("tle_demo")
+    return builtin_scenario("paper_example2"), [(t.id, t.name, t.tle[0], t.tle[1]) for t in demo.targets]
 
 
 def print_table(resp) -> None:

@@ -11,10 +11,13 @@ Nothing else is raised for bad text: a TLE either parses completely or is refuse
 """
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 
 from sgp4.api import WGS72, Satrec
+
+from msfi_core.astro.constants import MU_EARTH
 
 LINE_LENGTH = 69
 
@@ -205,3 +208,26 @@ def parse_tle(line1: str, line2: str) -> Tle:
         raise TleError(2, "elements", f"SGP4 cannot initialise these elements (sgp4 error {satrec.error})")
     return Tle(l1, l2, cat1, classification, designator.strip(), year, day, ndot, nddot, bstar, element_set,
                inc, raan, ecc, argp, mean_anom, mean_motion, rev, satrec)
+
+
+def elements_to_tle(satnum: int, name: str, elements: dict, epoch_iso: str) -> tuple[str, str]:
+    """A TLE whose SGP4 mean elements at the epoch are the given classical elements."""
+    from sgp4.exporter import export_tle
+
+    from msfi_core.astro.timescales import MissionClock
+
+    clock = MissionClock.from_iso(epoch_iso)
+    u1, u2 = clock.utc(0.0)
+    a = elements["a_km"]
+    e = elements["e"]
+    nu = math.radians(elements["nu_deg"])
+    ecc_anom = 2 * math.atan2(math.sqrt(1 - e) * math.sin(nu / 2), math.sqrt(1 + e) * math.cos(nu / 2))
+    mean_anom = (ecc_anom - e * math.sin(ecc_anom)) % (2 * math.pi)
+    n_rad_min = math.sqrt(MU_EARTH / a ** 3) * 60.0
+    sat = Satrec()
+    sat.sgp4init(WGS72, "i", satnum, (float(u1) - 2433281.5) + float(u2), 0.0, 0.0, 0.0, e,
+                 math.radians(elements["argp_deg"]) % (2 * math.pi), math.radians(elements["i_deg"]),
+                 mean_anom, n_rad_min, math.radians(elements["raan_deg"]) % (2 * math.pi))
+    sat.classification = "U"
+    sat.intldesg = "21001A"
+    return export_tle(sat)

@@ -373,9 +373,13 @@ def load_scenario(source) -> Scenario:
     return scenario_from_dict(raw)
 
 
+DATA = Path(__file__).resolve().parent.parent / "data"
+#: the embedded scenarios (msfi_core/data/; the TLE ones written by bench/make_scenarios.py)
+BUILTIN = ("paper_example1", "paper_example2", "tle_demo", "leo_mixed_30")
+
+
 def builtin_scenario(name: str) -> Scenario:
-    """The embedded scenarios: 'paper_example1', 'paper_example2'."""
-    path = Path(__file__).resolve().parent.parent / "data" / f"{name}.json"
-    if not path.is_file():
-        raise ScenarioError(f"no built-in scenario {name!r} (paper_example1, paper_example2)")
-    return load_scenario(path)
+    """An embedded scenario: one of BUILTIN."""
+    if name not in BUILTIN:
+        raise ScenarioError(f"no built-in scenario {show(name)} ({', '.join(BUILTIN)})")
+    return load_scenario(DATA / f"{name}.json")

@@ -143,3 +143,17 @@ def test_a_plan_names_its_violations_from_the_table():
     assert names and names <= set(VIOLATION_NAMES.values())
     rel = [v for v in plan["violations"] if v["constraint"] == "relative_velocity"]
     assert rel and all(v["limit"] == 0.5 and v["value"] > 0.5 for v in rel)
+
+
+def test_embedded_tle_scenarios_are_what_their_generator_writes():
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, str(ROOT / "bench" / "make_scenarios.py"), "--check"], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    from msfi_core.model.scenario import BUILTIN
+    for name in BUILTIN:
+        sc = builtin_scenario(name)
+        assert sc.targets and sc.build_targets()
+    assert len(builtin_scenario("leo_mixed_30").targets) == 30
+    assert all(t.tle for t in builtin_scenario("tle_demo").targets)

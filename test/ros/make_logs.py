@@ -34,13 +34,16 @@ def record(name, request, sun=None):
 
 
 if __name__ == "__main__":
-    record("repair-3-targets-analytic-sun", example_request(population=60, generations=12, seed=21))
+    record("repair-3-targets-analytic-sun", example_request(population=60, generations=12, seed=21, algorithm="hega"))
+    record("memetic-3-targets-default", example_request(population=60, generations=6, seed=5))
+    record("beam-4-targets", example_request(ids=("1", "5", "7", "9"), seed=2, algorithm="beam"))
     s = (0.55, 0.75, 0.36)
     n = math.sqrt(sum(x * x for x in s))
     record("nonrepair-3-targets-sun-vector",
-           example_request(ids=("2", "4", "6"), population=200, generations=15, seed=8, method="nonrepair"),
+           example_request(ids=("2", "4", "6"), population=200, generations=15, seed=8, method="nonrepair",
+                           algorithm="hega"),
            sun=tuple(x / n for x in s))
     record("nonrepair-9-targets-no-feasible-plan",
            example_request(ids=tuple(str(k) for k in range(1, 10)), population=20, generations=2, seed=3,
-                           method="nonrepair"))
+                           method="nonrepair", algorithm="hega"))
     record("unknown-target", example_request(ids=("1", "77"), generations=2, seed=1))

@@ -90,7 +90,7 @@ class Client:
         rclpy.try_shutdown(context=self.ctx)
 
 
-def example_request(ids=("1", "2", "3"), population=120, generations=40, seed=7, method="repair"):
+def example_request(ids=("1", "2", "3"), population=120, generations=40, seed=7, method="repair", algorithm=""):
     sc = builtin_scenario("paper_example2")
     req = PlanInspection.Request()
     req.servicer = ServicerState(epoch=iso_to_time(sc.epoch), mass=0.0, specific_impulse=0.0)
@@ -100,7 +100,7 @@ def example_request(ids=("1", "2", "3"), population=120, generations=40, seed=7,
     req.target_ids = list(ids)
     req.settings = PlannerSettings(method=method, population=population, generations=generations, seed=seed,
                                    asl_min=math.nan, relative_speed_max=math.nan, delta_v_max=math.nan,
-                                   perigee_altitude_min=math.nan)
+                                   perigee_altitude_min=math.nan, algorithm=algorithm)
     return req
 
 

@@ -30,7 +30,7 @@ def test_unset_request_fields_take_the_parameters_in_file_units():
     assert d["constraints"]["leg_time_max_h"] == 10.0
     assert d["constraints"]["rel_vel_max_km_s"] is None                 # .inf: unbounded
     assert d["optimizer"]["seed"] == 5 and d["optimizer"]["time_limit_s"] is None
-    assert d["optimizer"]["algorithm"] == "hega" and d["optimizer"]["method"] == "repair"
+    assert d["optimizer"]["algorithm"] == "memetic" and d["optimizer"]["method"] == "repair"   # the node default
     assert d["repair"]["angle_search"] is True                           # the node's default
     sc = scenario_from_dict({k: v for k, v in d.items() if k != "runs"})
     for row in SETTINGS:                                                 # every parameter row arrived

@@ -123,7 +123,7 @@ def test_cancel_acts_inside_a_generation(tmp_path):
     client = Client(int(env["ROS_DOMAIN_ID"]))
     try:
         client.publish_tles(example_tles())
-        g = goal_of(example_request(population=40_000, generations=300, seed=3))
+        g = goal_of(example_request(population=40_000, generations=300, seed=3, algorithm="hega"))
         fbs = []
         fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
         assert client.spin_until(fut.done, 30)

@@ -68,14 +68,16 @@ def test_independent_check_of_the_returned_schedule(planner):
     assert {"/targets/tle", "/sun_vector", "/plan_inspection/request", "/plan_inspection/feedback",
             "/impulse_schedule", "/trajectory", "/plan_inspection/response"} <= topics   # as rosbag2 names them
     feedback = [m for t, m, _ in msgs if t == "/plan_inspection/feedback"]
-    assert [f.generation for f in feedback] == list(range(1, 41))
+    # the node's default (memetic): generation 0 while the decomposition seeds, then the GA's
+    assert feedback[0].generation == 0 and [f.generation for f in feedback if f.generation] == list(range(1, 41))
+    assert "verified" in resp.message and resp.schedule.verified
     logged = [m for t, m, _ in msgs if t == "/plan_inspection/response"][-1]
     assert logged.schedule == resp.schedule and logged.error_code == resp.error_code
 
 
 def test_action_feedback_every_generation_and_cancel(planner):
     proc, client, rec = planner
-    req = example_request(generations=12, seed=3)
+    req = example_request(generations=12, seed=3, algorithm="hega")
     from msfi_msgs.action import PlanInspection as PlanAction
     g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)
     fbs = []
@@ -278,7 +280,7 @@ def start_long_goal(client, seed, min_feedback):
     """Send an action goal that would run 100000 generations; return (handle, feedback list) once
     min_feedback generations have reported."""
     from msfi_msgs.action import PlanInspection as PlanAction
-    req = example_request(generations=100000, seed=seed)
+    req = example_request(generations=100000, seed=seed, algorithm="hega")
     g = PlanAction.Goal(servicer=req.servicer, target_ids=req.target_ids, settings=req.settings)
     fbs = []
     fut = client.act.send_goal_async(g, feedback_callback=lambda m: fbs.append(m.feedback))
