@@ -140,11 +140,11 @@ class Scenario:
         """A copy with some constraint/optimizer/repair values replaced and/or a subset of targets."""
         sc = self
         if repair:
-            sc = replace(sc, repair=replace(sc.repair, **repair))
+            sc = replace(sc, repair=replace(sc.repair, **_checked("repair", repair)))
         if constraints:
-            sc = replace(sc, constraints=replace(sc.constraints, **constraints))
+            sc = replace(sc, constraints=replace(sc.constraints, **_checked("constraints", constraints)))
         if optimizer:
-            sc = replace(sc, optimizer=replace(sc.optimizer, **optimizer))
+            sc = replace(sc, optimizer=replace(sc.optimizer, **_checked("optimizer", optimizer)))
         if target_ids is not None:
             by_id = {t.id: t for t in sc.targets}
             missing = [i for i in target_ids if i not in by_id]
@@ -161,6 +161,26 @@ class Scenario:
 
 # ---------------------------------------------------------------------------------------------
 # loading
+
+def _checked(section: str, values: dict) -> dict:
+    """Overrides of a section checked against their rows, as the loader checks a file (a null
+    becomes what it means, e.g. an unbounded relative speed); ScenarioError names the key."""
+    out = {}
+    for key, value in values.items():
+        path = f"{section}.{key}"
+        try:
+            row = setting(path)
+        except KeyError:
+            raise ScenarioError(f"scenario key '{path}': unknown") from None
+        if row.null and value is not None and value == row.null_means:
+            value = None                  # e.g. inf for an unbounded relative speed: what null means
+        try:
+            value = row.check(value)
+        except ValueError as exc:
+            raise ScenarioError(f"scenario key {exc}") from None
+        out[key] = row.null_means if value is None else value
+    return out
+
 
 def _read(d: dict, path: str, where: str | None = None):
     """The value of setting `path` (model/settings.py) in section dict d, checked; its default if absent."""

@@ -2,7 +2,8 @@
 its best individual polished (a memetic GA). The node's default optimiser.
 
 1. Seeds: the beam search (search/beam.py, width ``beam_width``) gives complete missions; the best
-   SEEDS become chromosomes, the first POLISHED_SEEDS of them polished (search/polish.py).
+   SEEDS become chromosomes, the first POLISHED_SEEDS (as many as beam polishes) of them polished
+   (search/polish.py), so that the GA starts from the beam optimiser's result.
 2. HEGA (search/hega.py, the scenario's method, population and generations) from a population
    whose first individuals are those seeds, the rest random as in the paper.
 3. The polish of the GA's best individual.
@@ -25,7 +26,7 @@ from msfi_core.search import beam, hega, polish
 from msfi_core.search.base import Progress, Result
 
 SEEDS = 20
-POLISHED_SEEDS = 4
+POLISHED_SEEDS = beam.POLISHED        # as many as the beam search alone polishes: memetic starts from its result
 
 
 def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=None,
@@ -54,7 +55,8 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
         polished, evaluations = beam.polish_best(problem, seeds[:POLISHED_SEEDS], deadline=at(0.55),
                                                  interrupt=interrupt, callback=phase, evaluations=evaluations,
                                                  t0=t0, keep=POLISHED_SEEDS)
-        seeds = [(p, g) for _, _, _, p, g in polished] + seeds[POLISHED_SEEDS:]
+        # the polished ones first; seeds the deadline left unpolished stay as they are
+        seeds = [(p, g) for _, _, _, p, g in polished] + seeds[len(polished):]
     initial = (np.array([p for p, _ in seeds]), np.array([g for _, g in seeds])) if seeds else None
     # 2. the GA from the seeded population
     remaining = None if limit is None else max(0.0, at(0.85) - time.perf_counter())

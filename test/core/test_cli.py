@@ -176,3 +176,22 @@ def test_angle_search_plans_are_verified_and_repair_more_legs(tmp_path, capsys):
     search = Problem(sc.with_overrides(repair={"angle_search": True}), method="repair").evaluate(
         perm, genes, detail=True).details
     assert (search.pen[:, 0] == 0).sum() > (paper.pen[:, 0] == 0).sum()
+
+
+def test_algorithm_flag_selects_the_optimiser(tmp_path, capsys):
+    """--algorithm beam on the CLI: the plan says which optimiser made it and holds; the built-in
+    TLE scenarios are names the CLI knows."""
+    out = tmp_path / "plan.json"
+    code, _, err = run_cli(["plan", "paper_example2", "--targets", "1,2", "--algorithm", "beam", "--angle-search",
+                            "-o", str(out)], capsys)
+    assert code == 0, err
+    assert "algorithm beam" in err
+    plan = json.loads(out.read_text())
+    assert plan["stats"]["algorithm"] == "beam" and plan["feasible"] and plan["verification"]["ok"]
+    code, _, err = run_cli(["plan", "tle_demo", "--targets", "1,2", "--algorithm", "beam", "--angle-search",
+                            "-o", str(out)], capsys)
+    assert code == 0, err
+    assert json.loads(out.read_text())["feasible"]
+    proc = subprocess.run([sys.executable, "-m", "msfi_core.cli", "plan", "paper_example2", "--algorithm", "annealing",
+                           "-o", str(tmp_path / "x.json")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "--algorithm" in proc.stderr

@@ -157,3 +157,17 @@ def test_embedded_tle_scenarios_are_what_their_generator_writes():
         assert sc.targets and sc.build_targets()
     assert len(builtin_scenario("leo_mixed_30").targets) == 30
     assert all(t.tle for t in builtin_scenario("tle_demo").targets)
+
+
+def test_overrides_are_checked_like_a_file():
+    """with_overrides (the CLI's and the API's way in) checks each value against its row; a null
+    becomes what it means (an unbounded relative speed), and inf is taken for it too."""
+    sc = builtin_scenario("paper_example2")
+    assert math.isinf(sc.with_overrides(constraints={"rel_vel_max_km_s": None}).constraints.rel_vel_max_km_s)
+    assert math.isinf(sc.with_overrides(constraints={"rel_vel_max_km_s": math.inf}).constraints.rel_vel_max_km_s)
+    assert sc.with_overrides(optimizer={"seed": None}).optimizer.seed is None
+    for section, key, value in (("optimizer", "population", 10 ** 9), ("constraints", "asl_min_deg", -1.0),
+                                ("optimizer", "algorithm", "annealing"), ("repair", "angle_search", "yes"),
+                                ("constraints", "no_such_key", 1.0)):
+        with pytest.raises(ScenarioError, match=f"{section}.{key}"):
+            sc.with_overrides(**{section: {key: value}})
