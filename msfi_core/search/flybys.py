@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from msfi_core.astro.frames import flight_direction_angle
 from msfi_core.model import layout, legs, repair
 from msfi_core.model.problem import G_N, N_GENES, Problem
 
@@ -166,11 +167,7 @@ def flybys_of(problem: Problem, perm, genes):
         j = int(perm[k])
         ct = problem.cand_t[j, :problem.cand_count[j]]
         cand[k] = int(np.argmin(np.abs(ct - d.t_flyby[0, k])))
-        r = d.r_flyby[0, k]
         v = d.v_servicer[0, k]
-        x = r / np.linalg.norm(r)
-        y = np.cross(problem.normal, x)
-        y /= np.linalg.norm(y)
-        gamma[k] = math.atan2(float(v @ y), float(v @ x))
+        gamma[k] = float(flight_direction_angle(d.r_flyby[0, k], v, problem.normal))
         speed[k] = float(np.linalg.norm(v))
     return cand, gamma, speed
