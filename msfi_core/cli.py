@@ -168,6 +168,8 @@ def cmd_verify(args) -> int:
         if missing:
             raise UsageError(f"the plan visits target(s) {','.join(missing)} that the scenario does not have")
         sc = sc.with_overrides(target_ids=ids)
+    if args.dynamics:
+        sc = sc.with_overrides(dynamics={"model": args.dynamics})
     rep = verify_plan(sc, plan)
     print(format_report(rep))
     return 0 if rep["ok"] else 1
@@ -205,6 +207,8 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", help="check a plan independently (DOP853 re-propagation)")
     v.add_argument("scenario")
     v.add_argument("plan")
+    v.add_argument("--dynamics", choices=("two_body", "j2"),
+                   help="verify in this dynamics model (default: the scenario's, scenario key dynamics.model)")
     v.set_defaults(func=cmd_verify)
 
     r = sub.add_parser("report", help="PNG figures of a plan")

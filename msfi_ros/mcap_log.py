@@ -18,15 +18,17 @@ def message_class(type_name: str):
 
 
 #: types that gained string fields at their end, and how many: a message recorded before has
-#: them missing, and reads as if they were empty (msg/PlannerSettings.msg: `algorithm`, the last
-#: field of PlannerSettings, itself the last field of the plan request and of the action goal)
-APPENDED_STRINGS = {"msfi_msgs/srv/PlanInspection_Request": 1, "msfi_msgs/action/PlanInspection_Goal": 1,
-                    "msfi_msgs/msg/PlannerSettings": 1}
+#: them missing, and reads as if they were empty (msg/PlannerSettings.msg: `algorithm`, then
+#: `dynamics`, the last fields of PlannerSettings, itself the last field of the plan request and
+#: of the action goal)
+APPENDED_STRINGS = {"msfi_msgs/srv/PlanInspection_Request": 2, "msfi_msgs/action/PlanInspection_Goal": 2,
+                    "msfi_msgs/msg/PlannerSettings": 2}
 
 
 def _decode(data: bytes, cls, type_name: str):
-    """deserialize_message; for a type of APPENDED_STRINGS recorded before its new fields, the
-    bytes completed with empty strings (CDR: 4-byte aligned length 1 and the terminating NUL)."""
+    """deserialize_message; for a type of APPENDED_STRINGS recorded before some of its new fields,
+    the bytes completed with as many empty strings as it lacks (CDR: 4-byte aligned length 1 and
+    the terminating NUL), fewest first."""
     try:
         return deserialize_message(data, cls)
     except Exception:                       # noqa: BLE001 - rclpy raises its RMWError
@@ -34,10 +36,14 @@ def _decode(data: bytes, cls, type_name: str):
         if not missing:
             raise
         padded = bytearray(data)
-        for _ in range(missing):
+        for k in range(1, missing + 1):
             padded += b"\x00" * ((-(len(padded) - 4)) % 4)      # alignment counts after the 4-byte header
             padded += b"\x01\x00\x00\x00\x00"
-        return deserialize_message(bytes(padded), cls)
+            try:
+                return deserialize_message(bytes(padded), cls)
+            except Exception:               # noqa: BLE001
+                if k == missing:
+                    raise
 
 
 def read_log(path):

@@ -60,7 +60,7 @@ def check_parameter(name: str, value) -> str | None:
         lo_open = s.lo_open and not (s.param_null is not None and value == s.param_null)
         if value < lo or (lo_open and value == lo) or (hi is not None and value > hi):
             return (f"{name} must be within {'(' if lo_open else '['}{lo:g}, {hi:g}], got {value:g}")
-    if s.kind == "choice" and value not in s.choices:
+    if s.kind == "choice" and value not in s.choices and not (s.param_null is not None and value == s.param_null):
         return f"{name} must be one of {', '.join(s.choices)}, got {show(value)}"
     return None
 

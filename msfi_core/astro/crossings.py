@@ -1,11 +1,13 @@
-"""Plane crossings: every time a target crosses the servicer's orbit plane (h . r_target(t) = 0)
-over the mission horizon, with its state and whether the crossing point is lit. Computed once per
-problem; these are the only places a coplanar servicer can fly by the target.
+"""Plane crossings: every time a target crosses the servicer's reference plane (n(t) . r_target(t)
+= 0) over the mission horizon, with its state and whether the crossing point is lit. Computed once
+per problem; these are the only places a coplanar servicer can fly by the target.
 
-Two-body targets: closed form (the two in-plane directions perpendicular to h, then Kepler's
-equation for their times). SGP4 targets: sign changes of h . r on a grid of 1/16 orbit, each
-refined by a bracketed Newton iteration on h . r with derivative h . v, to a distance from the
-plane below 1 mm.
+The plane is fixed (two-body model: the initial orbit plane, normal h) or precessing about the
+Earth's pole (j2 model: astro/j2.py ``PrecessingPlane``). Two-body targets and a fixed plane: closed
+form (the two in-plane directions perpendicular to h, then Kepler's equation for their times).
+Otherwise (SGP4 and J2 targets, or a precessing plane): sign changes of n . r on a grid of 1/16
+orbit, each refined by a bracketed Newton iteration on n . r with derivative n . v + dn/dt . r, to a
+distance from the plane below 1 mm.
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import numpy as np
 
 from msfi_core.astro import kepler
 from msfi_core.astro.sun import in_shadow
-from msfi_core.astro.targets import KeplerTarget, TleTarget
+from msfi_core.astro.targets import KeplerTarget
 
 
 @dataclass
@@ -65,12 +67,27 @@ def _kepler_crossing_times(target: KeplerTarget, normal, horizon_s):
     return times
 
 
-def _sgp4_crossing_times(target: TleTarget, normal, horizon_s, tol_km=1e-6):
+class _FixedPlane:
+    def __init__(self, normal):
+        self.n = normal
+
+    def normal(self, t):
+        return np.broadcast_to(self.n, np.shape(t) + (3,))
+
+    def normal_rate(self, t):
+        return np.zeros(np.shape(t) + (3,))
+
+
+def _dot(a, b):
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _numeric_crossing_times(target, plane, horizon_s, tol_km=1e-6):
     step = target.period_s() / 16.0
     grid = np.arange(0.0, horizon_s + step, step)
     grid[-1] = min(grid[-1], horizon_s)
     r, _ = target.states(grid)
-    f = r @ normal
+    f = _dot(r, plane.normal(grid))
     idx = np.nonzero(np.signbit(f[:-1]) != np.signbit(f[1:]))[0]
     idx = idx[np.isfinite(f[idx]) & np.isfinite(f[idx + 1])]
     lo, hi = grid[idx], grid[idx + 1]
@@ -80,8 +97,9 @@ def _sgp4_crossing_times(target: TleTarget, normal, horizon_s, tol_km=1e-6):
         if t.size == 0:
             break
         rt, vt = target.states(t)
-        ft = rt @ normal
-        dft = vt @ normal
+        nt = plane.normal(t)
+        ft = _dot(rt, nt)
+        dft = _dot(vt, nt) + _dot(rt, plane.normal_rate(t))
         neg = np.signbit(ft) == np.signbit(flo)
         lo = np.where(neg, t, lo)
         flo = np.where(neg, ft, flo)
@@ -95,19 +113,23 @@ def _sgp4_crossing_times(target: TleTarget, normal, horizon_s, tol_km=1e-6):
     return t
 
 
-def plane_crossings(target, normal, horizon_s: float, sun_at) -> Crossings:
-    """All crossings of target through the plane of unit normal `normal` in [0, horizon_s].
+def plane_crossings(target, plane, horizon_s: float, sun_at) -> Crossings:
+    """All crossings of target through the plane in [0, horizon_s]: plane is a unit normal (a fixed
+    plane) or an object with normal(t) and normal_rate(t) (astro/j2.py PrecessingPlane).
 
     sun_at(t) -> (M, 3) Earth-to-Sun unit vectors in GCRF, used for the lit flags.
     """
-    normal = np.asarray(normal, dtype=float)
-    normal = normal / np.linalg.norm(normal)
-    if isinstance(target, KeplerTarget):
-        t = _kepler_crossing_times(target, normal, horizon_s)
-    elif isinstance(target, TleTarget):
-        t = _sgp4_crossing_times(target, normal, horizon_s)
+    if not hasattr(plane, "normal"):
+        normal = np.asarray(plane, dtype=float)
+        plane = _FixedPlane(normal / np.linalg.norm(normal))
+    if isinstance(target, KeplerTarget) and isinstance(plane, _FixedPlane):
+        t = _kepler_crossing_times(target, plane.n, horizon_s)
+    elif hasattr(target, "states") and hasattr(target, "period_s"):
+        t = _numeric_crossing_times(target, plane, horizon_s)
     else:
         raise TypeError(f"unknown target type {type(target).__name__}")
     r, v = target.states(t)
     lit = ~in_shadow(r, sun_at(t)) if t.size else np.zeros(0, dtype=bool)
-    return Crossings(target.id, t, r.reshape(-1, 3), v.reshape(-1, 3), lit, (v @ normal) > 0)
+    n_t = plane.normal(t).reshape(-1, 3)
+    return Crossings(target.id, t, r.reshape(-1, 3), v.reshape(-1, 3), lit,
+                     _dot(v.reshape(-1, 3), n_t) > 0)

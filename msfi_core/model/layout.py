@@ -44,7 +44,9 @@ PARAMS = (
     ("DVMAX", "impulse cap [km/s]", lambda pb: pb.scenario.constraints.dv_max_m_s / 1000.0),
     ("RELMAX", "relative speed bound [km/s] (inf: none)", _c("rel_vel_max_km_s")),
     ("ASLMIN", "sun exclusion angle bound [rad]", lambda pb: math.radians(pb.scenario.constraints.asl_min_deg)),
-    ("RPMIN", "perigee radius bound [km]", lambda pb: R_EARTH + pb.scenario.constraints.perigee_alt_min_km),
+    ("RPMIN", "perigee radius bound [km] (j2: raised by J2_PERIGEE_MARGIN_KM)",
+     lambda pb: R_EARTH + pb.scenario.constraints.perigee_alt_min_km
+     + (J2_PERIGEE_MARGIN_KM if getattr(pb, "dynamics", "two_body") == "j2" else 0.0)),
     ("GMIN", "IC repair: lowest flight-direction angle [rad]", lambda pb: math.radians(pb.scenario.repair.gamma_min_deg)),
     ("GMAX", "IC repair: highest flight-direction angle [rad]", lambda pb: math.radians(pb.scenario.repair.gamma_max_deg)),
     ("VMIN", "IC repair: lowest flyby speed [km/s]", _r("v_min_km_s")),
@@ -68,6 +70,12 @@ N_PARAMS = len(PARAMS)
 (P_MU, P_IST, P_EST, P_MSTI, P_DVMAX, P_RELMAX, P_ASLMIN, P_RPMIN, P_GMIN, P_GMAX, P_VMIN, P_VMAX,
  P_EMAX, P_NT1, P_FINAL, P_REVWIN, P_PEN_DV, P_PEN_REL, P_PEN_ASL, P_PEN_RP, P_M0, P_VEXH, P_REPAIR,
  P_REVCAP, P_WARM, P_ANGLE) = range(N_PARAMS)
+
+#: in the j2 model the search keeps the two-body perigee this far above the bound: the osculating
+#: perigee of a J2 orbit, which the correction and the verifier check, swings by 13-32 km over one
+#: LEO orbit (docs/MODEL-DECISIONS.md), so a transfer at the bound could break it once corrected
+J2_PERIGEE_MARGIN_KM = 25.0
+
 
 def pack(problem) -> np.ndarray:
     """The kernel's parameter vector for a problem (model.problem.Problem)."""

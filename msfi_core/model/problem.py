@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from msfi_core.astro import j2
 from msfi_core.astro.crossings import plane_crossings
 from msfi_core.astro.sun import sun_direction
 from msfi_core.model import layout, legs, repair
@@ -91,14 +92,26 @@ class Problem:
         sv = scenario.servicer
         self.r0 = np.asarray(sv.r0, dtype=float)
         self.v0 = np.asarray(sv.v0, dtype=float)
+        # j2: the search works in the frame that turns about the pole at the initial orbit's secular
+        # J2 node rate (astro/j2.py PrecessingFrame), where the servicer's precessing reference plane
+        # stands still; candidates, sun and the servicer's initial state are expressed in it, and
+        # plans are turned back into GCRF (plans/plan.py) and corrected under J2 (plans/correct.py)
+        self.dynamics = scenario.dynamics_model
+        self.frame = None
+        self.pole = None
+        if self.dynamics == "j2":
+            self.pole = scenario.pole()
+            self.frame = j2.PrecessingFrame.of_orbit(self.r0, self.v0, self.pole)
+            self.v0 = self.frame.into(0.0, self.r0, self.v0)[1]
         h = np.cross(self.r0, self.v0)
-        self.normal = h / np.linalg.norm(h)
+        self.normal = h / np.linalg.norm(h)          # the reference plane's normal (in the search's frame)
+        plane = self.normal if self.frame is None else j2.PrecessingPlane(self.normal, self.pole, self.frame.rate)
         c = scenario.constraints
         self.t_min = c.leg_time_min_h * 3600.0
         self.t_max = c.leg_time_max_h * 3600.0
         self.horizon = self.n * self.t_max + 3600.0
         self.sun_at = sun_at or (lambda t: sun_direction(*self.clock.tt(t)))
-        self.crossings = [plane_crossings(t, self.normal, self.horizon, self.sun_at) for t in self.targets]
+        self.crossings = [plane_crossings(t, plane, self.horizon, self.sun_at) for t in self.targets]
         # lit candidates, padded to one table
         m = max(1, max(int(cr.lit.sum()) for cr in self.crossings))
         self.cand_t = np.full((self.n, m), np.inf)
@@ -115,6 +128,10 @@ class Problem:
             self.cand_v[j, :k] = cr.v[lit]
             if k:
                 self.cand_s[j, :k] = self.sun_at(cr.t[lit])
+                if self.frame is not None:
+                    tl = cr.t[lit]
+                    self.cand_r[j, :k], self.cand_v[j, :k] = self.frame.into(tl, cr.r[lit], cr.v[lit])
+                    self.cand_s[j, :k] = self.frame.into(tl, self.cand_s[j, :k])
         self.prm = self._params()
         # the candidates N decodes over: all lit crossings, or, with the angle-searching repair, those
         # whose flyby IC repair can make feasible (when a leg's window has any)

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from msfi_core.astro import kepler
+from msfi_core.astro import j2, kepler
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
-from msfi_core.astro.targets import KeplerTarget, TleTarget
+from msfi_core.astro.targets import J2Target, KeplerTarget, TleTarget
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError, parse_tle
 from msfi_core.model.settings import MAX_TARGETS, default
@@ -87,6 +87,11 @@ class OptimizerSettings:
 
 
 @dataclass(frozen=True)
+class DynamicsSettings:
+    model: str = _d("dynamics.model")                      # two_body | j2 (model/settings.py DYNAMICS)
+
+
+@dataclass(frozen=True)
 class ServicerSpec:
     r0: np.ndarray                      # km, GCRF at the epoch
     v0: np.ndarray                      # km/s
@@ -112,33 +117,52 @@ class Scenario:
     constraints: Constraints = field(default_factory=Constraints)
     repair: RepairSettings = field(default_factory=RepairSettings)
     optimizer: OptimizerSettings = field(default_factory=OptimizerSettings)
+    dynamics: DynamicsSettings = field(default_factory=DynamicsSettings)
 
     @property
     def clock(self) -> MissionClock:
         return MissionClock.from_iso(self.epoch)
 
+    @property
+    def dynamics_model(self) -> str:
+        """The dynamics model the plan is made, corrected and verified in (dynamics.model)."""
+        return self.dynamics.model
+
+    def pole(self) -> np.ndarray:
+        """The Earth's pole at the epoch (GCRF), the J2 axis."""
+        return j2.pole_at(self.clock)
+
     def target_ids(self) -> list[str]:
         return [t.id for t in self.targets]
 
     def build_targets(self, ids: list[str] | None = None):
-        """Ephemeris objects (targets.KeplerTarget / TleTarget) for ids (all, in file order, if None)."""
+        """Ephemeris objects (targets.TleTarget; element targets KeplerTarget, or J2Target in the j2
+        model) for ids (all, in file order, if None)."""
         by_id = {t.id: t for t in self.targets}
         chosen = self.targets if ids is None else [by_id[i] for i in ids]
         clock = self.clock
+        pole = self.pole() if self.dynamics_model == "j2" else None
         out = []
         for spec in chosen:
             if spec.tle is not None:
                 out.append(TleTarget(spec.id, spec.name, parse_tle(*spec.tle), clock))
+                continue
+            e = spec.elements
+            el = (e["a_km"], e["e"], e["i_deg"], e["raan_deg"], e["argp_deg"], e["nu_deg"])
+            if pole is None:
+                out.append(KeplerTarget.from_elements(spec.id, spec.name, *el))
             else:
-                e = spec.elements
-                out.append(KeplerTarget.from_elements(spec.id, spec.name, e["a_km"], e["e"], e["i_deg"],
-                                                      e["raan_deg"], e["argp_deg"], e["nu_deg"]))
+                out.append(J2Target.from_elements(spec.id, spec.name, *el, pole=pole))
         return out
 
     def with_overrides(self, constraints: dict | None = None, optimizer: dict | None = None,
-                       target_ids: list[str] | None = None, repair: dict | None = None) -> "Scenario":
-        """A copy with some constraint/optimizer/repair values replaced and/or a subset of targets."""
+                       target_ids: list[str] | None = None, repair: dict | None = None,
+                       dynamics: dict | None = None) -> "Scenario":
+        """A copy with some constraint/optimizer/repair/dynamics values replaced and/or a subset of
+        targets."""
         sc = self
+        if dynamics:
+            sc = replace(sc, dynamics=replace(sc.dynamics, **_checked("dynamics", dynamics)))
         if repair:
             sc = replace(sc, repair=replace(sc.repair, **_checked("repair", repair)))
         if constraints:
@@ -369,7 +393,8 @@ def scenario_from_dict(raw: Any) -> Scenario:
     if rp < R_EARTH + constraints.perigee_alt_min_km:
         raise ScenarioError(f"scenario key 'servicer': initial perigee altitude {rp - R_EARTH:.1f} km is below "
                             f"constraints.perigee_alt_min_km = {constraints.perigee_alt_min_km}")
-    return Scenario(name, epoch, servicer, _targets(raw), constraints, _repair(raw), _optimizer(raw))
+    return Scenario(name, epoch, servicer, _targets(raw), constraints, _repair(raw), _optimizer(raw),
+                    DynamicsSettings(**_read_section(raw, "dynamics")))
 
 
 def load_scenario(source) -> Scenario:

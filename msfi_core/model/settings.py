@@ -37,7 +37,8 @@ UNITS = {
 
 @dataclass(frozen=True)
 class Setting:
-    section: str                    # scenario section: constraints, repair, optimizer, optimizer.penalties, servicer
+    section: str                    # scenario section: constraints, repair, optimizer, optimizer.penalties,
+                                    # servicer, dynamics
     key: str                        # key in that section (file units)
     default: object                 # file units; None: not set
     doc: str
@@ -115,7 +116,10 @@ def show(value, limit: int = 60) -> str:
     return text if len(text) <= limit else text[:limit] + f"... ({len(text)} characters)"
 
 
-_C, _R, _O, _P, _S = "constraints", "repair", "optimizer", "optimizer.penalties", "servicer"
+_C, _R, _O, _P, _S, _D = "constraints", "repair", "optimizer", "optimizer.penalties", "servicer", "dynamics"
+
+#: the dynamics models (astro/j2.py; docs/spec/MODEL.md)
+DYNAMICS = ("two_body", "j2")
 
 SETTINGS: tuple[Setting, ...] = (
     # ---- constraints (the constraint table, model/constraints.py, says how each is applied) ----
@@ -186,6 +190,11 @@ SETTINGS: tuple[Setting, ...] = (
             param="penalty_asl"),
     Setting(_P, "rel_vel", 1e4, "Penalty factor of the relative speed bound [per m/s]", lo=0.0, hi=1e15,
             param="penalty_rel_vel"),
+    # ---- dynamics ----
+    Setting(_D, "model", "two_body", "Dynamics of the servicer and of element targets: two_body (the paper's) or "
+            "j2 (two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit "
+            "its target under J2, and verified so). TLE targets always move by SGP4", kind="choice",
+            choices=DYNAMICS, param="dynamics", request=True, cli="--dynamics"),
     # ---- servicer (the node's defaults when a request gives 0) ----
     Setting(_S, "mass_kg", 2000.0, "Servicer initial mass (node: when the request gives 0)", "kg", lo=0.0,
             lo_open=True, hi=1e9, param="mass"),

@@ -77,6 +77,8 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
             if bits & constraint_bit(name):
                 violations.append({"leg": k + 1, "constraint": name, "value": value,
                                    "limit": constraint_limit(name, c), "target": tid})
+    if problem.frame is not None:
+        _to_gcrf(problem.frame, out_legs)
     total = sum(float(np.linalg.norm(i["dv_m_s"])) for leg in out_legs for i in leg["impulses"])
     sv = problem.scenario.servicer
     fuel = sv.mass_kg * (1.0 - math.exp(-total / (sv.isp_s * sv.g0_m_s2)))
@@ -97,8 +99,24 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
         "feasible": feasible,
         "violations": violations,
         "stats": stats,
-        "servicer": {"r_km": _vec(problem.r0), "v_km_s": _vec(problem.v0)},
+        "servicer": {"r_km": _vec(sv.r0), "v_km_s": _vec(sv.v0)},
+        "dynamics": {"model": problem.dynamics, "corrected": False,
+                     "search": "two_body" if problem.frame is None else
+                     f"two_body in a frame turning at {math.degrees(problem.frame.rate) * 86400.0:.6f} deg/day "
+                     f"about the pole (the secular J2 node rate of the initial orbit)"},
     }
+
+
+def _to_gcrf(frame, out_legs) -> None:
+    """The legs' vectors, found in the search's turning frame (model/problem.py), in GCRF."""
+    for leg in out_legs:
+        for imp in leg["impulses"]:
+            imp["dv_m_s"] = _vec(frame.impulse_out_of(imp["t_s"], imp["dv_m_s"]))
+        fb = leg["flyby"]
+        t = leg["flyby_s"]
+        r, v = frame.out_of(t, fb["r_km"], fb["v_servicer_km_s"])
+        _, vt = frame.out_of(t, fb["r_km"], fb["v_target_km_s"])
+        fb["r_km"], fb["v_servicer_km_s"], fb["v_target_km_s"] = _vec(r), _vec(v), _vec(vt)
 
 
 def _jsonable(obj):

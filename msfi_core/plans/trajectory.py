@@ -1,4 +1,7 @@
-"""The servicer's trajectory along a plan, sampled in time (two-body coasts between impulses).
+"""The servicer's trajectory along a plan, sampled in time, in the plan's dynamics model: two-body
+coasts between impulses (astro/kepler.py), or, for a j2 plan, two-body + J2 (astro/j2.py) leg by
+leg from each leg's start (the previous flyby's position and the servicer's velocity there, as the
+verifier flies it), so the path passes through every target.
 
 Used for reports and for the ROS node's published path. (Verification does not use this: it
 re-propagates independently with DOP853.)
@@ -7,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from msfi_core.astro import kepler
+from msfi_core.astro import j2, kepler
+from msfi_core.astro.timescales import MissionClock
 
 
 def impulse_events(plan: dict):
@@ -22,6 +26,8 @@ def sample_plan(r0, v0, plan: dict, step_s: float = 60.0):
     plus every impulse time (state after the impulse) and every flyby time."""
     if step_s <= 0:
         raise ValueError("step_s must be positive")
+    if (plan.get("dynamics") or {}).get("model") == "j2":
+        return _sample_j2(r0, v0, plan, step_s)
     end = max([float(leg["flyby_s"]) for leg in plan["legs"]], default=0.0)
     flybys = [float(leg["flyby_s"]) for leg in plan["legs"]]
     r = np.asarray(r0, dtype=float)
@@ -45,4 +51,35 @@ def sample_plan(r0, v0, plan: dict, step_s: float = 60.0):
     ts.append(np.array([end]))
     rs.append(r[None])
     vs.append(v[None])
-    return np.concatenate(ts), np.concatenate(rs), np.concatenate(vs)
+    t_all = np.concatenate(ts)
+    _, first = np.unique(t_all, return_index=True)      # a flyby time once: the leg's arrival
+    return t_all[first], np.concatenate(rs)[first], np.concatenate(vs)[first]
+
+
+def _sample_j2(r0, v0, plan: dict, step_s: float):
+    pole = j2.pole_at(MissionClock.from_iso(plan["epoch"]))
+    r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
+    ts, rs, vs = [], [], []
+    for leg in plan["legs"]:
+        t = float(leg["t_start_s"])
+        events = [(float(i["t_s"]), np.asarray(i["dv_m_s"], dtype=float) / 1000.0) for i in leg["impulses"]]
+        for t_next, dv in events + [(float(leg["flyby_s"]), None)]:
+            times = np.unique(np.concatenate([np.arange(t, t_next, step_s), [t_next]]))
+            rr, vv = j2.propagate(r, v, times - t, pole)
+            ts.append(times[:-1])
+            rs.append(rr[:-1])
+            vs.append(vv[:-1])
+            r, v = rr[-1], vv[-1]
+            t = t_next
+            if dv is not None:
+                v = v + dv
+        ts.append(np.array([t]))
+        rs.append(r[None])
+        vs.append(v[None])
+        fb = leg["flyby"]
+        r, v = np.asarray(fb["r_km"], dtype=float), np.asarray(fb["v_servicer_km_s"], dtype=float)
+    if not ts:
+        return np.zeros(1), np.asarray(r0, float)[None], np.asarray(v0, float)[None]
+    t_all = np.concatenate(ts)
+    _, first = np.unique(t_all, return_index=True)      # a flyby time once: the leg's arrival
+    return t_all[first], np.concatenate(rs)[first], np.concatenate(vs)[first]

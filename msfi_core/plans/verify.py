@@ -1,9 +1,11 @@
 """Independent verification of a plan, without the optimiser's Kepler/Lambert path.
 
 From the scenario's servicer state at the epoch, scipy's DOP853 (rtol 1e-12, atol 1e-12 km,
-km/s) integrates the two-body motion, adding each impulse of the plan at its time. Targets are
-re-derived from the scenario on their own: element targets by the same DOP853 integration from
-their epoch state, TLE targets by SGP4 (TEME -> GCRF).
+km/s) integrates the motion in the scenario's dynamics model (two-body, or two-body + J2 about the
+pole of the epoch: the acceleration of astro/j2.py, integrated here by scipy, not by the compiled
+RK4 that made the plan), adding each impulse of the plan at its time. Targets are re-derived from
+the scenario on their own: element targets by the same DOP853 integration from their epoch state,
+TLE targets by SGP4 (TEME -> GCRF).
 
 Leg by leg: leg 1 starts from the scenario's servicer state; leg k+1 starts from leg k's verified
 flyby state, i.e. the target's position there and the plan's servicer velocity, which the check of
@@ -13,7 +15,7 @@ integrator's 1e-12 rounding reaches kilometres after several multi-revolution le
 exact plan. The open-loop miss of the whole chain is reported per leg as ``open_loop_miss_km``,
 for information; it is not part of the verdict.) At each flyby it checks:
 
-- miss: the servicer within 1 km of the target;
+- miss: the servicer within 1 km of the target (two_body), 0.1 km (j2: the corrected plan's goal);
 - the reported flyby velocities and angles agree with the re-propagated ones;
 - ASL >= asl_min and relative speed <= rel_vel_max (from the re-propagated velocities);
 - every impulse <= dv_max; the osculating perigee of every coast arc >= R_E + perigee_alt_min;
@@ -34,12 +36,13 @@ from scipy.integrate import solve_ivp
 
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.sun import in_shadow, sun_direction
-from msfi_core.astro.targets import KeplerTarget
+from msfi_core.astro.j2 import accel_array
+from msfi_core.astro.targets import J2Target, KeplerTarget
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.model.constraints import BY_NAME, holds, limit
 from msfi_core.model.scenario import Scenario
 
-MISS_KM = 1.0
+MISS_KM = {"two_body": 1.0, "j2": 0.1}
 TOL = {"asl_deg": 1e-6, "rel_km_s": 1e-6, "dv_m_s": 1e-6, "perigee_km": 1e-3, "time_s": 1e-3,
        "report_asl_deg": 1e-2, "report_rel_km_s": 1e-4, "report_v_km_s": 1e-6, "total_m_s": 1e-6,
        "fuel_kg": 1e-6}
@@ -51,10 +54,16 @@ def _rhs(_, y):
     return np.concatenate([y[3:], -MU_EARTH * r / np.linalg.norm(r) ** 3])
 
 
-def _coast(y, t_from, t_to):
+def _rhs_j2(pole):
+    def rhs(_, y):
+        return np.concatenate([y[3:], accel_array(y[:3], pole)])
+    return rhs
+
+
+def _coast(y, t_from, t_to, rhs=_rhs):
     if t_to == t_from:
         return y.copy()
-    sol = solve_ivp(_rhs, (t_from, t_to), y, method="DOP853", rtol=1e-12, atol=1e-12)
+    sol = solve_ivp(rhs, (t_from, t_to), y, method="DOP853", rtol=1e-12, atol=1e-12)
     if not sol.success:
         raise RuntimeError(f"DOP853 failed from {t_from} to {t_to}: {sol.message}")
     return sol.y[:, -1]
@@ -70,13 +79,14 @@ def _perigee(y):
 class _TargetStates:
     """Target states at given times, derived independently of the optimiser."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, rhs):
         self.by_id = {t.id: t for t in scenario.build_targets()}
+        self.rhs = rhs
 
     def at(self, tid: str, t: float):
         target = self.by_id[tid]
-        if isinstance(target, KeplerTarget):
-            y = _coast(np.concatenate([target.r0, target.v0]), 0.0, t)
+        if isinstance(target, (KeplerTarget, J2Target)):
+            y = _coast(np.concatenate([target.r0, target.v0]), 0.0, t, self.rhs)
             return y[:3], y[3:]
         r, v = target.states(np.array([t]))
         return r[0], v[0]
@@ -92,12 +102,17 @@ def _epoch_gap_s(text, clock) -> float | None:
 
 
 def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
-    """Check plan against scenario (module docstring). sun_at(t) -> Earth-to-Sun unit vectors:
-    the sun model the plan was made with (default: the analytic ephemeris)."""
+    """Check plan against scenario (module docstring), in the scenario's dynamics model. sun_at(t)
+    -> Earth-to-Sun unit vectors: the sun model the plan was made with (default: the analytic
+    ephemeris)."""
     c = scenario.constraints
     sv = scenario.servicer
     clock = scenario.clock
-    targets = _TargetStates(scenario)
+    model = scenario.dynamics_model
+    rhs = _rhs_j2(scenario.pole()) if model == "j2" else _rhs
+    miss_km = MISS_KM[model]
+    method = f"{METHOD}, {'two-body + J2' if model == 'j2' else 'two-body'} ({model})"
+    targets = _TargetStates(scenario, rhs)
     failures: list[str] = []
     rows = []
 
@@ -113,14 +128,18 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
 
     unknown = [leg["target"] for leg in plan["legs"] if leg["target"] not in targets.by_id]
     if unknown:
-        return {"ok": False, "method": METHOD, "legs": [], "failures": [f"unknown target(s) {unknown[:10]}"]}
+        return {"ok": False, "method": method, "model": model, "legs": [],
+                "failures": [f"unknown target(s) {unknown[:10]}"]}
     epoch_gap = _epoch_gap_s(plan.get("epoch"), clock)
     if epoch_gap is None or epoch_gap > TOL["time_s"]:
         what = "is not a UTC time" if epoch_gap is None else f"is {epoch_gap:.3f} s from the scenario's"
-        return {"ok": False, "method": METHOD, "legs": [],
+        return {"ok": False, "method": method, "model": model, "legs": [],
                 "failures": [f"the plan's epoch {str(plan.get('epoch'))[:40]!r} {what} ({scenario.epoch})"]}
     if len(plan["legs"]) != len(scenario.targets) or sorted(plan["sequence"]) != sorted(scenario.target_ids()):
         fail(0, f"the plan visits {len(plan['legs'])} of the scenario's {len(scenario.targets)} targets")
+    planned = (plan.get("dynamics") or {}).get("model", "two_body")
+    if planned != model:
+        fail(0, f"the plan was made in the {planned} model, the scenario's is {model}")
     if plan.get("violations"):
         fail(0, f"the plan reports {len(plan['violations'])} constraint violation(s)")
 
@@ -150,12 +169,12 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
             fail(k, "its times are out of order or outside the leg window: not propagated further")
             break
         perigees = [_perigee(y)]
-        y = _coast(y, t, t1)
-        y_open = _coast(y_open, t, t1)
+        y = _coast(y, t, t1, rhs)
+        y_open = _coast(y_open, t, t1, rhs)
         for q, (imp, tq) in enumerate(((i1, t1), (i2, t2)), start=1):
             if q == 2:
-                y = _coast(y, t1, t2)
-                y_open = _coast(y_open, t1, t2)
+                y = _coast(y, t1, t2, rhs)
+                y_open = _coast(y_open, t1, t2, rhs)
             dv = np.asarray(imp["dv_m_s"], dtype=float)
             mag = float(np.linalg.norm(dv))
             total += mag
@@ -166,16 +185,16 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
             y_open = y_open.copy()
             y_open[3:] += dv / 1000.0
             perigees.append(_perigee(y))
-        y = _coast(y, t2, t_e)
-        y_open = _coast(y_open, t2, t_e)
+        y = _coast(y, t2, t_e, rhs)
+        y_open = _coast(y_open, t2, t_e, rhs)
         t = t_e
         r_t, v_t = targets.at(leg["target"], t_e)
         miss = float(np.linalg.norm(y[:3] - r_t))
         row["open_loop_miss_km"] = float(np.linalg.norm(y_open[:3] - r_t))
         max_miss = max(max_miss, miss)
         row["miss_km"] = miss
-        if miss > MISS_KM:
-            fail(k, f"misses the target by {miss:.3f} km (> {MISS_KM} km)")
+        if miss > miss_km:
+            fail(k, f"misses the target by {miss:.3f} km (> {miss_km} km)")
         d = y[3:] - v_t
         rel = float(np.linalg.norm(d))
         s = sun_at(np.array([t_e]))[0] if sun_at is not None else sun_direction(*clock.tt(t_e))
@@ -196,7 +215,7 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
             fail(k, f"reported relative speed {fb['rel_vel_km_s']:.6f}, re-propagated {rel:.6f} km/s")
         if np.linalg.norm(np.asarray(fb["v_servicer_km_s"]) - y[3:]) > TOL["report_v_km_s"]:
             fail(k, "reported servicer velocity differs from the re-propagated one")
-        if np.linalg.norm(np.asarray(fb["r_km"]) - y[:3]) > MISS_KM:
+        if np.linalg.norm(np.asarray(fb["r_km"]) - y[:3]) > miss_km:
             fail(k, "reported flyby position differs from the re-propagated one")
         rows.append(row)
         # the next leg starts from this leg's verified flyby state
@@ -211,7 +230,7 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         fail(0, "mission time does not end at the last flyby")
     if not plan.get("feasible", False):
         fail(0, "the plan is marked infeasible")
-    return {"ok": not failures, "method": METHOD, "max_miss_km": max_miss, "total_dv_m_s": total,
+    return {"ok": not failures, "method": method, "model": model, "max_miss_km": max_miss, "total_dv_m_s": total,
             "fuel_kg": fuel, "legs": rows, "failures": failures}
 
 

@@ -2,7 +2,8 @@
 
 ``optimize(scenario, runs=R, ...)`` runs the scenario's optimiser (``optimizer.algorithm``, or the
 ``algorithm`` argument) R times with seeds seed, seed+1, ..., keeps the
-best (feasible first, then least penalised cost), builds its plan and verifies it independently.
+best (feasible first, then least penalised cost), builds its plan, corrects its legs under J2 (j2
+model, plans/correct.py) and verifies it independently.
 One run executes in this process (progress and cancel through ``callback``); several go through a
 ``concurrent.futures.Executor``: by default a process pool (spawned workers, one per core), or any
 executor the caller passes, e.g. dask.distributed's ``Client.get_executor()`` to use a cluster.
@@ -20,6 +21,7 @@ import numpy as np
 
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
+from msfi_core.plans.correct import correct_plan
 from msfi_core.plans.plan import build_plan
 from msfi_core.plans.verify import verify_plan
 from msfi_core.search.base import Progress, Result, optimizer
@@ -174,6 +176,8 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
              "population": scenario.optimizer.population, "generations_requested": scenario.optimizer.generations,
              "algorithm": algorithm}
     plan = build_plan(problem, best.perm, best.genes, method=method, seed=best_seed, stats=stats)
+    if problem.dynamics == "j2" and plan["legs"]:
+        plan = correct_plan(scenario, plan, sun_at=sun_at)
     plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__
                     for s, r in results]
     if verify:

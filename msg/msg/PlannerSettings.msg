@@ -10,3 +10,4 @@ float64 relative_speed_max     # m/s; +inf: unbounded
 float64 delta_v_max            # m/s, per impulse
 float64 perigee_altitude_min   # m
 string algorithm               # added: optimiser, "hega" (msfi_core/search/base.py ALGORITHMS)
+string dynamics                # added: "two_body" or "j2" (docs/spec/MODEL.md); "": the node parameter

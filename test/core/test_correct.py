@@ -1,0 +1,117 @@
+"""Leg correction under J2 (plans/correct.py) and verification in the plan's model."""
+import numpy as np
+import pytest
+
+from msfi_core.astro import j2, kepler
+from msfi_core.astro.constants import MU_EARTH, R_EARTH
+from msfi_core.model.problem import Problem
+from msfi_core.model.scenario import builtin_scenario
+from msfi_core.plans import correct
+from msfi_core.plans.plan import build_plan
+from msfi_core.plans.verify import verify_plan
+from msfi_core.search.base import optimizer
+
+POLE = np.array([0.0011, -0.0023, 1.0]) / np.linalg.norm([0.0011, -0.0023, 1.0])
+
+
+def _leg():
+    r0, v0 = kepler.elements_to_state(6900.0, 0.01, *np.radians([53.0, 20.0, 30.0, 40.0]))
+    y0 = np.concatenate([r0, v0])
+    times = (0.0, 1200.0, 30000.0, 30600.0)
+    x = np.array([0.004, -0.006, 0.002, -0.003, 0.005, 0.001])     # km/s
+    return y0, times, x
+
+
+def _fly(y0, times, x, j2_on=True):
+    y = y0.copy()
+    t0, t1, t2, te = times
+    jj = j2.J2 if j2_on else 0.0
+    j2.coast(y, t1 - t0, POLE, MU_EARTH, jj, R_EARTH, j2.H_MAX)
+    y[3:] += x[:3]
+    j2.coast(y, t2 - t1, POLE, MU_EARTH, jj, R_EARTH, j2.H_MAX)
+    y[3:] += x[3:]
+    j2.coast(y, te - t2, POLE, MU_EARTH, jj, R_EARTH, j2.H_MAX)
+    return y
+
+
+def test_a_two_body_leg_flown_in_two_body_needs_no_correction():
+    y0, times, x = _leg()
+    goal = _fly(y0, times, x, j2_on=False)
+    # and the two-body flight is the Kepler one (independent check of the propagator's J2 = 0 case)
+    t0, t1, t2, te = times
+    r, v = kepler.propagate(y0[:3], y0[3:], t1 - t0)
+    r, v = kepler.propagate(r, v + x[:3], t2 - t1)
+    r, _ = kepler.propagate(r, v + x[3:], te - t2)
+    assert np.linalg.norm(r - goal[:3]) < 1e-5
+    x_out, ok, iterations = correct._newton(y0, times, x.copy(), goal, POLE, 0.0, 6, np.zeros(3))
+    assert ok and iterations == 0
+    np.testing.assert_array_equal(x_out, x)
+
+
+def test_a_j2_leg_retargeted_from_a_perturbed_guess_returns_to_its_solution():
+    y0, times, x = _leg()
+    goal = _fly(y0, times, x)                                      # the known J2 solution
+    guess = x + np.array([0.003, -0.002, 0.001, 0.002, 0.001, -0.002])   # metres per second off
+    missed = _fly(y0, times, guess)
+    assert np.linalg.norm(missed[:3] - goal[:3]) > 10.0               # the guess misses by many km
+    fix = correct.correct_leg(y0, *times, guess, goal, POLE)
+    assert fix.mode == "state"
+    np.testing.assert_allclose(fix.dv, x, atol=1e-8)
+    assert fix.miss_km < correct.POS_TOL_KM
+    assert fix.uncorrected_miss_km == pytest.approx(np.linalg.norm(missed[:3] - goal[:3]))
+
+
+@pytest.fixture(scope="module")
+def j2_plans():
+    """Example 2, targets 1 and 2 in the j2 model: the search's plan before and after correction."""
+    sc = builtin_scenario("paper_example2").with_overrides(target_ids=["1", "2"], dynamics={"model": "j2"},
+                                                           repair={"angle_search": True})
+    pb = Problem(sc)
+    res = optimizer("beam")(pb, sc.optimizer, 1, time_limit_s=None, callback=None, interrupt=None)
+    raw = build_plan(pb, res.perm, res.genes, method="repair", seed=1, stats={})
+    return sc, raw, correct.correct_plan(sc, raw)
+
+
+def test_verification_rejects_the_uncorrected_plan_in_j2_and_accepts_the_corrected_one(j2_plans):
+    sc, raw, fixed = j2_plans
+    assert raw["feasible"] and not raw["dynamics"]["corrected"]
+    bad = verify_plan(sc, raw)
+    assert not bad["ok"]
+    assert any("misses the target" in f for f in bad["failures"])
+    assert max(r["miss_km"] for r in bad["legs"]) > 10.0
+    good = verify_plan(sc, fixed)
+    assert good["ok"], good["failures"]
+    assert good["model"] == "j2"
+    assert good["max_miss_km"] < 0.1
+    # the same corrected plan is rejected by a two-body check: the models differ by kilometres
+    two = verify_plan(sc.with_overrides(dynamics={"model": "two_body"}), fixed)
+    assert not two["ok"]
+
+
+def test_the_corrected_plan_says_what_was_done(j2_plans):
+    _, raw, fixed = j2_plans
+    d = fixed["dynamics"]
+    assert d["model"] == "j2" and d["corrected"]
+    assert d["two_body_total_dv_m_s"] == pytest.approx(raw["total_dv_m_s"])
+    total = sum(np.linalg.norm(i["dv_m_s"]) for leg in fixed["legs"] for i in leg["impulses"])
+    assert fixed["total_dv_m_s"] == pytest.approx(total)
+    for before, after in zip(raw["legs"], fixed["legs"]):
+        assert after["two_body"]["dv_m_s"] == [i["dv_m_s"] for i in before["impulses"]]
+        assert after["two_body"]["miss_under_j2_km"] > 1.0
+        assert after["correction"]["miss_km"] < correct.POS_TOL_KM
+        # the impulses are full 3-D vectors now: the correction moved them
+        assert np.linalg.norm(np.subtract(after["impulses"][0]["dv_m_s"], before["impulses"][0]["dv_m_s"])) > 1e-3
+
+
+def test_a_constraint_broken_by_the_correction_is_reported(j2_plans):
+    sc, raw, _ = j2_plans
+    # an impulse cap just above the two-body plan's largest impulse: the corrected impulses break it
+    biggest = max(np.linalg.norm(i["dv_m_s"]) for leg in raw["legs"] for i in leg["impulses"])
+    fixed = correct.correct_plan(sc.with_overrides(constraints={"dv_max_m_s": biggest + 1e-6}), raw)
+    broken = [v for v in fixed["violations"] if v.get("after") == "j2 correction"]
+    if max(np.linalg.norm(i["dv_m_s"]) for leg in fixed["legs"] for i in leg["impulses"]) > biggest + 1e-6:
+        assert broken and not fixed["feasible"]
+        assert all(v["constraint"] in ("impulse_1", "impulse_2", "perigee", "relative_velocity", "asl")
+                   for v in broken)
+    else:
+        pytest.fail("the correction did not change the largest impulse: the test needs another case")
