@@ -33,7 +33,7 @@ msfi_planner:
     penalty_perigee: 100000.0  # Penalty factor of the perigee bound [per m]
     penalty_asl: 10000000.0  # Penalty factor of the sun exclusion angle [per rad]
     penalty_rel_vel: 10000.0  # Penalty factor of the relative speed bound [per m/s]
-    dynamics: "two_body"  # Dynamics of the servicer and of element targets: two_body (the paper's) or j2 (two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its target under J2, and verified so). TLE targets always move by SGP4
+    dynamics: ""  # Dynamics of the servicer and of element targets: two_body (the paper's) or j2 (two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its target under J2, and verified so); null (node: ""): j2 if a target is a TLE, else two_body. TLE targets always move by SGP4
     mass: 2000.0  # Servicer initial mass (node: when the request gives 0) [kg]
     specific_impulse: 290.82  # Engine specific impulse (node: when the request gives 0) [s]
     standard_gravity: 9.80665  # g0 of the propellant formula [m/s^2]

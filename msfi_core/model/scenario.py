@@ -88,7 +88,7 @@ class OptimizerSettings:
 
 @dataclass(frozen=True)
 class DynamicsSettings:
-    model: str = _d("dynamics.model")                      # two_body | j2 (model/settings.py DYNAMICS)
+    model: str | None = _d("dynamics.model")               # two_body | j2; None: by the targets (dynamics_model)
 
 
 @dataclass(frozen=True)
@@ -125,8 +125,12 @@ class Scenario:
 
     @property
     def dynamics_model(self) -> str:
-        """The dynamics model the plan is made, corrected and verified in (dynamics.model)."""
-        return self.dynamics.model
+        """The dynamics model the plan is made, corrected and verified in: dynamics.model, or (null)
+        j2 when a target is a TLE (SGP4 moves it under J2 and more), two_body for element targets
+        alone (the paper's examples)."""
+        if self.dynamics.model is not None:
+            return self.dynamics.model
+        return "j2" if any(t.tle is not None for t in self.targets) else "two_body"
 
     def pole(self) -> np.ndarray:
         """The Earth's pole at the epoch (GCRF), the J2 axis."""

@@ -191,10 +191,11 @@ SETTINGS: tuple[Setting, ...] = (
     Setting(_P, "rel_vel", 1e4, "Penalty factor of the relative speed bound [per m/s]", lo=0.0, hi=1e15,
             param="penalty_rel_vel"),
     # ---- dynamics ----
-    Setting(_D, "model", "two_body", "Dynamics of the servicer and of element targets: two_body (the paper's) or "
-            "j2 (two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit "
-            "its target under J2, and verified so). TLE targets always move by SGP4", kind="choice",
-            choices=DYNAMICS, param="dynamics", request=True, cli="--dynamics"),
+    Setting(_D, "model", None, "Dynamics of the servicer and of element targets: two_body (the paper's) or j2 "
+            "(two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its "
+            "target under J2, and verified so); null (node: \"\"): j2 if a target is a TLE, else two_body. TLE "
+            "targets always move by SGP4", kind="choice", choices=DYNAMICS, null=True, param="dynamics",
+            param_null="", request=True, cli="--dynamics"),
     # ---- servicer (the node's defaults when a request gives 0) ----
     Setting(_S, "mass_kg", 2000.0, "Servicer initial mass (node: when the request gives 0)", "kg", lo=0.0,
             lo_open=True, hi=1e9, param="mass"),

@@ -1,32 +1,37 @@
 """Leg correction: a plan found with two-body legs, made to fly under two-body + J2 (the j2 model).
 
-Each leg is corrected in turn, in the compiled J2 propagation of astro/j2.py, from the state the
-previous corrected leg reaches (the target's position, the servicer's corrected velocity): its impulse times and flyby time stay as planned, and its two
-impulses become full 3-D vectors solved by differential correction (Newton's method on a
-finite-difference Jacobian, every column one propagation, steps held within a trust radius and
-backtracked until the residual falls):
+Impulse times and flyby times stay as planned; the impulses become full 3-D vectors solved by
+differential correction in the compiled J2 propagation of astro/j2.py (Newton's method on
+finite-difference Jacobians, every column one propagation, steps held within a trust radius and
+backtracked until the residual falls).
 
-1. **state mode** (first, kept when it holds the leg's constraints): the servicer's position and velocity at the flyby equal the
-   plan's flyby state: position the target's (SGP4, or J2 elements), velocity the one the search
-   chose inside the inspection sets. Six equations, six unknowns. The flyby's relative speed and
-   sun angle are then the planned ones, and the next leg starts from the state the plan assumed.
-2. **position mode** (solved when state mode does not converge or breaks a constraint; of the two
-   the one that holds the constraints is taken, the cheaper if both or neither do): the position alone, by minimum-norm
-   Newton steps (three equations, six unknowns: the smallest change of the impulses). The flyby
-   velocity then differs from the plan's; the next leg starts from the actual state.
+1. **The chain** (first): every leg at once, by multiple shooting. Unknowns: the impulses of every
+   leg and the servicer's velocity at the start of every leg after the first; equations: every
+   flyby position (the target's: SGP4, or J2 elements) and the continuity of the velocity from each
+   flyby into the next leg. Minimum-norm steps (fewer equations than unknowns): the smallest change
+   of impulses and flyby velocities that hits every target, so a leg may hand a slightly different
+   velocity to the next one when that is cheaper than restoring the planned one. A constraint the
+   solution breaks (perigee, relative speed, sun angle, impulse cap) is then held at its bound,
+   moved inside (``ACTIVE``), by one more equation, and the chain solved again (``ACTIVE_ROUNDS``).
+   Each leg is finally closed from where the verifier starts it (the previous target's position,
+   the servicer's corrected velocity) by a position-only Newton step.
+2. **Leg by leg** (when the chain fails or still breaks a constraint; the better of the two plans
+   is kept): per leg, state mode (position and planned flyby velocity: six equations, so the next
+   leg starts from the state the plan assumed), else position mode (the position alone,
+   minimum-norm), the one that holds the leg's constraints preferred.
 
-Both modes first try Newton's method under J2 at once, and keep its solution when it lies within
-20 m/s of the planned impulses; otherwise they walk from the search's model to J2 (continuation: the dynamics are the blend of
-lambda x (two-body + J2) and (1 - lambda) x (two-body in the search's turning frame, model/problem.py),
-where lambda = 0 is the plan's own model, in which its legs are solutions already; lambda grows
-to 1, its step halved when a solve fails), since a multi-revolution leg missing by a thousand
-kilometres has other, far costlier solutions that a plain Newton iteration may jump to.
+Every solve walks from the search's model to J2 (continuation: the dynamics are the blend of
+lambda x (two-body + J2) and (1 - lambda) x (two-body in the search's turning frame,
+model/problem.py), where lambda = 0 is the plan's own model and its legs are solutions already;
+lambda grows to 1, its step halved when a solve fails), since a multi-revolution leg missing by a
+thousand kilometres has other, far costlier solutions that a plain Newton iteration may jump to.
+(The per-leg modes first try Newton under J2 at once, kept when within 20 m/s of the plan.)
 
 Afterwards every constraint is re-checked on the corrected trajectory (impulse cap, perigee of the
 arcs after each impulse, relative speed and sun angle at the flyby; times and lighting do not
 move); a constraint the correction breaks is listed in the plan's violations and the plan is not
 feasible: nothing is hidden. The plan records both figures: the two-body impulses and dv beside
-the corrected ones, and the miss of the uncorrected leg under J2.
+the corrected ones, and the miss of the uncorrected legs under J2.
 """
 from __future__ import annotations
 
@@ -40,7 +45,7 @@ import numpy as np
 from msfi_core.astro import j2
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.sun import sun_direction
-from msfi_core.model.constraints import holds, limit
+from msfi_core.model.constraints import BY_NAME, holds, limit
 from msfi_core.model.scenario import Scenario
 from msfi_core.plans.plan import leg_values
 
@@ -51,10 +56,14 @@ TRUST_KM_S = 0.05          #: longest Newton step (50 m/s of impulse change)
 V_WEIGHT_S = 1000.0        #: a velocity residual of 1 mm/s weighs as much as a position residual of 1 m
 MAX_ITER = 12              #: Newton iterations per continuation step
 MIN_DLAM = 1.0 / 256.0     #: the smallest continuation step before a mode gives up
+ACTIVE_ROUNDS = 3          #: times the chain adds the constraints it broke and is solved again
 NEAR_KM_S = 0.02           #: a direct solve (J2 at once) is kept if it moves the impulses by at most 20 m/s
+CHAIN_SCALE = 3.0          #: the chain's minimum-norm step counts a start velocity 1/3 as much as an impulse
+CHAIN_TOL = 1e-5           #: the chain's residual: 1 cm per flyby, 0.01 mm/s per velocity joint
+CHAIN_TRUST = 0.1          #: longest step of the chain's unknowns together
 MAX_TOTAL = 200            #: Newton iterations of one mode on one leg before it gives up
-METHOD = (f"differential correction of each leg's two impulses under two-body + J2 (RK4, <= {j2.H_MAX:g} s "
-          f"steps; J2 = {j2.J2}), position and velocity at the flyby, else position alone")
+METHOD = (f"differential correction of the impulses under two-body + J2 (RK4, <= {j2.H_MAX:g} s steps; "
+          f"J2 = {j2.J2}): all legs at once (multiple shooting, minimum norm), else leg by leg")
 
 
 @dataclass
@@ -200,15 +209,194 @@ def _perigee_km(y) -> float:
     return float(np.dot(h, h) / MU_EARTH / (1 + e))
 
 
-def _arc_perigees(y0, t0, t1, t2, x, pole):
-    """Osculating perigee radii (km) just after each impulse of the corrected leg."""
+def _arc_perigees(y0, t0, t1, t2, x, pole, lam: float = 1.0, w=None):
+    """Osculating perigee radii (km) just after each impulse of the corrected leg (in the blend
+    lam of the continuation; 1: two-body + J2)."""
     y = np.array(y0, dtype=float)
-    j2.coast(y, t1 - t0, pole, MU_EARTH, j2.J2, R_EARTH, j2.H_MAX)
+    wf = np.zeros(3) if w is None else np.ascontiguousarray(np.asarray(w, dtype=float) * (1.0 - lam))
+    j2.coast(y, t1 - t0, pole, MU_EARTH, j2.J2 * lam, R_EARTH, j2.H_MAX, wf)
     y[3:] += x[:3]
     rp1 = _perigee_km(y)
-    j2.coast(y, t2 - t1, pole, MU_EARTH, j2.J2, R_EARTH, j2.H_MAX)
+    j2.coast(y, t2 - t1, pole, MU_EARTH, j2.J2 * lam, R_EARTH, j2.H_MAX, wf)
     y[3:] += x[3:]
     return rp1, _perigee_km(y)
+
+
+@dataclass
+class _Leg:
+    times: tuple                # t0, t1, t2, te
+    dv: np.ndarray              # (6,) the search's impulses, km/s
+    r_t: np.ndarray             # the target at the flyby
+    v_t: np.ndarray
+    v_plan: np.ndarray          # the search's flyby velocity
+    sun: np.ndarray
+
+
+#: an active constraint of the chain is held at its bound moved inside by this much (plan units),
+#: and weighted so that one unit of it counts as much as this many km of miss
+ACTIVE = {"perigee": (1.0, 1.0), "relative_velocity": (1e-3, 1000.0), "asl": (1e-2, 10.0),
+          "impulse_1": (0.1, 1.0), "impulse_2": (0.1, 1.0)}
+
+
+def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, active=(), constraints=None,
+                  z0=None, continuation: bool = True):
+    """Every leg at once (multiple shooting): unknowns the impulses of every leg (6 each) and the
+    servicer's velocity at the start of every leg after the first (3 each); equations every flyby
+    position (3 each) and the continuity of the velocity from each flyby to the next leg (3 each).
+    Minimum-norm Newton steps (a start velocity counts 1/scale as much as an impulse), with the
+    same continuation from the search's model to J2 as the per-leg modes. active: (leg index,
+    constraint name) pairs held at their bound of constraints (moved inside, ACTIVE) by one
+    equation each. Returns (impulses (N, 6), converged, iterations, z: the unknowns, to start from)."""
+    n = len(legs)
+    nx, nu = 6 * n, 3 * (n - 1)
+    u0 = np.array([lg.v_plan for lg in legs[:-1]]).reshape(-1, 3)
+    weights = np.concatenate([np.ones(3 * n), V_WEIGHT_S * np.ones(nu)])
+
+    def unpack(z):
+        return z[:nx].reshape(n, 6), u0 + scale * z[nx:].reshape(-1, 3)
+
+    def start(k, u):
+        return y_init if k == 0 else np.concatenate([legs[k - 1].r_t, u[k - 1]])
+
+    def g_active(k, y0, xk, lam):
+        """The active constraints of leg k: value - held value, weighted."""
+        end = _fly(np.ascontiguousarray(y0), *legs[k].times, xk[None], pole, lam, w)[0]
+        values = _measure(y0, legs[k], xk, end, pole, lam, w)
+        out = []
+        for kk, name in active:
+            if kk != k:
+                continue
+            margin, weight = ACTIVE[name]
+            sense = 1.0 if BY_NAME[name].sense == "min" else -1.0
+            out.append((values[name] - (limit(name, constraints) + sense * margin)) * weight)
+        return np.array(out)
+
+    n_act = len(active)
+
+    def residual(z, lam, jac=False):
+        x, u = unpack(z)
+        f = np.zeros(3 * n + nu + n_act)
+        jm = np.zeros((f.size, nx + nu)) if jac else None
+        row = 3 * n + nu
+        for k in sorted({kk for kk, _ in active}):
+            y0 = start(k, u)
+            g = g_active(k, y0, x[k], lam)
+            f[row:row + g.size] = g
+            if jac:
+                for q in range(6):
+                    xp = x[k].copy()
+                    xp[q] += EPS_KM_S
+                    jm[row:row + g.size, 6 * k + q] = (g_active(k, y0, xp, lam) - g) / EPS_KM_S
+                if k > 0:
+                    for q in range(3):
+                        yp = y0.copy()
+                        yp[3 + q] += EPS_KM_S
+                        jm[row:row + g.size, nx + 3 * (k - 1) + q] = (g_active(k, yp, x[k], lam) - g) / EPS_KM_S * scale
+            row += g.size
+        for k, lg in enumerate(legs):
+            y0 = np.ascontiguousarray(start(k, u))
+            if jac:
+                xs = np.repeat(x[k][None], 7, axis=0)
+                xs[1:] += np.eye(6) * EPS_KM_S
+                out = _fly(y0, *lg.times, xs, pole, lam, w)
+                end = out[0]
+                a = ((out[1:] - end) / EPS_KM_S).T
+                jm[3 * k:3 * k + 3, 6 * k:6 * k + 6] = a[:3]
+                if k < n - 1:
+                    jm[3 * n + 3 * k:3 * n + 3 * k + 3, 6 * k:6 * k + 6] = a[3:]
+                if k > 0:
+                    cols = slice(nx + 3 * (k - 1), nx + 3 * k)
+                    b = np.empty((6, 3))
+                    for q in range(3):
+                        yp = y0.copy()
+                        yp[3 + q] += EPS_KM_S
+                        b[:, q] = (_fly(yp, *lg.times, x[k][None], pole, lam, w)[0] - end) / EPS_KM_S * scale
+                    jm[3 * k:3 * k + 3, cols] = b[:3]
+                    if k < n - 1:
+                        jm[3 * n + 3 * k:3 * n + 3 * k + 3, cols] = b[3:]
+                    jm[3 * n + 3 * (k - 1):3 * n + 3 * k, cols] -= np.eye(3) * scale
+            else:
+                end = _fly(y0, *lg.times, x[k][None], pole, lam, w)[0]
+            f[3 * k:3 * k + 3] = end[:3] - lg.r_t
+            if k < n - 1:
+                f[3 * n + 3 * k:3 * n + 3 * k + 3] = end[3:] - u[k]
+        wts = np.concatenate([weights, np.ones(n_act)])
+        return (f * wts, jm * wts[:, None]) if jac else f * wts
+
+    def solve(z, lam):
+        for it in range(MAX_ITER + 1):
+            f, jm = residual(z, lam, jac=True)
+            if not (np.all(np.isfinite(f)) and np.all(np.isfinite(jm))):
+                return z, False, it
+            if np.linalg.norm(f, np.inf) < CHAIN_TOL:
+                return z, True, it
+            if it == MAX_ITER:
+                break
+            try:
+                step = np.linalg.lstsq(jm, -f, rcond=None)[0]
+            except np.linalg.LinAlgError:
+                return z, False, it
+            size = float(np.linalg.norm(step))
+            if size > CHAIN_TRUST:
+                step *= CHAIN_TRUST / size
+            a, f_norm = 1.0, float(np.linalg.norm(f))
+            while a >= 1.0 / 64.0:
+                if np.linalg.norm(residual(z + a * step, lam)) < f_norm:
+                    break
+                a /= 2.0
+            else:
+                return z, False, it
+            z = z + a * step
+        return z, False, MAX_ITER
+
+    if z0 is not None and not continuation:
+        z, ok, total = solve(np.array(z0, dtype=float), 1.0)
+        return unpack(z)[0], ok, total, z
+    z = np.concatenate([np.array([lg.dv for lg in legs]).reshape(-1), np.zeros(nu)])
+    z, ok, total = solve(z, 0.0)
+    lam, dlam = 0.0, 0.25
+    while ok and lam < 1.0:
+        nxt = min(1.0, lam + dlam)
+        zn, ok_n, it = solve(z, nxt)
+        total += it
+        if ok_n:
+            z, lam = zn, nxt
+            dlam = min(0.5, dlam * 2.0)
+        else:
+            dlam /= 2.0
+            ok = dlam >= MIN_DLAM and total <= MAX_TOTAL * 2
+    return unpack(z)[0], ok and lam == 1.0, total, z
+
+
+def _measure(y0, lg: _Leg, x, end, pole, lam: float = 1.0, w=None) -> dict:
+    """The constraint values (model/constraints.py names, plan units) of a corrected leg."""
+    d = end[3:] - lg.v_t
+    rel = float(np.linalg.norm(d))
+    asl = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(lg.sun, d)) / rel))))
+    rp = min(_arc_perigees(y0, *lg.times[:3], x, pole, lam, w)) - R_EARTH
+    return leg_values(x[:3] * 1000.0, x[3:] * 1000.0, rel, asl, rp)
+
+
+def _fly_plan(y_init, legs, pole, w, c, solver):
+    """Fly the legs in turn, each from where the verifier starts it (the previous target's
+    position, the servicer's corrected velocity), its impulses from solver(k, y0, leg, holds_all)
+    -> (x, mode, iterations). Returns per leg (x, end state, mode, iterations, values)."""
+    y = np.asarray(y_init, dtype=float)
+    rows = []
+    for k, lg in enumerate(legs):
+        def holds_all(x, end, y=y, lg=lg):
+            return all(holds(name, v, c) for name, v in _measure(y, lg, x, end, pole).items())
+
+        x, mode, iters = solver(k, y, lg, holds_all)
+        end = _fly(np.ascontiguousarray(y), *lg.times, x[None], pole, 1.0)[0]
+        rows.append((x, end, mode, iters, _measure(y, lg, x, end, pole)))
+        y = np.concatenate([lg.r_t, end[3:]])
+    return rows
+
+
+def _broken(rows, c) -> int:
+    return sum(not holds(name, v, c) for row in rows for name, v in row[4].items()) + \
+        sum(row[2] == "failed" for row in rows)
 
 
 def correct_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
@@ -217,64 +405,89 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     t_start = time.perf_counter()
     out = copy.deepcopy(plan)
     c = scenario.constraints
-    pole = scenario.pole()
+    pole = np.ascontiguousarray(scenario.pole())
     w = j2.PrecessingFrame.of_orbit(scenario.servicer.r0, scenario.servicer.v0, pole).w     # the search's frame
-    y = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
+    y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
     targets = {t.id: t for t in scenario.build_targets([leg["target"] for leg in plan["legs"]])}
-    violations = [v for v in out.get("violations", []) if v.get("constraint") == "transfer"]
-    two_body_total = float(plan["total_dv_m_s"])
-    total = 0.0
-    modes, misses = [], []
-    for k, leg in enumerate(out["legs"], start=1):
+    legs = []
+    for leg in out["legs"]:
         i1, i2 = leg["impulses"]
-        t0, t1, t2, te = float(leg["t_start_s"]), float(i1["t_s"]), float(i2["t_s"]), float(leg["flyby_s"])
-        dv = np.concatenate([i1["dv_m_s"], i2["dv_m_s"]]) / 1000.0
+        te = float(leg["flyby_s"])
         r_t, v_t = targets[leg["target"]].states(np.array([te]))
-        goal = np.concatenate([r_t[0], np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])
-        s = sun_at(np.array([te]))[0] if sun_at is not None else sun_direction(*scenario.clock.tt(te))
+        sun = sun_at(np.array([te]))[0] if sun_at is not None else sun_direction(*scenario.clock.tt(te))
+        legs.append(_Leg((float(leg["t_start_s"]), float(i1["t_s"]), float(i2["t_s"]), te),
+                         np.concatenate([i1["dv_m_s"], i2["dv_m_s"]]) / 1000.0, r_t[0], v_t[0],
+                         np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float), np.asarray(sun, dtype=float)))
+    tried = []
+    # 1. every leg at once; then each leg's position closed from where the verifier starts it; a
+    #    constraint it breaks is held at its bound (one more equation) and the chain solved again
+    if legs:
+        x_chain, ok, iters, z = correct_chain(y_init, legs, pole, w)
+        active: list = []
+        for _ in range(ACTIVE_ROUNDS + 1):
+            if not ok:
+                break
 
-        def measured(x, flyby_state, y=y, times=(t0, t1, t2), v_t=v_t[0], s=s):
-            d = flyby_state[3:] - v_t
-            rel = float(np.linalg.norm(d))
-            asl = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(s, d)) / rel))))
-            rp = min(_arc_perigees(y, *times, x, pole)) - R_EARTH
-            return leg_values(x[:3] * 1000.0, x[3:] * 1000.0, rel, asl, rp)
+            def from_chain(k, y, lg, holds_all, x_chain=x_chain, iters=iters):
+                goal = np.concatenate([lg.r_t, lg.v_plan])
+                x, done, it = _newton(np.ascontiguousarray(y), lg.times, x_chain[k], goal, pole, 1.0, 3, w)
+                return (x, "chain", iters + it) if done else (x, "failed", iters + it)
 
-        fix = correct_leg(y, t0, t1, t2, te, dv, goal, pole, w,
-                          lambda x, st: all(holds(n, v, c) for n, v in measured(x, st).items()))
-        modes.append(fix.mode)
-        misses.append(fix.miss_km)
+            rows = _fly_plan(y_init, legs, pole, w, c, from_chain)
+            tried.append(rows)
+            new = [(k, name) for k, row in enumerate(rows) for name, v in row[4].items()
+                   if name in ACTIVE and not holds(name, v, c) and (k, name) not in active]
+            if not new:
+                break
+            active += new
+            x_chain, ok, more, z = correct_chain(y_init, legs, pole, w, active=tuple(active), constraints=c,
+                                                 z0=z, continuation=False)
+            iters += more
+    # 2. leg by leg (state mode, else position mode), when the chain failed or broke a constraint
+    if not tried or _broken(tried[0], c):
+        def per_leg(k, y, lg, holds_all):
+            fix = correct_leg(y, *lg.times, lg.dv, np.concatenate([lg.r_t, lg.v_plan]), pole, w, holds_all)
+            return fix.dv, fix.mode, fix.iterations
+        tried.append(_fly_plan(y_init, legs, pole, w, c, per_leg))
+    rows = min(tried, key=lambda r: (_broken(r, c), sum(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:])
+                                                         for x, *_ in r)))
+    violations = [v for v in out.get("violations", []) if v.get("constraint") == "transfer"]
+    total = 0.0
+    misses = []
+    for k, (leg, lg, (x, end, mode, iters, values)) in enumerate(zip(out["legs"], legs, rows), start=1):
+        i1, i2 = leg["impulses"]
+        # the search's impulses flown under J2 from the planned start (the plan's previous flyby)
+        y_plan = y_init if k == 1 else np.concatenate([legs[k - 2].r_t, legs[k - 2].v_plan])
+        uncorrected = _fly(np.ascontiguousarray(y_plan), *lg.times, lg.dv[None], pole, 1.0)[0]
+        miss = float(np.linalg.norm(end[:3] - lg.r_t))
+        misses.append(miss)
         leg["two_body"] = {"dv_m_s": [[float(q) for q in i1["dv_m_s"]], [float(q) for q in i2["dv_m_s"]]],
-                           "v_servicer_km_s": [float(q) for q in goal[3:]],
-                           "miss_under_j2_km": fix.uncorrected_miss_km}
-        i1["dv_m_s"] = [float(q) * 1000.0 for q in fix.dv[:3]]
-        i2["dv_m_s"] = [float(q) * 1000.0 for q in fix.dv[3:]]
-        vs = fix.flyby_state[3:]
-        values = measured(fix.dv, fix.flyby_state)
+                           "v_servicer_km_s": [float(q) for q in lg.v_plan],
+                           "miss_under_j2_km": float(np.linalg.norm(uncorrected[:3] - lg.r_t))}
+        i1["dv_m_s"] = [float(q) * 1000.0 for q in x[:3]]
+        i2["dv_m_s"] = [float(q) * 1000.0 for q in x[3:]]
         leg["flyby"].update(asl_deg=values["asl"], rel_vel_km_s=values["relative_velocity"],
-                            r_km=[float(q) for q in fix.flyby_state[:3]],
-                            v_servicer_km_s=[float(q) for q in vs], v_target_km_s=[float(q) for q in v_t[0]])
+                            r_km=[float(q) for q in end[:3]], v_servicer_km_s=[float(q) for q in end[3:]],
+                            v_target_km_s=[float(q) for q in lg.v_t])
         leg["perigee_alt_min_km"] = values["perigee"]
-        leg["correction"] = {"mode": fix.mode, "iterations": fix.iterations, "miss_km": fix.miss_km}
-        total += float(np.linalg.norm(fix.dv[:3]) + np.linalg.norm(fix.dv[3:])) * 1000.0
+        leg["correction"] = {"mode": mode, "iterations": iters, "miss_km": miss}
+        total += float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:])) * 1000.0
         for name, value in values.items():
             if not holds(name, value, c):
                 violations.append({"leg": k, "constraint": name, "value": value, "limit": limit(name, c),
                                    "target": leg["target"], "after": "j2 correction"})
-        if fix.mode == "failed":
-            violations.append({"leg": k, "constraint": "correction", "value": fix.miss_km, "limit": POS_TOL_KM,
+        if mode == "failed":
+            violations.append({"leg": k, "constraint": "correction", "value": miss, "limit": POS_TOL_KM,
                                "target": leg["target"], "after": "j2 correction"})
-        # the next leg starts at the target (where the verifier starts it too) with the servicer's
-        # corrected velocity: a residual of the solve does not grow over the following legs
-        y = np.concatenate([r_t[0], fix.flyby_state[3:]])
     sv = scenario.servicer
+    modes = [r[2] for r in rows]
     out["total_dv_m_s"] = total
     out["fuel_kg"] = sv.mass_kg * (1.0 - math.exp(-total / (sv.isp_s * sv.g0_m_s2)))
     out["violations"] = violations
     out["feasible"] = bool(plan.get("feasible")) and not violations
     out["dynamics"] = dict(plan.get("dynamics", {}), model="j2", corrected=True, method=METHOD,
-                           two_body_total_dv_m_s=two_body_total,
+                           two_body_total_dv_m_s=float(plan["total_dv_m_s"]),
                            correction_s=time.perf_counter() - t_start,
                            max_miss_km=max(misses, default=0.0),
-                           legs_by_mode={m: modes.count(m) for m in ("state", "position", "failed")})
+                           legs_by_mode={m: modes.count(m) for m in ("chain", "state", "position", "failed")})
     return out

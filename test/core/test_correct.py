@@ -103,15 +103,40 @@ def test_the_corrected_plan_says_what_was_done(j2_plans):
         assert np.linalg.norm(np.subtract(after["impulses"][0]["dv_m_s"], before["impulses"][0]["dv_m_s"])) > 1e-3
 
 
-def test_a_constraint_broken_by_the_correction_is_reported(j2_plans):
-    sc, raw, _ = j2_plans
-    # an impulse cap just above the two-body plan's largest impulse: the corrected impulses break it
-    biggest = max(np.linalg.norm(i["dv_m_s"]) for leg in raw["legs"] for i in leg["impulses"])
-    fixed = correct.correct_plan(sc.with_overrides(constraints={"dv_max_m_s": biggest + 1e-6}), raw)
-    broken = [v for v in fixed["violations"] if v.get("after") == "j2 correction"]
-    if max(np.linalg.norm(i["dv_m_s"]) for leg in fixed["legs"] for i in leg["impulses"]) > biggest + 1e-6:
-        assert broken and not fixed["feasible"]
-        assert all(v["constraint"] in ("impulse_1", "impulse_2", "perigee", "relative_velocity", "asl")
-                   for v in broken)
-    else:
-        pytest.fail("the correction did not change the largest impulse: the test needs another case")
+def test_a_constraint_the_correction_would_break_is_held_or_reported(j2_plans):
+    sc, raw, fixed = j2_plans
+    impulses = lambda plan: [np.linalg.norm(i["dv_m_s"]) for leg in plan["legs"] for i in leg["impulses"]]  # noqa: E731
+    # a cap between the two-body plan's largest impulse and the corrected one's: the chain holds it
+    # at its bound (an active constraint) instead of breaking it
+    lo, hi = max(impulses(raw)), max(impulses(fixed))
+    assert hi > lo + 0.5, "the correction did not raise the largest impulse: the case tests nothing"
+    cap = 0.5 * (lo + hi)
+    held = correct.correct_plan(sc.with_overrides(constraints={"dv_max_m_s": cap}), raw)
+    assert held["feasible"] and max(impulses(held)) <= cap
+    assert verify_plan(sc.with_overrides(constraints={"dv_max_m_s": cap}), held)["ok"]
+    # a cap no correction can hold: reported, never hidden
+    tight = correct.correct_plan(sc.with_overrides(constraints={"dv_max_m_s": 0.5}), raw)
+    broken = [v for v in tight["violations"] if v.get("after") == "j2 correction"]
+    assert broken and not tight["feasible"]
+    assert {v["constraint"] for v in broken} & {"impulse_1", "impulse_2"}
+
+
+def test_the_default_model_follows_the_targets_and_the_setting_is_checked():
+    from msfi_core.model.scenario import ScenarioError, load_scenario
+    assert builtin_scenario("tle_demo").dynamics_model == "j2"
+    assert builtin_scenario("leo_mixed_30").dynamics_model == "j2"
+    assert builtin_scenario("paper_example2").dynamics_model == "two_body"
+    assert builtin_scenario("tle_demo").with_overrides(dynamics={"model": "two_body"}).dynamics_model == "two_body"
+    with pytest.raises(ScenarioError, match="dynamics.model"):
+        builtin_scenario("tle_demo").with_overrides(dynamics={"model": "n_body"})
+    import json
+    from msfi_core.model.scenario import DATA
+    raw = json.loads((DATA / "paper_example2.json").read_text())
+    raw["dynamics"] = {"model": "J2"}
+    with pytest.raises(ScenarioError, match="dynamics.model"):
+        load_scenario(raw)
+    raw["dynamics"] = {"model": "j2"}
+    sc = load_scenario(raw)
+    assert sc.dynamics_model == "j2"
+    from msfi_core.astro.targets import J2Target
+    assert all(isinstance(t, J2Target) for t in sc.build_targets())     # element targets follow the model

@@ -65,3 +65,20 @@ def test_parameter_checks_use_the_rows_bounds():
     assert check_parameter("record_directory", "  ") is not None
     assert check_parameter("algorithm", "hega") is None and check_parameter("algorithm", "x") is not None
     assert set(ROWS) == set(PARAMETERS)
+
+
+def test_the_dynamics_field_selects_the_model_and_unset_means_by_the_targets():
+    d = convert.scenario_dict(example_request(), _catalogue(), _params())
+    assert d["dynamics"]["model"] is None                                # "": by the targets
+    sc = scenario_from_dict({k: v for k, v in d.items() if k != "runs"})
+    assert sc.dynamics_model == "j2"                                     # a TLE catalogue: j2
+    req = example_request()
+    req.settings.dynamics = "two_body"
+    d = convert.scenario_dict(req, _catalogue(), _params())
+    assert scenario_from_dict({k: v for k, v in d.items() if k != "runs"}).dynamics_model == "two_body"
+    bad = example_request()
+    bad.settings.dynamics = "n_body"
+    with pytest.raises(convert.RequestError, match="dynamics"):
+        convert.scenario_dict(bad, _catalogue(), _params())
+    assert check_parameter("dynamics", "") is None and check_parameter("dynamics", "j2") is None
+    assert check_parameter("dynamics", "J2") is not None
