@@ -51,8 +51,13 @@ def sample_plan(r0, v0, plan: dict, step_s: float = 60.0):
     ts.append(np.array([end]))
     rs.append(r[None])
     vs.append(v[None])
+    return _stacked(ts, rs, vs)
+
+
+def _stacked(ts, rs, vs):
+    """The pieces as arrays, each time once (a flyby's first sample: the leg's arrival)."""
     t_all = np.concatenate(ts)
-    _, first = np.unique(t_all, return_index=True)      # a flyby time once: the leg's arrival
+    _, first = np.unique(t_all, return_index=True)
     return t_all[first], np.concatenate(rs)[first], np.concatenate(vs)[first]
 
 
@@ -80,6 +85,4 @@ def _sample_j2(r0, v0, plan: dict, step_s: float):
         r, v = np.asarray(fb["r_km"], dtype=float), np.asarray(fb["v_servicer_km_s"], dtype=float)
     if not ts:
         return np.zeros(1), np.asarray(r0, float)[None], np.asarray(v0, float)[None]
-    t_all = np.concatenate(ts)
-    _, first = np.unique(t_all, return_index=True)      # a flyby time once: the leg's arrival
-    return t_all[first], np.concatenate(rs)[first], np.concatenate(vs)[first]
+    return _stacked(ts, rs, vs)

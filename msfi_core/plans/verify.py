@@ -35,8 +35,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
-from msfi_core.astro.sun import in_shadow, sun_direction
 from msfi_core.astro.j2 import accel_array
+from msfi_core.astro.sun import in_shadow, sun_direction
 from msfi_core.astro.targets import J2Target, KeplerTarget
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.model.constraints import BY_NAME, holds, limit

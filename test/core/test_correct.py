@@ -1,13 +1,18 @@
 """Leg correction under J2 (plans/correct.py) and verification in the plan's model."""
+import json
+
 import numpy as np
 import pytest
 
 from msfi_core.astro import j2, kepler
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
+from msfi_core.astro.crossings import plane_crossings
+from msfi_core.astro.targets import J2Target
 from msfi_core.model.problem import Problem
-from msfi_core.model.scenario import builtin_scenario
+from msfi_core.model.scenario import DATA, ScenarioError, builtin_scenario, load_scenario
 from msfi_core.plans import correct
 from msfi_core.plans.plan import build_plan
+from msfi_core.plans.trajectory import sample_plan
 from msfi_core.plans.verify import verify_plan
 from msfi_core.search.base import optimizer
 
@@ -122,15 +127,12 @@ def test_a_constraint_the_correction_would_break_is_held_or_reported(j2_plans):
 
 
 def test_the_default_model_follows_the_targets_and_the_setting_is_checked():
-    from msfi_core.model.scenario import ScenarioError, load_scenario
     assert builtin_scenario("tle_demo").dynamics_model == "j2"
     assert builtin_scenario("leo_mixed_30").dynamics_model == "j2"
     assert builtin_scenario("paper_example2").dynamics_model == "two_body"
     assert builtin_scenario("tle_demo").with_overrides(dynamics={"model": "two_body"}).dynamics_model == "two_body"
     with pytest.raises(ScenarioError, match="dynamics.model"):
         builtin_scenario("tle_demo").with_overrides(dynamics={"model": "n_body"})
-    import json
-    from msfi_core.model.scenario import DATA
     raw = json.loads((DATA / "paper_example2.json").read_text())
     raw["dynamics"] = {"model": "J2"}
     with pytest.raises(ScenarioError, match="dynamics.model"):
@@ -138,5 +140,43 @@ def test_the_default_model_follows_the_targets_and_the_setting_is_checked():
     raw["dynamics"] = {"model": "j2"}
     sc = load_scenario(raw)
     assert sc.dynamics_model == "j2"
-    from msfi_core.astro.targets import J2Target
     assert all(isinstance(t, J2Target) for t in sc.build_targets())     # element targets follow the model
+
+
+def test_the_trajectory_samples_of_a_corrected_plan_pass_through_every_target(j2_plans):
+    sc, raw, fixed = j2_plans
+    t, r, _ = sample_plan(sc.servicer.r0, sc.servicer.v0, fixed, step_s=60.0)
+    assert np.all(np.diff(t) > 0)
+    targets = {tg.id: tg for tg in sc.build_targets()}
+    for leg in fixed["legs"]:
+        k = np.nonzero(t == leg["flyby_s"])[0]
+        assert k.size == 1
+        r_t, _ = targets[leg["target"]].states(np.array([leg["flyby_s"]]))
+        assert np.linalg.norm(r[k[0]] - r_t[0]) < 1e-3                 # within a metre
+    # a fixed epoch sample against an independent J2 propagation of the first leg
+    first = fixed["legs"][0]
+    mid = 0.5 * (first["impulses"][0]["t_s"] + first["impulses"][1]["t_s"])
+    k = int(np.argmin(np.abs(t - mid)))
+    y = np.concatenate([sc.servicer.r0, sc.servicer.v0])
+    j2.coast(y, first["impulses"][0]["t_s"], sc.pole(), MU_EARTH, j2.J2, R_EARTH, 1.0)
+    y[3:] += np.asarray(first["impulses"][0]["dv_m_s"]) / 1000.0
+    j2.coast(y, t[k] - first["impulses"][0]["t_s"], sc.pole(), MU_EARTH, j2.J2, R_EARTH, 1.0)
+    assert np.linalg.norm(r[k] - y[:3]) < 1e-3
+
+
+def test_crossings_of_the_precessing_plane_are_every_sign_change_on_a_fine_grid():
+    frame_rate = np.radians(4.0) / 86400.0                # a fast turn, to make it visible
+    plane = j2.PrecessingPlane([0.2, -0.5, 0.84], POLE, frame_rate)
+    target = J2Target.from_elements("t", "t", 6950.0, 0.002, 60.0, 30.0, 0.0, 10.0, pole=POLE)
+    horizon = 2 * 86400.0
+    cr = plane_crossings(target, plane, horizon, lambda t: np.tile([1.0, 0.0, 0.0], (np.size(t), 1)))
+    grid = np.arange(0.0, horizon, 20.0)
+    r, _ = target.states(grid)
+    f = np.einsum("ij,ij->i", r, plane.normal(grid))
+    changes = np.nonzero(np.signbit(f[:-1]) != np.signbit(f[1:]))[0]
+    assert len(cr) == changes.size > 40
+    np.testing.assert_allclose(cr.t, grid[changes], atol=20.0)
+    assert np.max(np.abs(np.einsum("ij,ij->i", cr.r, plane.normal(cr.t)))) < 1e-5   # on the plane, km
+    # a fixed plane gives different crossings: the turn matters
+    fixed = plane_crossings(target, plane.n0, horizon, lambda t: np.tile([1.0, 0.0, 0.0], (np.size(t), 1)))
+    assert np.max(np.abs(fixed.t[:10] - cr.t[:10])) > 1.0
