@@ -33,56 +33,59 @@ def sample_plan(r0, v0, plan: dict, step_s: float = 60.0):
     r = np.asarray(r0, dtype=float)
     v = np.asarray(v0, dtype=float)
     t = 0.0
-    ts, rs, vs = [], [], []
+    pieces = _Pieces()
     for t_imp, dv in impulse_events(plan) + [(end, None)]:
         grid = np.arange(t, t_imp, step_s)
         extra = [f for f in flybys if t <= f < t_imp]
         times = np.unique(np.concatenate([grid, extra]))
         if times.size:
             rr, vv = kepler.propagate(r, v, times - t)
-            ts.append(times)
-            rs.append(rr.reshape(-1, 3))
-            vs.append(vv.reshape(-1, 3))
+            pieces.add(times, rr.reshape(-1, 3), vv.reshape(-1, 3))
         if t_imp > t:
             r, v = kepler.propagate(r, v, t_imp - t)
         t = t_imp
         if dv is not None:
             v = v + dv
-    ts.append(np.array([end]))
-    rs.append(r[None])
-    vs.append(v[None])
-    return _stacked(ts, rs, vs)
+    pieces.add(np.array([end]), r[None], v[None])
+    return pieces.stacked()
 
 
-def _stacked(ts, rs, vs):
-    """The pieces as arrays, each time once (a flyby's first sample: the leg's arrival)."""
-    t_all = np.concatenate(ts)
-    _, first = np.unique(t_all, return_index=True)
-    return t_all[first], np.concatenate(rs)[first], np.concatenate(vs)[first]
+class _Pieces:
+    """Samples gathered piece by piece."""
+
+    def __init__(self):
+        self.t, self.r, self.v = [], [], []
+
+    def add(self, t, r, v):
+        self.t.append(t)
+        self.r.append(r)
+        self.v.append(v)
+
+    def stacked(self):
+        """The pieces as arrays, each time once (a flyby's first sample: the leg's arrival)."""
+        t_all = np.concatenate(self.t)
+        _, first = np.unique(t_all, return_index=True)
+        return t_all[first], np.concatenate(self.r)[first], np.concatenate(self.v)[first]
 
 
 def _sample_j2(r0, v0, plan: dict, step_s: float):
     pole = j2.pole_at(MissionClock.from_iso(plan["epoch"]))
     r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
-    ts, rs, vs = [], [], []
+    pieces = _Pieces()
     for leg in plan["legs"]:
         t = float(leg["t_start_s"])
         events = [(float(i["t_s"]), np.asarray(i["dv_m_s"], dtype=float) / 1000.0) for i in leg["impulses"]]
         for t_next, dv in events + [(float(leg["flyby_s"]), None)]:
             times = np.unique(np.concatenate([np.arange(t, t_next, step_s), [t_next]]))
             rr, vv = j2.propagate(r, v, times - t, pole)
-            ts.append(times[:-1])
-            rs.append(rr[:-1])
-            vs.append(vv[:-1])
+            pieces.add(times[:-1], rr[:-1], vv[:-1])
             r, v = rr[-1], vv[-1]
             t = t_next
             if dv is not None:
                 v = v + dv
-        ts.append(np.array([t]))
-        rs.append(r[None])
-        vs.append(v[None])
+        pieces.add(np.array([t]), r[None], v[None])
         fb = leg["flyby"]
         r, v = np.asarray(fb["r_km"], dtype=float), np.asarray(fb["v_servicer_km_s"], dtype=float)
-    if not ts:
+    if not pieces.t:
         return np.zeros(1), np.asarray(r0, float)[None], np.asarray(v0, float)[None]
-    return _stacked(ts, rs, vs)
+    return pieces.stacked()
