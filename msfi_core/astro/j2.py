@@ -112,10 +112,11 @@ def coast_many(y0, dt, pole, mu, j2, re, h_max, out):
 
 
 @nb.njit(**PARALLEL)
-def fly_two_impulses(y0, t0, t1, t2, te, dvs, pole, mu, j2, re, h_max, w, out):
+def fly_two_impulses(y0, t0, t1, t2, te, dvs, pole, mu, j2, re, h_max, w, out, after):
     """out[i]: the state at te of y0 (at t0) coasting to t1, given impulse dvs[i, 0:3], coasting to
     t2, given dvs[i, 3:6], coasting to te (rows in parallel: the columns of a finite-difference
-    Jacobian); w: the frame term's angular velocity (zeros: none)."""
+    Jacobian); after[i, q]: the state just after impulse q; w: the frame term's angular velocity
+    (zeros: none)."""
     for i in nb.prange(dvs.shape[0]):
         y = out[i]
         for q in range(6):
@@ -124,10 +125,14 @@ def fly_two_impulses(y0, t0, t1, t2, te, dvs, pole, mu, j2, re, h_max, w, out):
         y[3] += dvs[i, 0]
         y[4] += dvs[i, 1]
         y[5] += dvs[i, 2]
+        for q in range(6):
+            after[i, 0, q] = y[q]
         coast(y, t2 - t1, pole, mu, j2, re, h_max, w)
         y[3] += dvs[i, 3]
         y[4] += dvs[i, 4]
         y[5] += dvs[i, 5]
+        for q in range(6):
+            after[i, 1, q] = y[q]
         coast(y, te - t2, pole, mu, j2, re, h_max, w)
 
 

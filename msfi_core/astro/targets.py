@@ -40,7 +40,11 @@ class KeplerTarget:
         return kepler.propagate(self.r0, self.v0, np.asarray(t, dtype=float), self.mu)
 
     def period_s(self) -> float:
-        return kepler.period(float(kepler.state_to_elements(self.r0, self.v0, self.mu)["a"]), self.mu)
+        return _osculating_period(self.r0, self.v0, self.mu)
+
+
+def _osculating_period(r0, v0, mu) -> float:
+    return kepler.period(float(kepler.state_to_elements(r0, v0, mu)["a"]), mu)
 
 
 class J2Target:
@@ -84,7 +88,7 @@ class J2Target:
         return out[:, :3].reshape(t.shape + (3,)), out[:, 3:].reshape(t.shape + (3,))
 
     def period_s(self) -> float:
-        return kepler.period(float(kepler.state_to_elements(self.r0, self.v0, self.mu)["a"]), self.mu)
+        return _osculating_period(self.r0, self.v0, self.mu)
 
 
 @dataclass

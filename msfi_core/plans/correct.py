@@ -44,6 +44,7 @@ import numpy as np
 
 from msfi_core.astro import j2
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
+from msfi_core.astro.kepler import perigee_radius_one
 from msfi_core.astro.sun import sun_direction
 from msfi_core.model.constraints import BY_NAME, holds, limit
 from msfi_core.model.scenario import Scenario
@@ -76,13 +77,15 @@ class LegCorrection:
     uncorrected_miss_km: float  # the plan's impulses flown under J2 from the same start
 
 
-def _fly(y0, t0, t1, t2, te, xs, pole, lam, w=np.zeros(3)):
+def _fly(y0, t0, t1, t2, te, xs, pole, lam, w=np.zeros(3), after=False):
     """States at te of the legs with impulses xs (K, 6), in the blend of the search's model (lam 0:
-    two-body in the frame turning at w) and two-body + J2 (lam 1)."""
+    two-body in the frame turning at w) and two-body + J2 (lam 1); with after, also the states just
+    after each impulse (K, 2, 6)."""
     out = np.empty((xs.shape[0], 6))
+    mid = np.empty((xs.shape[0], 2, 6))
     j2.fly_two_impulses(y0, t0, t1, t2, te, np.ascontiguousarray(xs), pole, MU_EARTH, j2.J2 * lam, R_EARTH,
-                        j2.H_MAX, np.ascontiguousarray(w * (1.0 - lam)), out)
-    return out
+                        j2.H_MAX, np.ascontiguousarray(w * (1.0 - lam)), out, mid)
+    return (out, mid) if after else out
 
 
 def _newton(y0, times, x, goal, pole, lam, n_eq, w):
@@ -163,7 +166,7 @@ def correct_leg(y0, t0: float, t1: float, t2: float, te: float, dv, goal, pole, 
                 holds_all=None) -> LegCorrection:
     """Correct one leg: start state y0 (6) at t0, impulses dv (6, km/s) at t1 and t2, the planned
     flyby state goal (6) at te (module docstring); w: the angular velocity of the frame the search
-    used (PrecessingFrame.w; None: an inertial two-body search). holds_all(x, flyby_state) -> bool:
+    used (PrecessingFrame.w; None: an inertial two-body search). holds_all(x) -> bool:
     whether a solution holds the leg's constraints (None: any does). A state-mode solution that
     holds them is taken; otherwise position mode is solved too, and of the two the one that holds
     them (the cheaper if both do, or neither) is taken."""
@@ -183,7 +186,7 @@ def correct_leg(y0, t0: float, t1: float, t2: float, te: float, dv, goal, pole, 
         return _fly(y0, *times, x[None], pole, 1.0)[0]
 
     def good(x):
-        return holds_all is None or bool(holds_all(x, end(x)))
+        return holds_all is None or bool(holds_all(x))
 
     found = []                                           # (holds, cost, mode, x)
     xs, ok, iters = _continuation(y0, times, dv, goal, pole, 6, w)
@@ -200,26 +203,6 @@ def correct_leg(y0, t0: float, t1: float, t2: float, te: float, dv, goal, pole, 
         x, mode = dv, "failed"
     state = end(x)
     return LegCorrection(x, state, mode, iters, float(np.linalg.norm(state[:3] - goal[:3])), uncorrected)
-
-
-def _perigee_km(y) -> float:
-    r, v = y[:3], y[3:]
-    h = np.cross(r, v)
-    e = np.linalg.norm(np.cross(v, h) / MU_EARTH - r / np.linalg.norm(r))
-    return float(np.dot(h, h) / MU_EARTH / (1 + e))
-
-
-def _arc_perigees(y0, t0, t1, t2, x, pole, lam: float = 1.0, w=None):
-    """Osculating perigee radii (km) just after each impulse of the corrected leg (in the blend
-    lam of the continuation; 1: two-body + J2)."""
-    y = np.array(y0, dtype=float)
-    wf = np.zeros(3) if w is None else np.ascontiguousarray(np.asarray(w, dtype=float) * (1.0 - lam))
-    j2.coast(y, t1 - t0, pole, MU_EARTH, j2.J2 * lam, R_EARTH, j2.H_MAX, wf)
-    y[3:] += x[:3]
-    rp1 = _perigee_km(y)
-    j2.coast(y, t2 - t1, pole, MU_EARTH, j2.J2 * lam, R_EARTH, j2.H_MAX, wf)
-    y[3:] += x[3:]
-    return rp1, _perigee_km(y)
 
 
 @dataclass
@@ -260,8 +243,8 @@ def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, activ
 
     def g_active(k, y0, xk, lam):
         """The active constraints of leg k: value - held value, weighted."""
-        end = _fly(np.ascontiguousarray(y0), *legs[k].times, xk[None], pole, lam, w)[0]
-        values = _measure(y0, legs[k], xk, end, pole, lam, w)
+        end, mid = _fly(np.ascontiguousarray(y0), *legs[k].times, xk[None], pole, lam, w, after=True)
+        values = _measure(legs[k], xk, end[0], mid[0])
         out = []
         for kk, name in active:
             if kk != k:
@@ -368,12 +351,13 @@ def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, activ
     return unpack(z)[0], ok and lam == 1.0, total, z
 
 
-def _measure(y0, lg: _Leg, x, end, pole, lam: float = 1.0, w=None) -> dict:
-    """The constraint values (model/constraints.py names, plan units) of a corrected leg."""
+def _measure(lg: _Leg, x, end, after) -> dict:
+    """The constraint values (model/constraints.py names, plan units) of a corrected leg: end its
+    state at the flyby, after (2, 6) its states just after each impulse (osculating perigees)."""
     d = end[3:] - lg.v_t
     rel = float(np.linalg.norm(d))
     asl = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(lg.sun, d)) / rel))))
-    rp = min(_arc_perigees(y0, *lg.times[:3], x, pole, lam, w)) - R_EARTH
+    rp = min(perigee_radius_one(a[:3], a[3:], MU_EARTH) for a in after) - R_EARTH
     return leg_values(x[:3] * 1000.0, x[3:] * 1000.0, rel, asl, rp)
 
 
@@ -384,13 +368,14 @@ def _fly_plan(y_init, legs, pole, w, c, solver):
     y = np.asarray(y_init, dtype=float)
     rows = []
     for k, lg in enumerate(legs):
-        def holds_all(x, end, y=y, lg=lg):
-            return all(holds(name, v, c) for name, v in _measure(y, lg, x, end, pole).items())
+        def holds_all(x, y=y, lg=lg):
+            end, mid = _fly(np.ascontiguousarray(y), *lg.times, x[None], pole, 1.0, after=True)
+            return all(holds(name, v, c) for name, v in _measure(lg, x, end[0], mid[0]).items())
 
         x, mode, iters = solver(k, y, lg, holds_all)
-        end = _fly(np.ascontiguousarray(y), *lg.times, x[None], pole, 1.0)[0]
-        rows.append((x, end, mode, iters, _measure(y, lg, x, end, pole)))
-        y = np.concatenate([lg.r_t, end[3:]])
+        end, mid = _fly(np.ascontiguousarray(y), *lg.times, x[None], pole, 1.0, after=True)
+        rows.append((x, end[0], mode, iters, _measure(lg, x, end[0], mid[0])))
+        y = np.concatenate([lg.r_t, end[0, 3:]])
     return rows
 
 
