@@ -121,18 +121,15 @@ def fly_two_impulses(y0, t0, t1, t2, te, dvs, pole, mu, j2, re, h_max, w, out, a
         y = out[i]
         for q in range(6):
             y[q] = y0[q]
-        coast(y, t1 - t0, pole, mu, j2, re, h_max, w)
-        y[3] += dvs[i, 0]
-        y[4] += dvs[i, 1]
-        y[5] += dvs[i, 2]
-        for q in range(6):
-            after[i, 0, q] = y[q]
-        coast(y, t2 - t1, pole, mu, j2, re, h_max, w)
-        y[3] += dvs[i, 3]
-        y[4] += dvs[i, 4]
-        y[5] += dvs[i, 5]
-        for q in range(6):
-            after[i, 1, q] = y[q]
+        t = t0
+        for m in range(2):
+            t_imp = t1 if m == 0 else t2
+            coast(y, t_imp - t, pole, mu, j2, re, h_max, w)
+            t = t_imp
+            for q in range(3):
+                y[3 + q] += dvs[i, 3 * m + q]
+            for q in range(6):
+                after[i, m, q] = y[q]
         coast(y, te - t2, pole, mu, j2, re, h_max, w)
 
 
