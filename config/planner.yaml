@@ -16,7 +16,8 @@ msfi_planner:
     flyby_speed_min: 0.0  # IC repair: lowest flyby speed [m/s]
     flyby_speed_max: 11200.0  # IC repair: highest flyby speed [m/s]
     eccentricity_max: 0.7  # IC repair: highest eccentricity of the flyby orbit
-    t1_samples: 89  # TPC repair: number of first-impulse times swept
+    t1_samples: 12  # TPC repair: number of first-impulse times swept (89 with t1_refine 0: the paper's plain sweep)
+    t1_refine: 6  # TPC repair: first-impulse times tried by parabolic steps around each of the two best local minima of the t1 sweep (0: the sweep alone, the paper's)
     final_arc: 300.0  # TPC repair: coast from the second impulse to the flyby [s]
     angle_search: True  # IC repair moves to the nearest flight-direction angle whose speed set is not empty (false: the paper's repair, the gene's angle only)
     algorithm: "memetic"  # Optimiser: hega: the paper's hybrid-encoding GA (method repair or nonrepair); memetic: HEGA seeded from the decomposition search, its best polished; beam: decomposition: beam search over orders, leg by leg, then the polish

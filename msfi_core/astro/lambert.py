@@ -37,6 +37,7 @@ import numba as nb
 import numpy as np
 
 from msfi_core.astro.constants import MU_EARTH
+from msfi_core.astro.kepler import perigee_radius_one
 from msfi_core.jit import JIT_FAST
 
 OK, NO_SOLUTION, SINGULAR, INVALID, NOT_CONVERGED = 0, 1, 2, 3, 4
@@ -46,6 +47,7 @@ STATUS_NAMES = {OK: "ok", NO_SOLUTION: "no_solution", SINGULAR: "singular", INVA
 _PLANE_TOL = 1e-6
 _X_TOL_ZERO_REV = 1e-5      # Householder step tolerances in x (Izzo's), cold and warm starts alike
 _X_TOL_MULTI_REV = 1e-8
+_OUT_OF_BOUNDS = 1e9       # km/s added to the rank of a branch out of best_one's bounds (above any cost)
 # compiled with jit.JIT_FAST: fused multiply-add and reciprocal multiplication (each within an ulp
 # or two); not the flags that assume no NaN/inf (the statuses rely on them) nor reassociation.
 # -16 % time for the TPC sweep.
@@ -321,7 +323,8 @@ def _solve_all(r1, r2, tof, nrm, mu, max_revs, v1, v2, status):
 
 
 @nb.njit(**JIT_FAST)
-def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, out_v1, out_v2, x_warm=None):
+def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, out_v1, out_v2, x_warm=None,
+             rp_floor=0.0, dv_cap=math.inf):
     """The least-cost branch of one problem (3-arrays in, out_v1/out_v2 written), compiled.
 
     Cost: |v1 - vref1|, plus |vref2 - v2| when use_ref2 (both impulses of a rendezvous-like arc).
@@ -329,12 +332,16 @@ def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, ou
     w is a scratch array of 18 floats. x_warm (optional; 2 K floats, NaN: none; K >= 2 rev_hi + 1)
     carries the roots of the two previous problems of a smooth sweep (x_warm[b]: the last,
     x_warm[K + b]: the one before, per branch index b): their linear extrapolation is the start
-    (see _branch_x_from; a single root is used as it is), and this problem's roots are shifted in."""
+    (see _branch_x_from; a single root is used as it is), and this problem's roots are shifted in.
+    rp_floor (km) and dv_cap (km/s): a branch whose transfer orbit has its perigee radius below
+    rp_floor, or one of whose impulses exceeds dv_cap, is taken only if no branch keeps both (the
+    cost then ranks among such branches); the defaults rank by cost alone."""
     st, lam, big_t, rr1, rr2, c, s = _geometry_one(r1, r2, tof, nrm, mu, w)
     if st != OK:
         return st, -1, np.inf
     n_max = _max_revs(big_t, lam, rev_hi)
     best = np.inf
+    best_rank = np.inf
     status = NO_SOLUTION
     branch = -1
     lo = max(0, rev_lo)
@@ -362,13 +369,19 @@ def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, ou
         d0 = u1[0] - vref1[0]
         d1 = u1[1] - vref1[1]
         d2 = u1[2] - vref1[2]
-        cost = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        n1 = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        n2 = 0.0
         if use_ref2:
             e0 = vref2[0] - u2[0]
             e1 = vref2[1] - u2[1]
             e2 = vref2[2] - u2[2]
-            cost += math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        if cost < best:
+            n2 = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        cost = n1 + n2
+        rank = cost
+        if n1 > dv_cap or n2 > dv_cap or (rp_floor > 0.0 and perigee_radius_one(r1, u1, mu) < rp_floor):
+            rank += _OUT_OF_BOUNDS
+        if rank < best_rank:
+            best_rank = rank
             best = cost
             branch = bb
             status = OK
@@ -379,11 +392,12 @@ def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, ou
 
 
 @nb.njit(**JIT_FAST)
-def _solve_best(r1, r2, tof, nrm, vref, vref2, use_ref2, mu, rev_lo, rev_hi, v1, v2, status, branch):
+def _solve_best(r1, r2, tof, nrm, vref, vref2, use_ref2, mu, rev_lo, rev_hi, v1, v2, status, branch, rp_floor,
+                dv_cap):
     w = np.empty(18)
     for i in range(r1.shape[0]):
         st, br, _ = best_one(r1[i], r2[i], tof[i], nrm[i], vref[i], vref2[i], use_ref2, mu,
-                             rev_lo[i], rev_hi[i], w, v1[i], v2[i])
+                             rev_lo[i], rev_hi[i], w, v1[i], v2[i], None, rp_floor, dv_cap)
         status[i] = st
         branch[i] = br
 
@@ -415,9 +429,11 @@ def solve(r1, r2, tof, normal=(0.0, 0.0, 1.0), max_revs: int = 0, mu: float = MU
     return v1.reshape(shape + (k, 3)), v2.reshape(shape + (k, 3)), status.reshape(shape + (k,))
 
 
-def solve_best(r1, r2, tof, normal, v_ref, max_revs: int = 0, min_revs=0, mu: float = MU_EARTH, v_ref2=None):
+def solve_best(r1, r2, tof, normal, v_ref, max_revs: int = 0, min_revs=0, mu: float = MU_EARTH, v_ref2=None,
+               rp_floor: float = 0.0, dv_cap: float = math.inf):
     """Per problem, the branch (revolutions in [min_revs, max_revs]) with the least |v1 - v_ref|
-    (plus |v_ref2 - v2| when v_ref2 is given: the cost of both impulses).
+    (plus |v_ref2 - v2| when v_ref2 is given: the cost of both impulses); with rp_floor (km) or
+    dv_cap (km/s, per impulse), the least among the branches that keep them, if there is one.
 
     min_revs and max_revs may be arrays over the problems. Returns v1, v2 ``(..., 3)``, status
     ``(...)`` (OK, or why no branch in the window has a solution) and branch ``(...)`` (-1: none).
@@ -434,7 +450,8 @@ def solve_best(r1, r2, tof, normal, v_ref, max_revs: int = 0, min_revs=0, mu: fl
     v2 = np.full((n, 3), np.nan)
     status = np.empty(n, dtype=np.int8)
     branch = np.empty(n, dtype=np.int64)
-    _solve_best(a, b, t, nrm, vref, vref2, use2, float(mu), lo, hi, v1, v2, status, branch)
+    _solve_best(a, b, t, nrm, vref, vref2, use2, float(mu), lo, hi, v1, v2, status, branch, float(rp_floor),
+                float(dv_cap))
     return v1.reshape(shape + (3,)), v2.reshape(shape + (3,)), status.reshape(shape), branch.reshape(shape)
 
 

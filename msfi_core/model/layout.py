@@ -65,11 +65,12 @@ PARAMS = (
     ("REVCAP", "most Lambert revolutions (REV_CAP)", lambda pb: REV_CAP),
     ("WARM", "warm-started TPC sweep (WARM_START)", lambda pb: WARM_START),
     ("ANGLE", "1: IC repair searches the angle", lambda pb: 1.0 if pb.scenario.repair.angle_search else 0.0),
+    ("T1REFINE", "TPC repair: parabolic-step evaluations per local minimum of the t1 sweep", _r("t1_refine")),
 )
 N_PARAMS = len(PARAMS)
 (P_MU, P_IST, P_EST, P_MSTI, P_DVMAX, P_RELMAX, P_ASLMIN, P_RPMIN, P_GMIN, P_GMAX, P_VMIN, P_VMAX,
  P_EMAX, P_NT1, P_FINAL, P_REVWIN, P_PEN_DV, P_PEN_REL, P_PEN_ASL, P_PEN_RP, P_M0, P_VEXH, P_REPAIR,
- P_REVCAP, P_WARM, P_ANGLE) = range(N_PARAMS)
+ P_REVCAP, P_WARM, P_ANGLE, P_T1REFINE) = range(N_PARAMS)
 
 #: in the j2 model the search keeps the two-body perigee this far above the bound: the osculating
 #: perigee of a J2 orbit, which the correction and the verifier check, swings by 13-32 km over one

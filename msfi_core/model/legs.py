@@ -59,6 +59,7 @@ from msfi_core.model.layout import (
     P_REVCAP,
     P_REVWIN,
     P_RPMIN,
+    P_T1REFINE,
     P_VEXH,
     P_WARM,
     S_BEST_DV,
@@ -81,6 +82,8 @@ LEG_OK, LEG_FAILED, LEG_SKIPPED = 0, 1, 2
 # violation bits (model/constraints.py)
 V_DV1, V_DV2, V_REL, V_ASL, V_PERIGEE, V_FAILED = (bit(n) for n in ("impulse_1", "impulse_2", "relative_velocity",
                                                                  "asl", "perigee", "transfer"))
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0   # golden-section ratio (the t1 refinement's fallback step)
+T1_BASINS = 2       # local minima of the t1 sweep refined (P_T1REFINE > 0)
 BIG = 1e12          # penalty of a leg without any transfer (and of every leg after it)
 
 
@@ -170,14 +173,38 @@ def _fuel(dv_km_s, prm):
 
 
 @nb.njit(**JIT)
+def _tpc_point(rs, vs, t_s, t1k, t2r, r2d, v2d, rp_final, rel_new, asl_new, lo_m, hi_m, normal, prm, w, r1, v1,
+               vdep, varr, x_warm, chi_warm):
+    """One t1 of the TPC sweep: the least-cost Lambert branch with lo_m..hi_m revolutions from the
+    servicer at t1k to the second impulse point r2d at t2r (warm-started from x_warm, chi_warm).
+    Writes the transfer's velocities into vdep, varr and the state at t1k into r1, v1. Returns
+    (cost = fuel + penalty, penalty, violation bits, lowest perigee, branch); cost inf: none."""
+    mu = prm[P_MU]
+    kepler_one(rs, vs, t1k - t_s, mu, r1, v1, 1e-13, 60, chi_warm)
+    st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr, x_warm,
+                         prm[P_RPMIN], prm[P_DVMAX])
+    if st != LAMBERT_OK:
+        return math.inf, 0.0, 0, math.nan, -1
+    e1x, e1y, e1z = vdep[0] - v1[0], vdep[1] - v1[1], vdep[2] - v1[2]
+    e2x, e2y, e2z = v2d[0] - varr[0], v2d[1] - varr[1], v2d[2] - varr[2]
+    n1 = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+    n2 = math.sqrt(e2x * e2x + e2y * e2y + e2z * e2z)
+    rpk = min(perigee_radius_one(r1, vdep, mu), rp_final)
+    penk, bitsk = _penalty(n1, n2, rel_new, asl_new, rpk, prm)
+    return _fuel(n1 + n2, prm) + penk, penk, bitsk, rpk, br
+
+
+@nb.njit(**JIT)
 def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_dv, final=math.nan,
               t1_fixed=math.nan):
     """TPC repair for one leg: the desired flyby state (rf, vnew) at t_e, the second impulse at
     t2 = t_e - final (default: the final arc of prm), and t1 swept over n_t1 evenly spaced times in
     [t_s + IST, min(t_s + IST + T_SS, t_e - EST - MSTI)], or t1 = t1_fixed alone; each t1 is joined
-    to the flyby arc by the least-cost Lambert branch. Keeps the t1 of least fuel + penalty. best_dv
-    (6) receives dv1, dv2 (km/s). Returns (cost, t1, penalty, violation bits, lowest perigee, rel,
-    asl); cost inf: no transfer."""
+    to the flyby arc by the least-cost Lambert branch. With P_T1REFINE = k > 0, the T1_BASINS best
+    local minima of the sweep are then refined by k golden-section steps each between their two
+    neighbouring samples, on the revolution count of the sample. Keeps the t1 of least fuel +
+    penalty. best_dv (6) receives dv1, dv2 (km/s). Returns (cost, t1, penalty, violation bits,
+    lowest perigee, rel, asl); cost inf: no transfer."""
     mu = prm[P_MU]
     ist, est, msti = prm[P_IST], prm[P_EST], prm[P_MSTI]
     win = int(prm[P_REVWIN])
@@ -201,11 +228,13 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
     if math.isfinite(t_ss):
         t1_hi = min(t1_lo + t_ss, t1_hi)
     n_t1 = int(prm[P_NT1])
+    n_ref = int(prm[P_T1REFINE])
     if not math.isnan(t1_fixed):
         if not (t1_lo <= t1_fixed <= t_e - est - msti):
             return math.inf, math.nan, 0.0, 0, math.nan, rel_new, asl_new
         t1_lo = t1_hi = t1_fixed
         n_t1 = 1
+        n_ref = 0
     best = math.inf
     b_t1 = math.nan
     b_pen = 0.0
@@ -216,36 +245,96 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
     # each branch starts from the previous t1s' roots, and so does the propagation to t1; P_WARM 0
     # gives the cold-started reference (the same results to the iterations' tolerance, slower)
     warm = prm[P_WARM] != 0.0
-    x_warm = np.full(2 * (2 * cap + 1), math.nan)
+    k_half = 2 * cap + 1
+    x_warm = np.full(2 * k_half, math.nan)
     chi_warm = np.full(2, math.nan)
+    costs = np.full(n_t1, math.inf)
+    revs = np.full(n_t1, -1, dtype=np.int64)
     for k in range(n_t1):
         t1k = t1_lo + k * (t1_hi - t1_lo) / (n_t1 - 1) if n_t1 > 1 else t1_lo
         if t2r - t1k < msti:
             continue
         lo_m, hi_m = _rev_window_between(t2r - t1k, t_ss, t_fly, win, cap)
-        if warm:
-            kepler_one(rs, vs, t1k - t_s, mu, r1, v1, 1e-13, 60, chi_warm)
-            st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr, x_warm)
-        else:
-            kepler_one(rs, vs, t1k - t_s, mu, r1, v1)
-            st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr)
-        if st != LAMBERT_OK:
-            continue
-        e1x, e1y, e1z = vdep[0] - v1[0], vdep[1] - v1[1], vdep[2] - v1[2]
-        e2x, e2y, e2z = v2d[0] - varr[0], v2d[1] - varr[1], v2d[2] - varr[2]
-        n1 = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
-        n2 = math.sqrt(e2x * e2x + e2y * e2y + e2z * e2z)
-        rpk = min(perigee_radius_one(r1, vdep, mu), rp_final)
-        penk, bitsk = _penalty(n1, n2, rel_new, asl_new, rpk, prm)
-        cost = _fuel(n1 + n2, prm) + penk
+        if not warm:
+            x_warm[:] = math.nan
+            chi_warm[:] = math.nan
+        cost, penk, bitsk, rpk, br = _tpc_point(rs, vs, t_s, t1k, t2r, r2d, v2d, rp_final, rel_new, asl_new,
+                                                lo_m, hi_m, normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm)
+        costs[k] = cost
+        revs[k] = (br + 1) // 2
         if cost < best:
             best = cost
             b_t1 = t1k
             b_pen = penk
             b_bits = bitsk
             b_rp = rpk
-            best_dv[0], best_dv[1], best_dv[2] = e1x, e1y, e1z
-            best_dv[3], best_dv[4], best_dv[5] = e2x, e2y, e2z
+            for q in range(3):
+                best_dv[q] = vdep[q] - v1[q]
+                best_dv[3 + q] = v2d[q] - varr[q]
+    if n_ref <= 0 or n_t1 < 3 or not math.isfinite(best):
+        return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
+    # ---- refinement: parabolic steps around the best local minima of the sweep -------------------
+    step = (t1_hi - t1_lo) / (n_t1 - 1)
+    taken = np.zeros(n_t1, dtype=np.bool_)
+    for _ in range(T1_BASINS):
+        kb = -1
+        for k in range(n_t1):
+            if taken[k] or not math.isfinite(costs[k]):
+                continue
+            if (k > 0 and costs[k - 1] < costs[k]) or (k < n_t1 - 1 and costs[k + 1] < costs[k]):
+                continue                                  # not a local minimum
+            if kb < 0 or costs[k] < costs[kb]:
+                kb = k
+        if kb < 0:
+            break
+        taken[kb] = True
+        rev = revs[kb]
+        ka, kc = max(0, kb - 1), min(n_t1 - 1, kb + 1)
+        a, fa = t1_lo + ka * step, costs[ka]
+        m, fm = t1_lo + kb * step, costs[kb]
+        b_, fb = t1_lo + kc * step, costs[kc]
+        b_ = min(b_, t2r - msti)
+        x_warm[:] = math.nan
+        chi_warm[:] = math.nan
+        jump = prm[P_M0]                                  # no difference of fuel alone is larger
+        for _j in range(n_ref):                           # n_ref evaluations per local minimum
+            u = math.nan
+            jump_a, jump_b = fa - fm > jump, fb - fm > jump
+            if jump_a or jump_b:                          # a penalised side: bisect towards it (a bound)
+                u = 0.5 * (a + m) if jump_a and (not jump_b or m - a > b_ - m) else 0.5 * (m + b_)
+            elif a < m < b_:                              # the vertex of the parabola through the three
+                p = (m - a) * (fm - fb)
+                q = (m - b_) * (fm - fa)
+                den = p - q
+                if den != 0.0:
+                    u = m - 0.5 * ((m - a) * p - (m - b_) * q) / den
+            if not (a < u < b_) or abs(u - m) < 1e-3 * (b_ - a):
+                u = m + (1.0 - GOLDEN) * (b_ - m) if b_ - m > m - a else m - (1.0 - GOLDEN) * (m - a)
+            if not (b_ - a > 1e-3):
+                break
+            x_warm[k_half:] = math.nan                    # start from the last root, no extrapolation
+            chi_warm[1] = math.nan
+            cost, penk, bitsk, rpk, br = _tpc_point(rs, vs, t_s, u, t2r, r2d, v2d, rp_final, rel_new, asl_new,
+                                                    rev, rev, normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm)
+            if cost < best:
+                best = cost
+                b_t1 = u
+                b_pen = penk
+                b_bits = bitsk
+                b_rp = rpk
+                for q3 in range(3):
+                    best_dv[q3] = vdep[q3] - v1[q3]
+                    best_dv[3 + q3] = v2d[q3] - varr[q3]
+            if cost <= fm:                                # u is the new middle point of the bracket
+                if u > m:
+                    a, fa = m, fm
+                else:
+                    b_, fb = m, fm
+                m, fm = u, cost
+            elif u > m:
+                b_, fb = u, cost
+            else:
+                a, fa = u, cost
     return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
 
 

@@ -55,6 +55,7 @@ class RepairSettings:
     v_max_km_s: float = _d("repair.v_max_km_s")
     e_max: float = _d("repair.e_max")
     t1_samples: int = _d("repair.t1_samples")
+    t1_refine: int = _d("repair.t1_refine")
     final_arc_s: float = _d("repair.final_arc_s")
     angle_search: bool = _d("repair.angle_search")       # IC repair searches the angle (off: the paper's repair)
 

@@ -153,8 +153,11 @@ SETTINGS: tuple[Setting, ...] = (
             param="flyby_speed_max"),
     Setting(_R, "e_max", 0.7, "IC repair: highest eccentricity of the flyby orbit", lo=0.0, hi=0.999,
             param="eccentricity_max"),
-    Setting(_R, "t1_samples", 89, "TPC repair: number of first-impulse times swept", kind="int", lo=2, hi=10000,
-            param="t1_samples"),
+    Setting(_R, "t1_samples", 12, "TPC repair: number of first-impulse times swept (89 with t1_refine 0: the "
+            "paper's plain sweep)", kind="int", lo=2, hi=10000, param="t1_samples"),
+    Setting(_R, "t1_refine", 6, "TPC repair: first-impulse times tried by parabolic steps around each of the two "
+            "best local minima of the t1 sweep (0: the sweep alone, the paper's)", kind="int", lo=0, hi=100,
+            param="t1_refine"),
     Setting(_R, "final_arc_s", 300.0, "TPC repair: coast from the second impulse to the flyby", "s", lo=0.0,
             lo_open=True, hi=1e6, param="final_arc"),
     Setting(_R, "angle_search", False, "IC repair moves to the nearest flight-direction angle whose speed set is "

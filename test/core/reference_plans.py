@@ -2,7 +2,11 @@
 and the code that makes them again: test_reference_plans.py checks that a refactoring changes no
 plan. Re-record only when a change is meant to change plans (and say so in the commit). Re-recorded
 once: example2-repair-angle, when the angle-searching repair began to decode N over the candidates
-with a feasible angle (the other cases unchanged):
+with a feasible angle (the other cases unchanged); and the three repair cases when the TPC repair's
+t1 search became a 12-sample sweep refined around its minima and its Lambert branch choice began to
+respect the perigee bound and impulse cap (example2-repair 13915.66 -> 8690.29 m/s, -angle 4715.45 ->
+3745.97 feasible, example1-repair 8157.38 -> 6922.42; with t1_samples 89, t1_refine 0 and the old
+branch choice the restructured kernel gave the recorded plans bit for bit):
 
     . ./env.sh && python test/core/reference_plans.py --write
 """

@@ -132,6 +132,35 @@ def test_solve_best_is_the_cheapest_branch_in_the_window():
     assert np.all(st2[~has] == lambert.NO_SOLUTION) and np.all(br2[~has] == -1)
 
 
+def test_solve_best_prefers_branches_within_the_perigee_floor_and_impulse_cap():
+    rng = np.random.default_rng(11)
+    n = 300
+    r1, r2, tof, h = leo_geometries(rng, n)
+    _, v_ref = kepler.elements_to_state(np.linalg.norm(r1, axis=1), 0.0, 0.0, 0.0, 0.0, 0.0)
+    v_ref = v_ref[:, [2, 0, 1]] + rng.normal(0, 0.3, (n, 3))
+    v_ref2 = rng.normal(0, 5.0, (n, 3))
+    v1, v2, st = lambert.solve(r1, r2, tof, h, max_revs=4)
+    ok = st == lambert.OK
+    n1 = np.linalg.norm(v1 - v_ref[:, None, :], axis=2)
+    n2 = np.linalg.norm(v_ref2[:, None, :] - v2, axis=2)
+    cost = np.where(ok, n1 + n2, np.inf)
+    rp = np.zeros(cost.shape)
+    rp[ok] = kepler.perigee_radius(np.repeat(r1[:, None], v1.shape[1], 1)[ok], v1[ok])
+    plain = np.argmin(cost, axis=1)
+    for floor, cap in ((4000.0, np.inf), (0.0, 10.0), (3000.0, 12.0)):
+        within = ok & (rp >= floor) & (n1 <= cap) & (n2 <= cap)
+        some = within.any(axis=1)
+        want = np.where(some, np.argmin(np.where(within, cost, np.inf), axis=1), plain)
+        _, _, bst, br = lambert.solve_best(r1, r2, tof, h, v_ref, max_revs=4, v_ref2=v_ref2, rp_floor=floor,
+                                           dv_cap=cap)
+        assert np.all(bst == lambert.OK)
+        assert np.array_equal(br, want)
+        assert np.sum(br != plain) >= 5                                # the bounds changed some choices
+        assert np.all(within[np.arange(n), br][some])
+    _, _, _, br = lambert.solve_best(r1, r2, tof, h, v_ref, max_revs=4, v_ref2=v_ref2)
+    assert np.array_equal(br, plain)                                   # no bounds: the least cost
+
+
 def test_warm_start_from_the_other_root_still_finds_its_own_branch():
     # m-revolution families have two roots of T(x) = T; a start at the other root (the worst
     # warm start a sweep can hand over) must still return this branch's root, as a cold start does

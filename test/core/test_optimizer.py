@@ -104,7 +104,7 @@ def test_warm_started_sweep_gives_the_cold_started_evaluation():
     assert np.allclose(e_w.details.t1, e_c.details.t1, equal_nan=True, atol=1e-6)
 
 
-def _known_feasible_scheme(pb, k_grid=30, t_e=6 * 3600.0, dv1=(0.010, 0.040, 0.0), dv2=(0.0, -0.025, 0.004)):
+def _known_feasible_scheme(pb, k_grid=6, t_e=6 * 3600.0, dv1=(0.010, 0.040, 0.0), dv2=(0.0, -0.025, 0.004)):
     """A two-impulse scheme flown by hand from the servicer's start: t1 on TPC repair's grid,
     t2 = t_e - 300 s. Returns the flyby state and its fuel."""
     from msfi_core.astro import kepler
@@ -137,7 +137,8 @@ def _sweep(pb, t_e, rf, vnew, vt, sun):
 def test_tpc_sweep_finds_a_feasible_scheme_where_its_grid_holds_one(problems):
     pb = problems["repair"]
     t_e = 6 * 3600.0
-    for k_grid in (0, 30, 88):
+    n = int(pb.prm[layout.P_NT1])
+    for k_grid in (0, n // 2, n - 1):
         t1_known, rf, vf, fuel_known = _known_feasible_scheme(pb, k_grid, t_e)
         # a target and a sun for which this flyby satisfies both inspection constraints
         x = rf / np.linalg.norm(rf)
@@ -158,7 +159,7 @@ def test_tpc_sweep_reports_what_it_cannot_mend(problems):
     so the sweep returns its best scheme with the perigee violation flagged."""
     pb = problems["repair"]
     t_e = 6 * 3600.0
-    _, rf, vf, _ = _known_feasible_scheme(pb, 30, t_e)
+    _, rf, vf, _ = _known_feasible_scheme(pb, 6, t_e)
     x = rf / np.linalg.norm(rf)
     vlow = 0.93 * vf - 0.05 * np.linalg.norm(vf) * x                      # slower: perigee ~ -100 km
     from msfi_core.astro import kepler
