@@ -17,6 +17,7 @@ import math
 import multiprocessing as mp
 import os
 import platform
+import statistics
 import sys
 import time
 import warnings
@@ -87,6 +88,14 @@ def relaxation_remarks(rows, args):
     return [""] + out if out else out
 
 
+def median_dv(runs):
+    """The median dv of the feasible runs (with how many there are), '-' if none is feasible."""
+    feas = sorted(r["dv"] for r in runs if r["feasible"])
+    if not feas:
+        return "-"
+    return f"{statistics.median(feas):.2f} ({len(feas)} feasible)"
+
+
 def fmt(x, nd=2):
     return "-" if x is None else f"{x:.{nd}f}"
 
@@ -123,7 +132,7 @@ def main(argv=None):
         f"Produced by `bench/paper_tables.py --fraction {args.fraction} --seeds {args.seeds}` on "
         f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, in "
         f"{total / 60:.1f} min. Each case: {args.seeds} independent runs (seeds 1..{args.seeds}), "
-        "two at a time, one core each; *ours* is the best feasible run (else the best run). The paper "
+        "two at a time, one core each; *ours* is the best feasible run (else the best run), the median over the feasible runs beside it. The paper "
         "reports the best of 20 runs on a Xeon E5-2690 v4. Every run's plan was re-propagated "
         "independently (`msfi verify`'s DOP853 check); 'verified' counts the runs whose plan holds.",
         "",
@@ -133,10 +142,10 @@ def main(argv=None):
         "An infeasible plan does not verify by definition; the last two columns show whether every",
         "feasible plan also held under the independent check.",
         "",
-        "| case | method | pop x gen | paper dv m/s | ours dv m/s | paper fuel kg | ours fuel kg | "
+        "| case | method | pop x gen | paper dv m/s | ours dv m/s | ours median dv m/s | paper fuel kg | ours fuel kg | "
         "paper mission h | ours mission h | paper min | ours s per run | first feasible gen | feasible runs | verified runs | "
         "all runs dv m/s | our sequence |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for case, gens, runs, best in rows:
         p = case["paper"]
@@ -145,7 +154,8 @@ def main(argv=None):
         all_dv = ", ".join(f"{r['dv']:.0f}" for r in runs)
         lines.append(
             f"| {case['name']} | {case['method']} | {case['pop']}x{gens} | {p['dv_m_s']:.2f} | "
-            f"{best['dv']:.2f}{'' if best['feasible'] else ' (infeasible)'} | {p['fuel_kg']:.2f} | {best['fuel']:.2f} | "
+            f"{best['dv']:.2f}{'' if best['feasible'] else ' (infeasible)'} | {median_dv(runs)} | "
+            f"{p['fuel_kg']:.2f} | {best['fuel']:.2f} | "
             f"{p['mission_h']:.2f} | {best['mission_h']:.2f} | {fmt(p.get('compute_min'))} | "
             f"{min(walls):.0f}-{max(walls):.0f} | {min(ff) if ff else '-'} | {sum(r['feasible'] for r in runs)}/{len(runs)} | "
             f"{sum(r['verified'] for r in runs)}/{len(runs)} | {all_dv} | "
