@@ -22,7 +22,7 @@ warnings.filterwarnings("ignore", message=".*dubious year.*")
 from msfi_core.model import layout  # noqa: E402
 from msfi_core.model.problem import Problem  # noqa: E402
 from msfi_core.model.scenario import builtin_scenario  # noqa: E402
-from msfi_core.search.hega import run as run_ga  # noqa: E402
+from populations import last_population  # noqa: E402
 
 
 def main(argv=None):
@@ -33,17 +33,7 @@ def main(argv=None):
     sc = builtin_scenario("paper_example2").with_overrides(
         optimizer=dict(population=600, generations=args.generations))
     pb = Problem(sc, method="repair")
-    last = {}
-    evaluate = pb.evaluate
-
-    def keep(perm, genes, detail=False):
-        last["population"] = (perm.copy(), genes.copy())
-        return evaluate(perm, genes, detail)
-
-    pb.evaluate = keep
-    run_ga(pb, sc.optimizer, args.seed)
-    pb.evaluate = evaluate
-    perm, genes = last["population"]
+    perm, genes = last_population(pb, sc.optimizer, args.seed)
     best = {1.0: np.inf, 0.0: np.inf}
     result = {}
     for _ in range(5):

@@ -36,6 +36,7 @@ from msfi_core.model.scenario import builtin_scenario  # noqa: E402
 from msfi_core.plans.plan import build_plan  # noqa: E402
 from msfi_core.plans.verify import verify_plan  # noqa: E402
 from msfi_core.search.hega import run as run_ga  # noqa: E402
+from populations import last_population  # noqa: E402
 
 
 def scenario(search, population, generations):
@@ -53,17 +54,7 @@ def first_leg_cost(pb, ev):
 def legs_table(searches):
     sc = scenario(searches[0], 600, 100)
     pb = Problem(sc, method="repair")
-    last = {}
-    evaluate = pb.evaluate
-
-    def keep(perm, genes, detail=False):
-        last["population"] = (perm.copy(), genes.copy())
-        return evaluate(perm, genes, detail)
-
-    pb.evaluate = keep
-    run_ga(pb, sc.optimizer, 1)
-    pb.evaluate = evaluate
-    perm, genes = last["population"]
+    perm, genes = last_population(pb, sc.optimizer, 1)
     rows = []
     ref = None
     for n, k in searches:

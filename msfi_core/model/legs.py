@@ -195,6 +195,18 @@ def _tpc_point(rs, vs, t_s, t1k, t2r, r2d, v2d, rp_final, rel_new, asl_new, lo_m
 
 
 @nb.njit(**JIT)
+def _keep(kept, cost, t1k, pen, bits, rp, best_dv, vdep, v1, v2d, varr):
+    """Keep a t1's transfer if it is the cheapest so far: kept = (cost, t1, penalty, violation bits,
+    lowest perigee), best_dv = its dv1, dv2."""
+    if not cost < kept[0]:
+        return
+    kept[0], kept[1], kept[2], kept[3], kept[4] = cost, t1k, pen, bits, rp
+    for q in range(3):
+        best_dv[q] = vdep[q] - v1[q]
+        best_dv[3 + q] = v2d[q] - varr[q]
+
+
+@nb.njit(**JIT)
 def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_dv, final=math.nan,
               t1_fixed=math.nan):
     """TPC repair for one leg: the desired flyby state (rf, vnew) at t_e, the second impulse at
@@ -235,13 +247,9 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
         t1_lo = t1_hi = t1_fixed
         n_t1 = 1
         n_ref = 0
-    best = math.inf
-    b_t1 = math.nan
-    b_pen = 0.0
-    b_bits = 0
-    b_rp = math.nan
     if t1_hi < t1_lo or t2r - t1_lo < msti:
-        return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
+        return math.inf, math.nan, 0.0, 0, math.nan, rel_new, asl_new
+    kept = np.array([math.inf, math.nan, 0.0, 0.0, math.nan])
     # each branch starts from the previous t1s' roots, and so does the propagation to t1; P_WARM 0
     # gives the cold-started reference (the same results to the iterations' tolerance, slower)
     warm = prm[P_WARM] != 0.0
@@ -262,19 +270,20 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
                                                 lo_m, hi_m, normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm)
         costs[k] = cost
         revs[k] = (br + 1) // 2
-        if cost < best:
-            best = cost
-            b_t1 = t1k
-            b_pen = penk
-            b_bits = bitsk
-            b_rp = rpk
-            for q in range(3):
-                best_dv[q] = vdep[q] - v1[q]
-                best_dv[3 + q] = v2d[q] - varr[q]
-    if n_ref <= 0 or n_t1 < 3 or not math.isfinite(best):
-        return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
-    # ---- refinement: parabolic steps around the best local minima of the sweep -------------------
-    step = (t1_hi - t1_lo) / (n_t1 - 1)
+        _keep(kept, cost, t1k, penk, bitsk, rpk, best_dv, vdep, v1, v2d, varr)
+    if n_ref > 0 and n_t1 >= 3 and math.isfinite(kept[0]):
+        _refine(rs, vs, t_s, t2r, r2d, v2d, rp_final, rel_new, asl_new, t1_lo, (t1_hi - t1_lo) / (n_t1 - 1), n_ref,
+                costs, revs, msti, normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm, kept, best_dv)
+    return kept[0], kept[1], kept[2], int(kept[3]), kept[4], rel_new, asl_new
+
+
+@nb.njit(**JIT)
+def _refine(rs, vs, t_s, t2r, r2d, v2d, rp_final, rel_new, asl_new, t1_lo, step, n_ref, costs, revs, msti,
+            normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm, kept, best_dv):
+    """The refinement of the t1 sweep (samples t1_lo + k step, costs[k] on revs[k] revolutions):
+    n_ref t1 around each of its T1_BASINS best local minima (see tpc_sweep), kept as _keep does."""
+    n_t1 = costs.shape[0]
+    k_half = x_warm.shape[0] // 2
     taken = np.zeros(n_t1, dtype=np.bool_)
     for _ in range(T1_BASINS):
         kb = -1
@@ -314,17 +323,9 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
                 break
             x_warm[k_half:] = math.nan                    # start from the last root, no extrapolation
             chi_warm[1] = math.nan
-            cost, penk, bitsk, rpk, br = _tpc_point(rs, vs, t_s, u, t2r, r2d, v2d, rp_final, rel_new, asl_new,
-                                                    rev, rev, normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm)
-            if cost < best:
-                best = cost
-                b_t1 = u
-                b_pen = penk
-                b_bits = bitsk
-                b_rp = rpk
-                for q3 in range(3):
-                    best_dv[q3] = vdep[q3] - v1[q3]
-                    best_dv[3 + q3] = v2d[q3] - varr[q3]
+            cost, penk, bitsk, rpk, _ = _tpc_point(rs, vs, t_s, u, t2r, r2d, v2d, rp_final, rel_new, asl_new,
+                                                   rev, rev, normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm)
+            _keep(kept, cost, u, penk, bitsk, rpk, best_dv, vdep, v1, v2d, varr)
             if cost <= fm:                                # u is the new middle point of the bracket
                 if u > m:
                     a, fa = m, fm
@@ -335,7 +336,6 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
                 b_, fb = u, cost
             else:
                 a, fa = u, cost
-    return best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new
 
 
 @nb.njit(**JIT)

@@ -64,6 +64,9 @@ class Result:
     first_feasible_generation: int | None
     history: list = field(default_factory=list)     # best cost per step
     stopped: str = "generations"                    # generations | time_limit | cancelled
+    #: other complete missions (perm, genes) worth flying: in the j2 model the runner corrects them
+    #: too and keeps the cheapest corrected plan (the search's cost is not the corrected one)
+    alternatives: list = field(default_factory=list)
 
 
 class Optimizer(Protocol):

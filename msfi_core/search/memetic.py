@@ -7,6 +7,9 @@ its best individual polished (a memetic GA). The node's default optimiser.
 2. HEGA (search/hega.py, the scenario's method, population and generations) from a population
    whose first individuals are those seeds, the rest random as in the paper.
 3. The polish of the GA's best individual.
+The decomposition's best mission (the first seed, polished) is returned as an alternative: in the
+j2 model the runner corrects both and keeps the cheaper corrected plan (a lower search cost does
+not always correct to a lower J2 cost).
 
 With a time limit, the phases end at about 55 %, 85 % and 98 % of it (the beam search
 turns greedy past 80 % of its 40 %). Progress: the seeding
@@ -71,6 +74,8 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
     ev = problem.evaluate(perm[None], genes[None])
     cost = float(ev.cost[0])
     history = list(res.history) + ([cost] if cost < (res.history[-1] if res.history else np.inf) else [])
+    alternatives = [seeds[0]] if seeds and not (np.array_equal(seeds[0][0], perm)
+                                                 and np.array_equal(seeds[0][1], genes)) else []
     return Result(perm, genes, cost, float(ev.dv[0] * 1000.0), bool(ev.feasible[0]), res.generations, evaluations,
                   time.perf_counter() - t0, res.first_feasible_generation, history,
-                  "cancelled" if stopped == "cancelled" else res.stopped)
+                  "cancelled" if stopped == "cancelled" else res.stopped, alternatives)

@@ -99,6 +99,27 @@ def _better(a: Result, b: Result | None) -> bool:
     return a.cost < b.cost
 
 
+def _cheapest_corrected(scenario, problem, plan, best: Result, method, seed, stats, sun_at, interrupt) -> dict:
+    """The search's plan and its alternatives (Result.alternatives) each corrected under J2; the
+    cheapest corrected plan without violations is kept (else the search's own). Its
+    dynamics.candidates lists them all: source, search-model dv, corrected dv, feasible, chosen."""
+    plans = [("search", correct_plan(scenario, plan, sun_at=sun_at))]
+    for k, (perm, genes) in enumerate(best.alternatives, start=1):
+        if interrupt is not None and interrupt():
+            break
+        alt = build_plan(problem, perm, genes, method=method, seed=seed, stats=stats)
+        if alt["legs"]:
+            plans.append((f"alternative {k}", correct_plan(scenario, alt, sun_at=sun_at)))
+    ok = [i for i, (_, p) in enumerate(plans) if p["feasible"]]
+    chosen = min(ok, key=lambda i: plans[i][1]["total_dv_m_s"]) if ok else 0
+    out = plans[chosen][1]
+    out["dynamics"]["candidates"] = [
+        {"source": src, "two_body_total_dv_m_s": p["dynamics"].get("two_body_total_dv_m_s"),
+         "total_dv_m_s": p["total_dv_m_s"], "feasible": bool(p["feasible"]), "chosen": i == chosen}
+        for i, (src, p) in enumerate(plans)]
+    return out
+
+
 def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, seed: int | None = None,
              workers: int | None = None, executor: cf.Executor | None = None, callback=None,
              time_limit_s: float | None = None, verify: bool = True, sun_at=None, inline: bool = False,
@@ -177,7 +198,7 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
              "algorithm": algorithm}
     plan = build_plan(problem, best.perm, best.genes, method=method, seed=best_seed, stats=stats)
     if problem.dynamics == "j2" and plan["legs"]:
-        plan = correct_plan(scenario, plan, sun_at=sun_at)
+        plan = _cheapest_corrected(scenario, problem, plan, best, method, best_seed, stats, sun_at, interrupt)
     plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__
                     for s, r in results]
     if verify:

@@ -180,3 +180,33 @@ def test_crossings_of_the_precessing_plane_are_every_sign_change_on_a_fine_grid(
     # a fixed plane gives different crossings: the turn matters
     fixed = plane_crossings(target, plane.n0, horizon, lambda t: np.tile([1.0, 0.0, 0.0], (np.size(t), 1)))
     assert np.max(np.abs(fixed.t[:10] - cr.t[:10])) > 1.0
+
+
+def test_the_runner_keeps_the_cheapest_corrected_plan_of_the_search_and_its_alternatives():
+    """In j2 the search's plan and its alternatives are all corrected; the cheapest corrected one
+    without violations is kept, whichever comes first, and the plan lists every candidate."""
+    from dataclasses import replace
+
+    from msfi_core.search import runner
+    sc = builtin_scenario("paper_example2").with_overrides(target_ids=["1", "2", "3"], dynamics={"model": "j2"},
+                                                           repair={"angle_search": True})
+    pb = Problem(sc)
+    res_beam = optimizer("beam")(pb, sc.optimizer, 1, time_limit_s=None, callback=None, interrupt=None)
+    res_ga = optimizer("hega")(pb, replace(sc.optimizer, population=60, generations=15), 1, time_limit_s=None,
+                               callback=None, interrupt=None)
+    totals = {}
+    for name, res in (("beam", res_beam), ("hega", res_ga)):
+        raw = build_plan(pb, res.perm, res.genes, method="repair", seed=1, stats={})
+        fixed = correct.correct_plan(sc, raw)
+        totals[name] = (fixed["total_dv_m_s"], fixed["feasible"])
+    assert totals["beam"][1] and abs(totals["beam"][0] - totals["hega"][0]) > 1.0   # two different plans
+    feasible = [t for t, ok in totals.values() if ok]
+    for first, other in ((res_beam, res_ga), (res_ga, res_beam)):
+        lead = replace(first, alternatives=[(other.perm, other.genes)])
+        raw = build_plan(pb, lead.perm, lead.genes, method="repair", seed=1, stats={})
+        plan = runner._cheapest_corrected(sc, pb, raw, lead, "repair", 1, {}, None, None)
+        cands = plan["dynamics"]["candidates"]
+        assert [c["source"] for c in cands] == ["search", "alternative 1"]
+        assert sum(c["chosen"] for c in cands) == 1
+        assert plan["total_dv_m_s"] == pytest.approx(min(feasible), rel=1e-9)
+        assert plan["feasible"] and verify_plan(sc, plan)["ok"]
