@@ -212,10 +212,11 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
     """TPC repair for one leg: the desired flyby state (rf, vnew) at t_e, the second impulse at
     t2 = t_e - final (default: the final arc of prm), and t1 swept over n_t1 evenly spaced times in
     [t_s + IST, min(t_s + IST + T_SS, t_e - EST - MSTI)], or t1 = t1_fixed alone; each t1 is joined
-    to the flyby arc by the least-cost Lambert branch. With P_T1REFINE = k > 0, the T1_BASINS best
-    local minima of the sweep are then refined by k golden-section steps each between their two
-    neighbouring samples, on the revolution count of the sample. Keeps the t1 of least fuel +
-    penalty. best_dv (6) receives dv1, dv2 (km/s). Returns (cost, t1, penalty, violation bits,
+    to the flyby arc by the least-cost Lambert branch that keeps the perigee bound and the impulse
+    cap (the least-cost one if none does). With P_T1REFINE = k > 0, each of the T1_BASINS best local
+    minima of the sweep is then refined by k more t1 between its two neighbouring samples, on the
+    revolution count of the sample (_refine: parabolic steps, bisection towards a penalised side,
+    golden-section steps where neither serves). Keeps the t1 of least fuel + penalty. best_dv (6) receives dv1, dv2 (km/s). Returns (cost, t1, penalty, violation bits,
     lowest perigee, rel, asl); cost inf: no transfer."""
     mu = prm[P_MU]
     ist, est, msti = prm[P_IST], prm[P_EST], prm[P_MSTI]

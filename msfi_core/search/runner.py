@@ -3,7 +3,8 @@
 ``optimize(scenario, runs=R, ...)`` runs the scenario's optimiser (``optimizer.algorithm``, or the
 ``algorithm`` argument) R times with seeds seed, seed+1, ..., keeps the
 best (feasible first, then least penalised cost), builds its plan, corrects its legs under J2 (j2
-model, plans/correct.py) and verifies it independently.
+model, plans/correct.py; the optimiser's alternatives too, and the cheapest corrected plan is kept)
+and verifies it independently.
 One run executes in this process (progress and cancel through ``callback``); several go through a
 ``concurrent.futures.Executor``: by default a process pool (spawned workers, one per core), or any
 executor the caller passes, e.g. dask.distributed's ``Client.get_executor()`` to use a cluster.
