@@ -1,6 +1,6 @@
 """The TPC repair's t1 search: the paper's even sweep beside a coarse sweep refined by parabolic steps.
 
-    . ./env.sh && python bench/t1_search.py [--seeds N] [--generations G] [--searches 89:0,12:4]
+    . ./env.sh && python bench/t1_search.py [--seeds N] [--generations G] [--searches 89:0,12:6]
 
 A search is ``samples:refine`` (``repair.t1_samples``, ``repair.t1_refine``; refine 0: the sweep
 alone). Two measurements, one table each:
@@ -48,7 +48,7 @@ def scenario(search, population, generations):
 def first_leg_cost(pb, ev):
     d = ev.details
     dv = np.linalg.norm(d.dv1[:, 0], axis=1) + np.linalg.norm(d.dv2[:, 0], axis=1)
-    return pb.prm[layout.P_M0] * (1.0 - np.exp(-dv * 1000.0 / pb.prm[layout.P_VEXH])) + d.pen[:, 0]
+    return pb.fuel(dv) + d.pen[:, 0]
 
 
 def legs_table(searches):
@@ -107,7 +107,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--generations", type=int, default=700)
-    ap.add_argument("--searches", default="89:0,12:4", help="samples:refine, comma-separated; the first is "
+    ap.add_argument("--searches", default="89:0,12:6", help="samples:refine, comma-separated; the first is "
                     "the reference")
     ap.add_argument("--skip-runs", action="store_true", help="only the leg table")
     args = ap.parse_args(argv)

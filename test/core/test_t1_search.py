@@ -30,7 +30,7 @@ def _fly(first_legs, samples, refine, t1=None):
     prm[layout.P_NT1], prm[layout.P_T1REFINE] = samples, refine
     legs = flybys.fly_legs(pb, prm, np.broadcast_to(pb.r0, (p, 3)).copy(), np.broadcast_to(pb.v0, (p, 3)).copy(),
                            np.zeros(p), j, c, g, v, None, t1)
-    cost = prm[layout.P_M0] * (1.0 - np.exp(-legs.dv * 1000.0 / prm[layout.P_VEXH])) + legs.pen
+    cost = pb.fuel(legs.dv) + legs.pen
     return cost, legs
 
 
