@@ -10,10 +10,14 @@ constraint, and partial missions that can no longer reach every remaining target
 time it has a feasible flyby, after those that hold); of children that reach the same targets with the same
 last flyby only the cheapest is kept; the best ``beam_width`` survive. One step is one leg.
 
-Deterministic (the seed is unused: nothing is drawn). Honours the time limit (past 80 % of it the
-remaining legs are chosen greedily, width 1), cancel (callback False after a step) and interrupt
-(between chunks of legs: the best partial mission is completed with unevaluated legs and the
-result says cancelled).
+Deterministic without a time limit (the seed is unused: nothing is drawn). Honours the time limit:
+after each leg the partial missions kept are cut to as many as let their remaining legs end by the
+deadline at that leg's measured cost per (partial mission, unvisited target) pair (``width_for``;
+at least 1, at most ``beam_width``), so that a short limit narrows the whole rest of the search instead of
+turning it greedy for its last legs (a greedy end left a 30-target mission with no feasible flyby
+for its last target). With a limit the search depends on the machine's speed. Cancel (callback
+False after a step) and interrupt (between chunks of legs: the best partial mission is completed
+with unevaluated legs and the result says cancelled).
 """
 from __future__ import annotations
 
@@ -101,11 +105,24 @@ def _select(rank, masks, tj, cj, width):
     return keep[np.argsort(rank[keep], kind="stable")]
 
 
+def width_for(width: int, left_s: float | None, pair_s: float | None, unvisited: int) -> int:
+    """The partial missions to keep after a leg: the most (at most ``width``, at least 1) whose
+    remaining legs (``unvisited`` targets each: unvisited + (unvisited - 1) + ... + 1 pairs per
+    partial mission) take no longer than ``left_s`` at ``pair_s`` seconds per pair. No deadline,
+    no measurement or nothing left to fly: ``width``."""
+    if left_s is None or pair_s is None or unvisited <= 0:
+        return width
+    pairs = unvisited * (unvisited + 1) / 2.0
+    if left_s <= 0.0 or pair_s <= 0.0:
+        return 1 if left_s <= 0.0 else width
+    return int(max(1, min(width, left_s / (pair_s * pairs))))
+
+
 def search(problem: Problem, width: int, *, deadline: float | None = None, interrupt=None, callback=None,
-           t0: float | None = None):
+           t0: float | None = None, clock=time.perf_counter):
     """The beam search. Returns (best complete missions as (perm, cand, gamma, speed, dv, pen) sorted
-    by rank, steps done, stopped)."""
-    t0 = time.perf_counter() if t0 is None else t0
+    by rank, steps done, stopped). ``clock`` is the time that ``deadline`` and ``t0`` are on."""
+    t0 = clock() if t0 is None else t0
     prm = flybys.search_params(problem, BEAM_T1_SAMPLES)
     samples = flybys.flyby_samples(problem, prm)
     deadlines = _deadlines(problem, samples)
@@ -115,7 +132,7 @@ def search(problem: Problem, width: int, *, deadline: float | None = None, inter
     stopped = "generations"
     evaluations = 0
     for level in range(n):
-        w = width if deadline is None or time.perf_counter() < t0 + 0.8 * (deadline - t0) else 1
+        t_level = clock()
         t_start = np.array([nd["t"] for nd in nodes])
         rows = _expand(problem, samples, nodes, t_start)
         if rows is None:
@@ -147,6 +164,10 @@ def search(problem: Problem, width: int, *, deadline: float | None = None, inter
         late = ~_viable(problem, deadlines, masks, problem.cand_t[tj, cj])
         broken = (pen > 0) | (parent_pen > 0) | late
         rank = np.where(np.isfinite(dv), parent_dv + dv + np.where(broken, INFEASIBLE, 0.0), np.inf)
+        # the survivors' remaining legs at this leg's cost per (partial mission, unvisited target)
+        now = clock()
+        pair_s = (now - t_level) / (len(nodes) * (n - level))
+        w = width_for(width, None if deadline is None else deadline - now, pair_s, n - level - 1)
         keep = _select(rank, masks, tj, cj, w)
         if keep.size == 0:
             break
@@ -163,7 +184,7 @@ def search(problem: Problem, width: int, *, deadline: float | None = None, inter
             best = nodes[0]
             info = Progress(level + 1, n, best["dv"] * 1000.0, best["dv"] * 1000.0, best["pen"] == 0.0,
                             float(np.mean([nd["pen"] == 0.0 for nd in nodes])), evaluations,
-                            time.perf_counter() - t0)
+                            clock() - t0)
             if callback(info) is False:
                 stopped = "cancelled"
                 break

@@ -11,8 +11,8 @@ The decomposition's best mission (the first seed, polished) is returned as an al
 j2 model the runner corrects both and keeps the cheaper corrected plan (a lower search cost does
 not always correct to a lower J2 cost).
 
-With a time limit, the phases end at about 55 %, 85 % and 98 % of it (the beam search
-turns greedy past 80 % of its 40 %). Progress: the seeding
+With a time limit, the phases end at about 40 % (the beam search, its width cut to what ends by
+then), 55 %, 85 % and 98 % of it. Progress: the seeding
 and polish phases report generation 0 (and the generations of the GA), the GA its generations.
 Seeded and repeatable (the beam and the polish draw nothing; the GA's stream is the seed's).
 """

@@ -175,6 +175,49 @@ def test_time_limit_is_honoured_by_the_phases():
     assert res.stopped == "time_limit" and res.generations < 100000
 
 
+def test_width_fits_the_time_left():
+    assert beam.width_for(30, None, 1.0, 5) == 30 and beam.width_for(30, 10.0, None, 5) == 30
+    assert beam.width_for(30, 0.0, 1.0, 5) == 1 and beam.width_for(30, -1.0, 1.0, 5) == 1
+    assert beam.width_for(30, 150.0, 1.0, 5) == 10          # 15 pairs per partial mission, 1 s each
+    assert beam.width_for(30, 1e9, 1.0, 5) == 30 and beam.width_for(30, 1.0, 1.0, 5) == 1
+    assert beam.width_for(30, 0.0, 1.0, 0) == 30             # the last leg: every complete mission kept
+
+
+class _WorkClock:
+    """A clock that advances by one unit per leg flown: the search's time is its work."""
+
+    def __init__(self, monkeypatch):
+        self.t = 0.0
+        fly = flybys.fly_legs
+
+        def counted(problem, prm, r, *args):
+            self.t += len(r)
+            return fly(problem, prm, r, *args)
+        monkeypatch.setattr(flybys, "fly_legs", counted)
+
+    def __call__(self):
+        return self.t
+
+
+def test_a_short_deadline_narrows_the_whole_beam_instead_of_turning_it_greedy(monkeypatch):
+    """With a deadline at a quarter of the full-width search's work, the search ends near the
+    deadline with more than one partial mission at every leg (the old rule, width 1 past 80 % of
+    the deadline, ran its last legs greedily)."""
+    pb = Problem(_scenario(["1", "2", "3", "4", "5"]))
+    clock = _WorkClock(monkeypatch)
+    beam.search(pb, 30, clock=clock)
+    full = clock.t
+    widths = []
+    select = beam._select
+    monkeypatch.setattr(beam, "_select", lambda rank, masks, tj, cj, width: widths.append(width)
+                        or select(rank, masks, tj, cj, width))
+    clock.t = 0.0
+    nodes, _, stopped = beam.search(pb, 30, deadline=0.25 * full, t0=0.0, clock=clock)
+    assert stopped == "generations" and len(nodes[0]["seq"]) == 5
+    assert len(widths) == 5 and 1 < min(widths[:-1]) and max(widths[:-1]) < 30, widths
+    assert clock.t <= 0.25 * full * 1.05, (clock.t, full)
+
+
 def test_the_algorithms_are_listed_once():
     assert set(base.ALGORITHMS) == {"hega", "memetic", "beam"}
     for name in base.ALGORITHMS:
