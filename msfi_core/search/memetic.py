@@ -11,8 +11,11 @@ The decomposition's best mission (the first seed, polished) is returned as an al
 j2 model the runner corrects both and keeps the cheaper corrected plan (a lower search cost does
 not always correct to a lower J2 cost).
 
-With a time limit, the phases end at about 40 % (the beam search, its width cut to what ends by
-then), 55 %, 85 % and 98 % of it. Progress: the seeding
+With a time limit the phases end at shares of it (``phase_ends``): the beam search by 50 % (its
+width cut to what ends by then; the 9-target cases need under 15 %), the polish of the seeds at
+55 % or, when the beam took longer than 40 %, 15 % of the limit after it, the GA at 85 %, the
+final polish at 98 %. A problem too large for its limit (30 targets in 60 s) so gets a wider beam
+and time to polish its seeds, which is where its plan comes from. Progress: the seeding
 and polish phases report generation 0 (and the generations of the GA), the GA its generations.
 Seeded and repeatable (the beam and the polish draw nothing; the GA's stream is the seed's).
 """
@@ -32,6 +35,16 @@ SEEDS = 20
 POLISHED_SEEDS = beam.POLISHED        # as many as the beam search alone polishes: memetic starts from its result
 
 
+BEAM_SHARE = 0.5                 # of the time limit: the beam search ends by then
+SEED_POLISH, GA_END, FINAL_END = 0.55, 0.85, 0.98
+
+
+def phase_ends(beam_end: float) -> tuple[float, float, float]:
+    """The ends of the seed polish, the GA and the final polish, as shares of the time limit,
+    given the share at which the beam search ended."""
+    return max(SEED_POLISH, min(GA_END, beam_end + 0.15)), GA_END, FINAL_END
+
+
 def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=None,
         time_limit_s: float | None = None, interrupt=None) -> Result:
     t0 = time.perf_counter()
@@ -45,31 +58,32 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
         return callback(replace(info, generation=0, generations=gens)) is not False
 
     # 1. seeds from the decomposition
-    nodes, evaluations, stopped = beam.search(problem, settings.beam_width, deadline=at(0.4), interrupt=interrupt,
+    nodes, evaluations, stopped = beam.search(problem, settings.beam_width, deadline=at(BEAM_SHARE), interrupt=interrupt,
                                               callback=phase, t0=t0)
     if stopped == "cancelled":                    # cancelled while seeding: the best mission so far
         perm, genes = beam._complete(problem, nodes[0])
         ev = problem.evaluate(perm[None], genes[None])
         return Result(perm, genes, float(ev.cost[0]), float(ev.dv[0] * 1000.0), bool(ev.feasible[0]), 0, evaluations,
                       time.perf_counter() - t0, None, [], "cancelled")
+    ends = phase_ends(0.0 if limit is None or limit <= 0 else (time.perf_counter() - t0) / limit)
     complete = [nd for nd in nodes if len(nd["seq"]) == problem.n][:SEEDS]
     seeds = [beam._complete(problem, nd) for nd in complete]
     if seeds:
-        polished, evaluations = beam.polish_best(problem, seeds[:POLISHED_SEEDS], deadline=at(0.55),
+        polished, evaluations = beam.polish_best(problem, seeds[:POLISHED_SEEDS], deadline=at(ends[0]),
                                                  interrupt=interrupt, callback=phase, evaluations=evaluations,
                                                  t0=t0, keep=POLISHED_SEEDS)
         # the polished ones first; seeds the deadline left unpolished stay as they are
         seeds = [(p, g) for _, _, _, p, g in polished] + seeds[len(polished):]
     initial = (np.array([p for p, _ in seeds]), np.array([g for _, g in seeds])) if seeds else None
     # 2. the GA from the seeded population
-    remaining = None if limit is None else max(0.0, at(0.85) - time.perf_counter())
+    remaining = None if limit is None else max(0.0, at(ends[1]) - time.perf_counter())
     res = hega.run(problem, settings, seed, callback=callback, time_limit_s=remaining, interrupt=interrupt,
                    initial=initial)
     evaluations += res.evaluations
     perm, genes = res.perm, res.genes
     # 3. the polish of its best
     if res.stopped != "cancelled" and not (interrupt is not None and interrupt()):
-        perm, genes, evals = polish.polish(problem, perm, genes, deadline=at(0.98), interrupt=interrupt)
+        perm, genes, evals = polish.polish(problem, perm, genes, deadline=at(ends[2]), interrupt=interrupt)
         evaluations += evals
     ev = problem.evaluate(perm[None], genes[None])
     cost = float(ev.cost[0])

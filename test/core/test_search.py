@@ -10,7 +10,7 @@ from msfi_core.astro.sun import sun_direction
 from msfi_core.model import layout, repair
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario
-from msfi_core.search import base, beam, flybys, polish
+from msfi_core.search import base, beam, flybys, memetic, polish
 from msfi_core.search.runner import optimize
 
 
@@ -216,6 +216,15 @@ def test_a_short_deadline_narrows_the_whole_beam_instead_of_turning_it_greedy(mo
     assert stopped == "generations" and len(nodes[0]["seq"]) == 5
     assert len(widths) == 5 and 1 < min(widths[:-1]) and max(widths[:-1]) < 30, widths
     assert clock.t <= 0.25 * full * 1.05, (clock.t, full)
+
+
+def test_memetic_gives_a_late_beam_time_to_polish_its_seeds():
+    """A beam that ends early leaves the phases as they were (55 / 85 / 98 %); one that needed most
+    of its share still gets 15 % of the limit to polish its seeds, the GA's end kept."""
+    assert memetic.phase_ends(0.1) == (0.55, 0.85, 0.98) and memetic.phase_ends(0.4) == (0.55, 0.85, 0.98)
+    assert memetic.phase_ends(0.5) == pytest.approx((0.65, 0.85, 0.98))
+    assert memetic.phase_ends(0.8) == (0.85, 0.85, 0.98)
+    assert memetic.BEAM_SHARE + 0.15 <= memetic.GA_END
 
 
 def test_the_algorithms_are_listed_once():
