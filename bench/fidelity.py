@@ -10,7 +10,9 @@ after, the correction mode; per case: totals, correction time (one process), con
 
     python bench/fidelity.py [--cases tle_demo,paper_example2,leo_mixed_30] [--time-limit 60]
 
-The decomposition search (beam) is used: deterministic, so one run per case says it all.
+The decomposition search (beam) is used: deterministic where its full width fits the time limit
+(the 9-target cases), so one run per case says it all; where its width is cut to the deadline (30
+targets at 60 s) it depends on the machine's speed.
 """
 from __future__ import annotations
 

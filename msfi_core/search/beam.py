@@ -11,13 +11,13 @@ time it has a feasible flyby, after those that hold); of children that reach the
 last flyby only the cheapest is kept; the best ``beam_width`` survive. One step is one leg.
 
 Deterministic without a time limit (the seed is unused: nothing is drawn). Honours the time limit:
-after each leg the partial missions kept are cut to as many as let their remaining legs end by the
-deadline at that leg's measured cost per (partial mission, unvisited target) pair (``width_for``;
-at least 1, at most ``beam_width``), so that a short limit narrows the whole rest of the search instead of
-turning it greedy for its last legs (a greedy end left a 30-target mission with no feasible flyby
-for its last target). With a limit the search depends on the machine's speed. Cancel (callback
-False after a step) and interrupt (between chunks of legs: the best partial mission is completed
-with unevaluated legs and the result says cancelled).
+after each leg but the first the partial missions kept are cut to as many as let their remaining
+legs end by the deadline at that leg's measured cost per (partial mission, unvisited target) pair
+(``width_for``; at least 1, at most ``beam_width``), so that a short limit narrows the whole rest
+of the search instead of turning it greedy for its last legs (a greedy end left a 30-target mission
+with no feasible flyby for its last target). With a limit the search depends on the machine's
+speed. Cancel (callback False after a step) and interrupt (between chunks of legs: the best partial
+mission is completed with unevaluated legs and the result says cancelled).
 """
 from __future__ import annotations
 
@@ -164,10 +164,12 @@ def search(problem: Problem, width: int, *, deadline: float | None = None, inter
         late = ~_viable(problem, deadlines, masks, problem.cand_t[tj, cj])
         broken = (pen > 0) | (parent_pen > 0) | late
         rank = np.where(np.isfinite(dv), parent_dv + dv + np.where(broken, INFEASIBLE, 0.0), np.inf)
-        # the survivors' remaining legs at this leg's cost per (partial mission, unvisited target)
+        # the survivors' remaining legs at this leg's cost per (partial mission, unvisited target);
+        # the first leg keeps the full width: its time can hold the kernels' first-call compilation
+        # (a node's first request after an update), which would cut the beam to one first leg
         now = clock()
         pair_s = (now - t_level) / (len(nodes) * (n - level))
-        w = width_for(width, None if deadline is None else deadline - now, pair_s, n - level - 1)
+        w = width_for(width, None if deadline is None or level == 0 else deadline - now, pair_s, n - level - 1)
         keep = _select(rank, masks, tj, cj, w)
         if keep.size == 0:
             break

@@ -200,10 +200,10 @@ class _WorkClock:
 
 
 def test_a_short_deadline_narrows_the_whole_beam_instead_of_turning_it_greedy(monkeypatch):
-    """With a deadline at a quarter of the full-width search's work, the search ends near the
-    deadline with more than one partial mission at every leg (the old rule, width 1 past 80 % of
-    the deadline, ran its last legs greedily)."""
-    pb = Problem(_scenario(["1", "2", "3", "4", "5"]))
+    """With a deadline at 40 % of the full-width search's work, the search ends near the
+    deadline with more than one partial mission at every leg, the first at full width (the old
+    rule, width 1 past 80 % of the deadline, ran seven legs greedily and overran: 46 %)."""
+    pb = Problem(_scenario(None))
     clock = _WorkClock(monkeypatch)
     beam.search(pb, 30, clock=clock)
     full = clock.t
@@ -212,10 +212,10 @@ def test_a_short_deadline_narrows_the_whole_beam_instead_of_turning_it_greedy(mo
     monkeypatch.setattr(beam, "_select", lambda rank, masks, tj, cj, width: widths.append(width)
                         or select(rank, masks, tj, cj, width))
     clock.t = 0.0
-    nodes, _, stopped = beam.search(pb, 30, deadline=0.25 * full, t0=0.0, clock=clock)
-    assert stopped == "generations" and len(nodes[0]["seq"]) == 5
-    assert len(widths) == 5 and 1 < min(widths[:-1]) and max(widths[:-1]) < 30, widths
-    assert clock.t <= 0.25 * full * 1.05, (clock.t, full)
+    nodes, _, stopped = beam.search(pb, 30, deadline=0.4 * full, t0=0.0, clock=clock)
+    assert stopped == "generations" and len(nodes[0]["seq"]) == 9
+    assert len(widths) == 9 and widths[0] == 30 and 1 < min(widths[1:-1]) and max(widths[1:-1]) < 30, widths
+    assert clock.t <= 0.4 * full * 1.05, (clock.t, full)
 
 
 def test_memetic_gives_a_late_beam_time_to_polish_its_seeds():
