@@ -34,6 +34,8 @@ CHUNK = 8192          # legs evaluated between two looks at interrupt
 BEAM_T1_SAMPLES = 30  # first-impulse times of the beam's TPC sweeps (the polish then moves t1 freely)
 POLISHED = 12         # missions of the last beam polished (fewer when the time limit comes first)
 INFEASIBLE = 1e3      # km/s added to the rank of a child whose leg breaks a constraint
+SEARCH_SHARE = 0.6    # of the time limit: the beam search ends by then (memetic's too), the polish by POLISH_END
+POLISH_END = 0.95
 
 
 def _expand(problem, samples, nodes, t_start):
@@ -231,7 +233,7 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
     limit = time_limit_s if time_limit_s is not None else settings.time_limit_s
     deadline = None if limit is None else t0 + limit
     nodes, evaluations, stopped = search(problem, settings.beam_width, deadline=None if limit is None else
-                                         t0 + 0.6 * limit, interrupt=interrupt, callback=callback, t0=t0)
+                                         t0 + SEARCH_SHARE * limit, interrupt=interrupt, callback=callback, t0=t0)
     complete = [nd for nd in nodes if len(nd["seq"]) == problem.n]
     if stopped == "cancelled" or not complete:
         perm, genes = _complete(problem, nodes[0])
@@ -239,7 +241,7 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
     else:
         chromosomes = [_complete(problem, nd) for nd in complete[:POLISHED]]
         best, evaluations = polish_best(problem, chromosomes, deadline=None if deadline is None else
-                                        t0 + 0.95 * limit, interrupt=interrupt, callback=callback, step0=problem.n,
+                                        t0 + POLISH_END * limit, interrupt=interrupt, callback=callback, step0=problem.n,
                                         evaluations=evaluations, t0=t0)
     _, _, _, perm, genes = best[0]
     ev = problem.evaluate(perm[None], genes[None])

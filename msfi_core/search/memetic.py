@@ -11,11 +11,12 @@ The decomposition's best mission (the first seed, polished) is returned as an al
 j2 model the runner corrects both and keeps the cheaper corrected plan (a lower search cost does
 not always correct to a lower J2 cost).
 
-With a time limit the phases end at shares of it (``phase_ends``): the beam search by 50 % (its
-width cut to what ends by then; the 9-target cases need under 15 %), the polish of the seeds at
-55 % or, when the beam took longer than 40 %, 15 % of the limit after it, the GA at 85 %, the
-final polish at 98 %. A problem too large for its limit (30 targets in 60 s) so gets a wider beam
-and time to polish its seeds, which is where its plan comes from. Progress: the seeding
+With a time limit the phases end at shares of it (``phase_ends``): the beam search by 60 %, as
+in ``beam`` alone (its width cut to what ends by then; the 9-target cases need under 15 %), the
+polish of the seeds at 55 % or, when the beam took longer than 40 %, 15 % of the limit after it,
+the GA at 85 %, the final polish at 98 %. A problem too large for its limit (30 targets in 60 s)
+so starts from the same beam as ``beam`` alone and gets time to polish its seeds, which is where
+its plan comes from. Progress: the seeding
 and polish phases report generation 0 (and the generations of the GA), the GA its generations.
 Seeded and repeatable (the beam and the polish draw nothing; the GA's stream is the seed's).
 """
@@ -35,7 +36,7 @@ SEEDS = 20
 POLISHED_SEEDS = beam.POLISHED        # as many as the beam search alone polishes: memetic starts from its result
 
 
-BEAM_SHARE = 0.5                 # of the time limit: the beam search ends by then
+BEAM_SHARE = beam.SEARCH_SHARE   # of the time limit: the beam search ends by then, as in beam alone
 SEED_POLISH, GA_END, FINAL_END = 0.55, 0.85, 0.98
 
 

@@ -224,7 +224,7 @@ def test_memetic_gives_a_late_beam_time_to_polish_its_seeds():
     assert memetic.phase_ends(0.1) == (0.55, 0.85, 0.98) and memetic.phase_ends(0.4) == (0.55, 0.85, 0.98)
     assert memetic.phase_ends(0.5) == pytest.approx((0.65, 0.85, 0.98))
     assert memetic.phase_ends(0.8) == (0.85, 0.85, 0.98)
-    assert memetic.BEAM_SHARE + 0.15 <= memetic.GA_END
+    assert memetic.BEAM_SHARE == beam.SEARCH_SHARE and memetic.BEAM_SHARE + 0.15 <= memetic.GA_END
 
 
 def test_the_algorithms_are_listed_once():
