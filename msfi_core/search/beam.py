@@ -241,8 +241,8 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
     else:
         chromosomes = [_complete(problem, nd) for nd in complete[:POLISHED]]
         best, evaluations = polish_best(problem, chromosomes, deadline=None if deadline is None else
-                                        t0 + POLISH_END * limit, interrupt=interrupt, callback=callback, step0=problem.n,
-                                        evaluations=evaluations, t0=t0)
+                                        t0 + POLISH_END * limit, interrupt=interrupt, callback=callback,
+                                        step0=problem.n, evaluations=evaluations, t0=t0)
     _, _, _, perm, genes = best[0]
     ev = problem.evaluate(perm[None], genes[None])
     feasible = bool(ev.feasible[0])

@@ -59,8 +59,8 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
         return callback(replace(info, generation=0, generations=gens)) is not False
 
     # 1. seeds from the decomposition
-    nodes, evaluations, stopped = beam.search(problem, settings.beam_width, deadline=at(BEAM_SHARE), interrupt=interrupt,
-                                              callback=phase, t0=t0)
+    nodes, evaluations, stopped = beam.search(problem, settings.beam_width, deadline=at(BEAM_SHARE),
+                                              interrupt=interrupt, callback=phase, t0=t0)
     if stopped == "cancelled":                    # cancelled while seeding: the best mission so far
         perm, genes = beam._complete(problem, nodes[0])
         ev = problem.evaluate(perm[None], genes[None])
