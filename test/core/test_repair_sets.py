@@ -3,7 +3,7 @@ directly on a dense speed grid, for random geometries (hypothesis) and the quadr
 import math
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
@@ -184,11 +184,16 @@ def meets_every_ic(gamma, speed, r, vt, s, n, rel_max, asl_min, e_max, rp_min, v
     h = np.cross(r, v)
     e = np.linalg.norm(np.cross(v, h) / MU_EARTH - x)
     rp = float(h @ h) / MU_EARTH / (1 + e)
-    return (v_min - 1e-12 <= speed <= v_max + 1e-12 and rel <= rel_max + 1e-9 and asl >= asl_min - 1e-9
+    # ASL to 1e-7 rad (6e-6 deg): the closed-form ends of a speed set are exact to ~1e-7 km/s, and
+    # where the sun angle changes slowly with speed the repaired speed (1e-9 km/s inside an end) can
+    # sit that much outside the ASL bound (the pinned example below: 2.6e-8 rad at a 90 deg bound)
+    return (v_min - 1e-12 <= speed <= v_max + 1e-12 and rel <= rel_max + 1e-9 and asl >= asl_min - 1e-7
             and e <= e_max + 1e-9 and rp >= rp_min - 1e-6)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@example(rdir=(0.0, 0.0, 1.0), ndir=(-1.0, 0.0, 0.0), vtdir=(-1.0, 0.0, 0.015625), sdir=(1.0, 0.0, 1.0),
+         radius=7359.0, vt_speed=7.0, where=0.0, rel_max=math.inf, asl_min_deg=90.0, rp_alt=100.0, v0=5.0)
 @given(rdir=vectors, ndir=vectors, vtdir=vectors, sdir=vectors,
        radius=st.floats(6600, 7600), vt_speed=st.floats(6.8, 8.0), where=st.floats(0.0, 1.0),
        rel_max=st.one_of(st.just(math.inf), st.floats(6.0, 14.0)), asl_min_deg=st.floats(20.0, 90.0),
