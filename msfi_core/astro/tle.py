@@ -211,7 +211,8 @@ def parse_tle(line1: str, line2: str) -> Tle:
 
 
 def elements_to_tle(satnum: int, name: str, elements: dict, epoch_iso: str) -> tuple[str, str]:
-    """A TLE whose SGP4 mean elements at the epoch are the given classical elements."""
+    """A TLE whose SGP4 mean elements at the epoch are the given classical elements (an optional
+    ``bstar`` key, 1/earth radii, sets the drag term; default 0)."""
     from sgp4.exporter import export_tle
 
     from msfi_core.astro.timescales import MissionClock
@@ -225,7 +226,8 @@ def elements_to_tle(satnum: int, name: str, elements: dict, epoch_iso: str) -> t
     mean_anom = (ecc_anom - e * math.sin(ecc_anom)) % (2 * math.pi)
     n_rad_min = math.sqrt(MU_EARTH / a ** 3) * 60.0
     sat = Satrec()
-    sat.sgp4init(WGS72, "i", satnum, (float(u1) - 2433281.5) + float(u2), 0.0, 0.0, 0.0, e,
+    sat.sgp4init(WGS72, "i", satnum, (float(u1) - 2433281.5) + float(u2), float(elements.get("bstar", 0.0)),
+                 0.0, 0.0, e,
                  math.radians(elements["argp_deg"]) % (2 * math.pi), math.radians(elements["i_deg"]),
                  mean_anom, n_rad_min, math.radians(elements["raan_deg"]) % (2 * math.pi))
     sat.classification = "U"
