@@ -28,8 +28,17 @@ from msfi_core.astro.tle import elements_to_tle  # noqa: E402
 DATA = ROOT / "msfi_core" / "data"
 
 
-def tle_demo() -> dict:
+def _example2() -> dict:
+    """paper_example2.json without the paper's method pins (optimizer.algorithm hega, repair.angle_search
+    false): the TLE scenarios take the defaults everywhere (the node's)."""
     raw = json.loads((DATA / "paper_example2.json").read_text())
+    raw["optimizer"].pop("algorithm", None)
+    raw["repair"].pop("angle_search", None)
+    return raw
+
+
+def tle_demo() -> dict:
+    raw = _example2()
     raw["name"] = "TLE demo: paper example 2 with its targets as SGP4 TLEs"
     raw["targets"] = [{"id": t["id"], "name": t["name"],
                        "tle": list(elements_to_tle(90000 + k, t["name"], t["elements"], raw["epoch"]))}
@@ -38,7 +47,7 @@ def tle_demo() -> dict:
 
 
 def leo_mixed_30() -> dict:
-    raw = json.loads((DATA / "paper_example2.json").read_text())
+    raw = _example2()
     rng = np.random.default_rng(30)
     raan0 = raw["servicer"]["elements"]["raan_deg"]
     groups = [("SSO", 16, (97.4, 98.6), (6878.0, 7278.0)), ("Iridium-like", 6, (86.4, 86.4), (7158.0, 7158.0)),

@@ -19,13 +19,14 @@ msfi_planner:
     t1_samples: 12  # TPC repair: number of first-impulse times swept (89 with t1_refine 0: the paper's plain sweep)
     t1_refine: 6  # TPC repair: first-impulse times tried by parabolic steps around each of the two best local minima of the t1 sweep (0: the sweep alone, the paper's)
     final_arc: 300.0  # TPC repair: coast from the second impulse to the flyby [s]
-    angle_search: True  # IC repair moves to the nearest flight-direction angle whose speed set is not empty (false: the paper's repair, the gene's angle only)
+    angle_search: True  # IC repair moves to the nearest flight-direction angle whose speed set is not empty (false: the paper's repair, the gene's angle only; the paper's scenario files pin false)
     algorithm: "memetic"  # Optimiser: hega: the paper's hybrid-encoding GA (method repair or nonrepair); memetic: HEGA seeded from the decomposition search, its best polished; beam: decomposition: beam search over orders, leg by leg, then the polish
     method: "repair"  # Method of hega: repair (with constraint repair) or nonrepair (penalties only)
     population: 600  # GA population size
     generations: 700  # GA generations
     seed: -1  # Random seed; null (node: < 0): a fresh seed per request, recorded in the plan
     time_limit: 0.0  # Wall-time limit of one run; null (node: 0): none [s]
+    skip_impossible_targets: False  # Plan without the targets that no plan can visit (the pre-check names them and why; false: answer at once that no feasible plan exists)
     beam_width: 30  # Decomposition search (beam, memetic): partial missions kept per leg
     p_crossover: 0.8  # Crossover probability
     p_mutation: 0.7  # Mutation probability
@@ -35,6 +36,8 @@ msfi_planner:
     penalty_asl: 10000000.0  # Penalty factor of the sun exclusion angle [per rad]
     penalty_rel_vel: 10000.0  # Penalty factor of the relative speed bound [per m/s]
     dynamics: ""  # Dynamics of the servicer and of element targets: two_body (the paper's) or j2 (two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its target under J2, and verified so); null (node: ""): j2 if a target is a TLE, else two_body. TLE targets always move by SGP4
+    j2_margin_asl: 0.003490658503988659  # j2 model: the search holds the sun exclusion angle this far above its bound, since the J2 correction moves each flyby's ASL (issue 23 measured 0.15-0.17 deg lost on an SSO catalogue; docs/MODEL-DECISIONS.md); the corrected plan is checked against the bound itself [rad]
+    j2_margin_relative_speed: 0.0  # j2 model: the search holds the relative speed this far below its bound; checked against the bound itself after correction (0: 0.05 km/s left example 2's targets 1, 2 without a feasible plan, their crossings sit at 10.38-10.50 km/s) [m/s]
     mass: 2000.0  # Servicer initial mass (node: when the request gives 0) [kg]
     specific_impulse: 290.82  # Engine specific impulse (node: when the request gives 0) [s]
     standard_gravity: 9.80665  # g0 of the propellant formula [m/s^2]

@@ -11,11 +11,17 @@ made from the rows of model/settings.py that name a flag.
 
 SCENARIO may also name a built-in scenario: paper_example1, paper_example2, tle_demo, leo_mixed_30.
 Exit codes: 0 success (``plan``: also when no feasible plan was found, the plan says so;
-``verify``: the plan holds), 1 ``verify``: the plan does not hold, 2 bad input (one line on stderr).
+``verify``: the plan holds), 1 ``verify``: the plan does not hold, 2 bad input (one line on stderr),
+3 ``plan``: no plan can exist (the pre-check names each impossible target, its bound and the value
+that would admit it; the plan file is written, without legs).
+
+Defaults are the node's (memetic, the angle-searching repair, j2 for TLE targets, portable kernels:
+the same seed gives the node's plan); the paper's scenario files pin the paper's HEGA and repair.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 import warnings
@@ -78,7 +84,8 @@ def _add_setting_flags(p: argparse.ArgumentParser) -> None:
         text = f"{row.doc}{unit} (scenario key {row.path})"
         dest = "setting:" + row.path
         if row.kind == "bool":
-            p.add_argument(row.cli, dest=dest, action="store_true", default=None, help=text)
+            p.add_argument(row.cli, dest=dest, action=argparse.BooleanOptionalAction, default=None,
+                           help=f"{text}; default {'on' if row.default else 'off'}")
         elif row.kind == "choice":
             p.add_argument(row.cli, dest=dest, choices=row.choices, help=text)
         else:
@@ -145,7 +152,17 @@ def cmd_plan(args) -> int:
           f"{sc.optimizer.population}, generations {sc.optimizer.generations}, runs {args.runs}",
           file=sys.stderr)
     plan, best, _ = optimize(sc, runs=args.runs, workers=args.workers, callback=progress)
+    import numba
+    plan["kernels"] = {"numba_cpu_name": numba.config.CPU_NAME or "host"}      # as the node's run log says
     write_plan(plan, out)
+    if plan.get("impossible_targets") and not plan["legs"]:
+        print("msfi plan: no plan can exist (found before searching):", file=sys.stderr)
+        for x in plan["impossible_targets"]:
+            print(f"  {x['message']}", file=sys.stderr)
+        print(f"{out}: NOT feasible; --skip-impossible plans without these targets", file=sys.stderr)
+        return 3
+    for x in plan.get("impossible_targets", []):
+        print(f"msfi plan: skipped (no plan can visit it): {x['message']}", file=sys.stderr)
     rep = plan["verification"]
     print(format_report(rep), file=sys.stderr)
     status = "feasible" if plan["feasible"] else f"NOT feasible ({len(plan['violations'])} violations)"
@@ -202,6 +219,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=_positive_int, default=1, help="independent runs, the best is kept")
     p.add_argument("--workers", type=_positive_int, help="processes for --runs (default: one per core)")
     p.add_argument("--targets", metavar="ID,ID,...", help="plan for these targets only")
+    p.add_argument("--host-kernels", action="store_true",
+                   help="compile the kernels for this CPU (FMA; a few %% faster) instead of a generic one, as the "
+                        "node's portable_kernels false: a seed's plan may then differ from the node's")
     p.set_defaults(func=cmd_plan)
 
     v = sub.add_parser("verify", help="check a plan independently (DOP853 re-propagation)")
@@ -220,15 +240,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from msfi_core.model.scenario import ScenarioError
-    from msfi_core.plans.plan import PlanError
-
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 0
     warnings.filterwarnings("ignore", message=".*dubious year.*")
+    # the node's default kernels (portable_kernels): the same seed gives the node's plan; numba reads
+    # this when it is first imported, which the commands do only from here on (a caller that has
+    # imported numba already, e.g. a test calling main(), keeps its kernels and its environment)
+    if args.command == "plan" and "numba" not in sys.modules:
+        if args.host_kernels:
+            os.environ.pop("NUMBA_CPU_NAME", None)
+        else:
+            os.environ.setdefault("NUMBA_CPU_NAME", "generic")
+    from msfi_core.model.scenario import ScenarioError
+    from msfi_core.plans.plan import PlanError
     try:
         return args.func(args)
     except (ScenarioError, PlanError, UsageError) as exc:

@@ -200,6 +200,8 @@ def plan_to_schedule(plan: dict, epoch: Time) -> ImpulseSchedule:
 
 
 def violation_text(v: dict) -> str:
+    if v.get("after") == "pre-check" and v.get("message"):
+        return f"pre-check: {v['message']}"
     value = "" if v.get("value") is None else f" = {v['value']:.6g}"
     limit = "" if v.get("limit") is None else f" (limit {v['limit']:.6g})"
     return f"leg {v['leg']} target {v.get('target', '?')}: {v['constraint']}{value}{limit}"

@@ -454,8 +454,12 @@ def _outcome_code(outcome, plan, deadline_hit, deadline_s):
                 f"{'feasible' if plan['feasible'] else 'not feasible'}")
     if outcome.stopped == "cancelled":
         return CODES.CANCELED, "cancelled: the best plan so far"
+    if plan.get("impossible_targets") and not plan["legs"]:
+        return CODES.NO_FEASIBLE_PLAN, ("no plan can exist, found before searching: "
+                                        + "; ".join(x["message"] for x in plan["impossible_targets"]))
     if plan["feasible"]:
-        return CODES.SUCCESS, "feasible plan"
+        return CODES.SUCCESS, "feasible plan" + (f" without the impossible target(s) {', '.join(plan['skipped_targets'])}"
+                                                 if plan.get("skipped_targets") else "")
     return CODES.NO_FEASIBLE_PLAN, f"no feasible plan found ({len(plan['violations'])} violations)"
 
 

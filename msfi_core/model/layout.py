@@ -32,6 +32,11 @@ def _r(name):
     return lambda pb: getattr(pb.scenario.repair, name)
 
 
+def _j2(pb, name):
+    """A search margin of the dynamics section, in the j2 model only (0 in two-body: the paper's bounds)."""
+    return getattr(pb.scenario.dynamics, name) if getattr(pb, "dynamics", "two_body") == "j2" else 0.0
+
+
 def _pen(name):
     return lambda pb: getattr(pb.scenario.optimizer.penalties, name)
 
@@ -42,8 +47,10 @@ PARAMS = (
     ("EST", "end slide: coast after the second impulse [s]", _c("end_slide_s")),
     ("MSTI", "minimum spacing of the two impulses [s]", _c("min_impulse_spacing_s")),
     ("DVMAX", "impulse cap [km/s]", lambda pb: pb.scenario.constraints.dv_max_m_s / 1000.0),
-    ("RELMAX", "relative speed bound [km/s] (inf: none)", _c("rel_vel_max_km_s")),
-    ("ASLMIN", "sun exclusion angle bound [rad]", lambda pb: math.radians(pb.scenario.constraints.asl_min_deg)),
+    ("RELMAX", "relative speed bound [km/s] (inf: none; j2: lowered by dynamics.j2_margin_rel_vel_km_s)",
+     lambda pb: pb.scenario.constraints.rel_vel_max_km_s - _j2(pb, "j2_margin_rel_vel_km_s")),
+    ("ASLMIN", "sun exclusion angle bound [rad] (j2: raised by dynamics.j2_margin_asl_deg)",
+     lambda pb: math.radians(pb.scenario.constraints.asl_min_deg + _j2(pb, "j2_margin_asl_deg"))),
     ("RPMIN", "perigee radius bound [km] (j2: raised by J2_PERIGEE_MARGIN_KM)",
      lambda pb: R_EARTH + pb.scenario.constraints.perigee_alt_min_km
      + (J2_PERIGEE_MARGIN_KM if getattr(pb, "dynamics", "two_body") == "j2" else 0.0)),

@@ -85,11 +85,14 @@ class OptimizerSettings:
     rev_window: int = _d("optimizer.rev_window")         # Lambert revolution margin (docs/MODEL-DECISIONS.md)
     algorithm: str = _d("optimizer.algorithm")           # the optimiser (search/base.py ALGORITHMS)
     beam_width: int = _d("optimizer.beam_width")         # decomposition search (search/beam.py)
+    skip_impossible: bool = _d("optimizer.skip_impossible")   # plan without the targets the pre-check rules out
 
 
 @dataclass(frozen=True)
 class DynamicsSettings:
     model: str | None = _d("dynamics.model")               # two_body | j2; None: by the targets (dynamics_model)
+    j2_margin_asl_deg: float = _d("dynamics.j2_margin_asl_deg")             # search-side margins (j2 model)
+    j2_margin_rel_vel_km_s: float = _d("dynamics.j2_margin_rel_vel_km_s")
 
 
 @dataclass(frozen=True)

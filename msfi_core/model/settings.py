@@ -160,12 +160,12 @@ SETTINGS: tuple[Setting, ...] = (
             param="t1_refine"),
     Setting(_R, "final_arc_s", 300.0, "TPC repair: coast from the second impulse to the flyby", "s", lo=0.0,
             lo_open=True, hi=1e6, param="final_arc"),
-    Setting(_R, "angle_search", False, "IC repair moves to the nearest flight-direction angle whose speed set is "
-            "not empty (false: the paper's repair, the gene's angle only)", kind="bool", param="angle_search",
-            param_default=True, cli="--angle-search"),
+    Setting(_R, "angle_search", True, "IC repair moves to the nearest flight-direction angle whose speed set is "
+            "not empty (false: the paper's repair, the gene's angle only; the paper's scenario files pin false)",
+            kind="bool", param="angle_search", cli="--angle-search"),
     # ---- optimiser ----
     Setting(_O, "algorithm", DEFAULT_ALGORITHM, "Optimiser: " + "; ".join(f"{k}: {v[1]}" for k, v in
-            ALGORITHMS.items()), kind="choice", choices=tuple(ALGORITHMS), param="algorithm", param_default="memetic",
+            ALGORITHMS.items()), kind="choice", choices=tuple(ALGORITHMS), param="algorithm",
             request=True, cli="--algorithm"),
     Setting(_O, "method", "repair", "Method of hega: repair (with constraint repair) or nonrepair (penalties "
             "only)", kind="choice", choices=("repair", "nonrepair"), param="method", request=True, cli="--method"),
@@ -177,6 +177,9 @@ SETTINGS: tuple[Setting, ...] = (
             kind="int", lo=0, hi=MAX_SEED, null=True, cli="--seed", param="seed", param_null=-1, request=True),
     Setting(_O, "time_limit_s", None, "Wall-time limit of one run; null (node: 0): none", "s", lo=0.0,
             lo_open=True, hi=1e7, null=True, cli="--time-limit", param="time_limit", param_null=0.0, request=True),
+    Setting(_O, "skip_impossible", False, "Plan without the targets that no plan can visit (the pre-check names "
+            "them and why; false: answer at once that no feasible plan exists)", kind="bool",
+            param="skip_impossible_targets", cli="--skip-impossible"),
     Setting(_O, "beam_width", 30, "Decomposition search (beam, memetic): partial missions kept per leg", kind="int",
             lo=1, hi=10000, param="beam_width"),
     Setting(_O, "p_crossover", 0.8, "Crossover probability", lo=0.0, hi=1.0, param="p_crossover"),
@@ -199,6 +202,14 @@ SETTINGS: tuple[Setting, ...] = (
             "target under J2, and verified so); null (node: \"\"): j2 if a target is a TLE, else two_body. TLE "
             "targets always move by SGP4", kind="choice", choices=DYNAMICS, null=True, param="dynamics",
             param_null="", request=True, cli="--dynamics"),
+    Setting(_D, "j2_margin_asl_deg", 0.2, "j2 model: the search holds the sun exclusion angle this far above its "
+            "bound, since the J2 correction moves each flyby's ASL (issue 23 measured 0.15-0.17 deg lost on an SSO "
+            "catalogue; docs/MODEL-DECISIONS.md); the corrected plan is checked against the bound itself", "deg",
+            lo=0.0, hi=30.0, param="j2_margin_asl"),
+    Setting(_D, "j2_margin_rel_vel_km_s", 0.0, "j2 model: the search holds the relative speed this far below its "
+            "bound; checked against the bound itself after correction (0: 0.05 km/s left example 2's targets 1, 2 "
+            "without a feasible plan, their crossings sit at 10.38-10.50 km/s)", "km/s", lo=0.0, hi=5.0,
+            param="j2_margin_relative_speed"),
     # ---- servicer (the node's defaults when a request gives 0) ----
     Setting(_S, "mass_kg", 2000.0, "Servicer initial mass (node: when the request gives 0)", "kg", lo=0.0,
             lo_open=True, hi=1e9, param="mass"),

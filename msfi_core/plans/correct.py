@@ -19,6 +19,11 @@ backtracked until the residual falls).
    is kept): per leg, state mode (position and planned flyby velocity: six equations, so the next
    leg starts from the state the plan assumed), else position mode (the position alone,
    minimum-norm), the one that holds the leg's constraints preferred.
+3. **Constrained** (when every way above still breaks a bound, issue 23): the legs flown again in
+   order; a leg that breaks a bound once closed is re-solved by plans/constrained.py (SLSQP over its
+   flyby velocity, every bound held with the margins of ACTIVE, else the broken flyby bounds held as
+   equations of a minimum-norm position solve). Kept when it breaks fewer bounds; the plan's
+   ``dynamics.constrained`` says per leg what was done or why it could not be.
 
 Every solve walks from the search's model to J2 (continuation: the dynamics are the blend of
 lambda x (two-body + J2) and (1 - lambda) x (two-body in the search's turning frame,
@@ -379,14 +384,63 @@ def _fly_plan(y_init, legs, pole, w, c, solver):
     return rows
 
 
+def _dv(rows) -> float:
+    return float(sum(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:]) for x, *_ in rows))
+
+
+def _constrained(y_init, legs, pole, w, c, rows, deadline):
+    """SLSQP from the best corrected rows (plans/constrained.py), each leg then closed from where the
+    verifier starts it; returns (the better rows, what was done)."""
+    from msfi_core.plans.constrained import constrained_leg, held_leg
+    t0 = time.perf_counter()
+    x0 = [r[0] for r in rows]
+    statuses = []
+
+    def close(k, y, lg, holds_all):
+        goal = np.concatenate([lg.r_t, lg.v_plan])
+        guess = x0[k].copy()
+        if k > 0:       # a fix upstream changed this leg's start velocity: the first impulse takes it back
+            guess[:3] -= y[3:] - rows[k - 1][1][3:]
+        xk, done, it = _newton(np.ascontiguousarray(y), lg.times, guess, goal, pole, 1.0, 3, w)
+        if done and holds_all(xk):
+            return xk, "chain", it
+        # the planned flyby state (a fix upstream moved this leg's start: its first impulse absorbs it)
+        xs, done_s, more = _newton(np.ascontiguousarray(y), lg.times, guess, goal, pole, 1.0, 6, w)
+        it += more
+        if done_s and holds_all(xs):
+            return xs, "state", it
+        start = xs if done_s else (xk if done else guess)
+        xc, status = constrained_leg(y, lg, pole, w, c, start, deadline=deadline, downstream=k < len(legs) - 1)
+        if status != "ok":
+            # the broken flyby bounds held as equations of a minimum-norm position solve
+            names = [n for n in ("asl", "relative_velocity")
+                     if not holds(n, _measure(lg, start, *[a[0] for a in _fly(np.ascontiguousarray(y), *lg.times,
+                                                                                start[None], pole, 1.0, w,
+                                                                                after=True)])[n], c)]
+            xh, ok_h = held_leg(y, lg, pole, w, c, start, names) if names else (start, False)
+            if ok_h and holds_all(xh):
+                xc, status = xh, f"held {', '.join(names)} at the bound (after SLSQP: {status})"
+        statuses.append(f"leg {k + 1}: {status}")
+        xn, done, more = _newton(np.ascontiguousarray(y), lg.times, xc, goal, pole, 1.0, 3, w)
+        return (xn, "constrained", it + more) if done else (xn, "failed", it + more)
+
+    new = _fly_plan(y_init, legs, pole, w, c, close)
+    status = "; ".join(statuses) or "every leg held its bounds once closed"
+    better = (_broken(new, c), _dv(new)) < (_broken(rows, c), _dv(rows))
+    info = {"solver": "scipy.optimize SLSQP", "status": status, "seconds": time.perf_counter() - t0,
+            "kept": bool(better), "broken_before": _broken(rows, c), "broken_after": _broken(new, c)}
+    return (new if better else rows), info
+
+
 def _broken(rows, c) -> int:
     return sum(not holds(name, v, c) for row in rows for name, v in row[4].items()) + \
         sum(row[2] == "failed" for row in rows)
 
 
-def correct_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
+def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | None = None) -> dict:
     """A copy of plan (GCRF, its legs made with two-body transfers) with every leg corrected under
-    J2 (module docstring); constraints re-checked; plan["dynamics"] says what was done."""
+    J2 (module docstring); constraints re-checked; plan["dynamics"] says what was done. deadline
+    (time.perf_counter()): the constrained step stops there."""
     t_start = time.perf_counter()
     out = copy.deepcopy(plan)
     c = scenario.constraints
@@ -434,8 +488,11 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
             fix = correct_leg(y, *lg.times, lg.dv, np.concatenate([lg.r_t, lg.v_plan]), pole, w, holds_all)
             return fix.dv, fix.mode, fix.iterations
         tried.append(_fly_plan(y_init, legs, pole, w, c, per_leg))
-    rows = min(tried, key=lambda r: (_broken(r, c), sum(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:])
-                                                         for x, *_ in r)))
+    rows = min(tried, key=lambda r: (_broken(r, c), _dv(r)))
+    # 3. the constrained problem (plans/constrained.py), when every way above breaks a bound
+    constrained = None
+    if _broken(rows, c) and not any(r[2] == "failed" for r in rows):
+        rows, constrained = _constrained(y_init, legs, pole, w, c, rows, deadline)
     violations = [v for v in out.get("violations", []) if v.get("constraint") == "transfer"]
     total = 0.0
     misses = []
@@ -448,7 +505,9 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         misses.append(miss)
         leg["two_body"] = {"dv_m_s": [[float(q) for q in i1["dv_m_s"]], [float(q) for q in i2["dv_m_s"]]],
                            "v_servicer_km_s": [float(q) for q in lg.v_plan],
-                           "miss_under_j2_km": float(np.linalg.norm(uncorrected[:3] - lg.r_t))}
+                           "miss_under_j2_km": float(np.linalg.norm(uncorrected[:3] - lg.r_t)),
+                           "asl_deg": leg["flyby"]["asl_deg"], "rel_vel_km_s": leg["flyby"]["rel_vel_km_s"],
+                           "perigee_alt_min_km": leg.get("perigee_alt_min_km")}
         i1["dv_m_s"] = [float(q) * 1000.0 for q in x[:3]]
         i2["dv_m_s"] = [float(q) * 1000.0 for q in x[3:]]
         leg["flyby"].update(asl_deg=values["asl"], rel_vel_km_s=values["relative_velocity"],
@@ -469,10 +528,15 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     out["total_dv_m_s"] = total
     out["fuel_kg"] = sv.mass_kg * (1.0 - math.exp(-total / (sv.isp_s * sv.g0_m_s2)))
     out["violations"] = violations
-    out["feasible"] = bool(plan.get("feasible")) and not violations
+    # every bound is checked above on the corrected legs against the scenario's own value; the search's
+    # flag is not used, since the search holds the j2 margins (dynamics.j2_margin_*) on top of the bounds
+    out["feasible"] = not violations and len(out["legs"]) == len(plan["sequence"])
     out["dynamics"] = dict(plan.get("dynamics", {}), model="j2", corrected=True, method=METHOD,
                            two_body_total_dv_m_s=float(plan["total_dv_m_s"]),
                            correction_s=time.perf_counter() - t_start,
                            max_miss_km=max(misses, default=0.0),
-                           legs_by_mode={m: modes.count(m) for m in ("chain", "state", "position", "failed")})
+                           legs_by_mode={m: modes.count(m) for m in ("chain", "state", "position", "constrained",
+                                                                     "failed")})
+    if constrained is not None:
+        out["dynamics"]["constrained"] = constrained
     return out

@@ -31,7 +31,8 @@ ALGORITHMS = {
     "memetic": ("msfi_core.search.memetic", "HEGA seeded from the decomposition search, its best polished"),
     "beam": ("msfi_core.search.beam", "decomposition: beam search over orders, leg by leg, then the polish"),
 }
-DEFAULT_ALGORITHM = "hega"
+#: the default everywhere (scenario files, CLI, node); the paper's scenario files pin "hega"
+DEFAULT_ALGORITHM = "memetic"
 
 
 @dataclass

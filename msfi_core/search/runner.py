@@ -12,6 +12,7 @@ executor the caller passes, e.g. dask.distributed's ``Client.get_executor()`` to
 from __future__ import annotations
 
 import concurrent.futures as cf
+import math
 import multiprocessing as mp
 import os
 import queue
@@ -20,6 +21,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from msfi_core.model.precheck import impossible_targets
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
 from msfi_core.plans.correct import correct_plan
@@ -100,17 +102,42 @@ def _better(a: Result, b: Result | None) -> bool:
     return a.cost < b.cost
 
 
-def _cheapest_corrected(scenario, problem, plan, best: Result, method, seed, stats, sun_at, interrupt) -> dict:
+#: the share of a time limit kept for what follows the search (correction of the candidates and the
+#: verification), and its estimate per leg and model: in j2 two candidates' correction at 0.1-0.25 s
+#: per leg each (30 legs about 7 s each, #11's note) and the DOP853 verification about 0.1 s per leg
+RESERVE_MIN_SHARE, RESERVE_MAX_SHARE = 0.05, 0.4
+RESERVE_S_PER_LEG = {"j2": 0.6, "two_body": 0.1}
+
+
+def search_limit(time_limit_s: float | None, n_targets: int, model: str = "j2") -> float | None:
+    """The search's share of a whole-answer time limit (None: no limit)."""
+    if not time_limit_s:
+        return None
+    per_leg = RESERVE_S_PER_LEG.get(model, RESERVE_S_PER_LEG["j2"])
+    reserve = min(RESERVE_MAX_SHARE, max(RESERVE_MIN_SHARE, per_leg * n_targets / time_limit_s))
+    return time_limit_s * (1.0 - reserve)
+
+
+def _cheapest_corrected(scenario, problem, plan, best: Result, method, seed, stats, sun_at, interrupt,
+                        deadline=None) -> dict:
     """The search's plan and its alternatives (Result.alternatives) each corrected under J2; the
     cheapest corrected plan without violations is kept (else the search's own). Its
-    dynamics.candidates lists them all: source, search-model dv, corrected dv, feasible, chosen."""
-    plans = [("search", correct_plan(scenario, plan, sun_at=sun_at))]
+    dynamics.candidates lists them all: source, search-model dv, corrected dv, feasible, chosen.
+    deadline (time.perf_counter()): an alternative is corrected only if the time its predecessor
+    took still fits before it (the search's plan always is)."""
+    t0 = time.perf_counter()
+    plans = [("search", correct_plan(scenario, plan, sun_at=sun_at, deadline=deadline))]
+    took = time.perf_counter() - t0
     for k, (perm, genes) in enumerate(best.alternatives, start=1):
         if interrupt is not None and interrupt():
             break
+        if deadline is not None and time.perf_counter() + took > deadline:
+            break
         alt = build_plan(problem, perm, genes, method=method, seed=seed, stats=stats)
         if alt["legs"]:
-            plans.append((f"alternative {k}", correct_plan(scenario, alt, sun_at=sun_at)))
+            t1 = time.perf_counter()
+            plans.append((f"alternative {k}", correct_plan(scenario, alt, sun_at=sun_at, deadline=deadline)))
+            took = time.perf_counter() - t1
     ok = [i for i, (_, p) in enumerate(plans) if p["feasible"]]
     chosen = min(ok, key=lambda i: plans[i][1]["total_dv_m_s"]) if ok else 0
     out = plans[chosen][1]
@@ -131,18 +158,33 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
     (default: one per core), or to `executor`. callback(Progress) sees every generation of every
     run (with this process's pool, not with a foreign executor) and one record per finished run;
     returning False stops all runs, and so does interrupt() -> True, within a generation."""
+    t0 = time.perf_counter()
     method = method or scenario.optimizer.method
     algorithm = algorithm or scenario.optimizer.algorithm
     run = optimizer(algorithm)
     base_seed = resolve_seed(seed if seed is not None else scenario.optimizer.seed)
     seeds = [base_seed + k for k in range(runs)]
-    t0 = time.perf_counter()
+    # the whole answer within the limit: the search gets its share, the candidates' correction and the
+    # verification the rest (search_limit)
+    whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
+    deadline = t0 + whole if whole else None
+    # what no plan can visit is said before any search (model/precheck.py)
+    problem = Problem(scenario, method=method, sun_at=sun_at)
+    impossible = impossible_targets(problem)
+    skipped = []
+    if impossible:
+        keep = [i for i in problem.ids if i not in {x.target for x in impossible}]
+        if not scenario.optimizer.skip_impossible or not keep:
+            return _impossible_plan(problem, impossible, method, base_seed, algorithm, t0)
+        skipped = [x.target for x in impossible]
+        scenario = scenario.with_overrides(target_ids=keep)
+        problem = Problem(scenario, method=method, sun_at=sun_at)
+    if whole:
+        time_limit_s = max(0.01, search_limit(whole, problem.n, problem.dynamics) - (time.perf_counter() - t0))
     results: list[tuple[int, Result]] = []
-    problem = None
     combined = _Combined(callback, runs)
     gens = scenario.optimizer.generations
     if (runs == 1 or inline or (workers == 1 and executor is None)) and executor is None:
-        problem = Problem(scenario, method=method, sun_at=sun_at)
         for k, s in enumerate(seeds, start=1):
             res = run(problem, scenario.optimizer, s, time_limit_s=time_limit_s, interrupt=interrupt,
                       callback=None if callback is None else (lambda info, k=k: combined(replace(info, run=k))))
@@ -190,8 +232,6 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
     for s, res in results:
         if _better(res, best):
             best_seed, best = s, res
-    if problem is None:
-        problem = Problem(scenario, method=method, sun_at=sun_at)
     stats = {"evaluations": int(sum(r.evaluations for _, r in results)), "generations": best.generations,
              "wall_s": time.perf_counter() - t0, "first_feasible_generation": best.first_feasible_generation,
              "history": best.history, "runs": len(results), "stopped": best.stopped,
@@ -199,9 +239,40 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
              "algorithm": algorithm}
     plan = build_plan(problem, best.perm, best.genes, method=method, seed=best_seed, stats=stats)
     if problem.dynamics == "j2" and plan["legs"]:
-        plan = _cheapest_corrected(scenario, problem, plan, best, method, best_seed, stats, sun_at, interrupt)
+        plan = _cheapest_corrected(scenario, problem, plan, best, method, best_seed, stats, sun_at, interrupt,
+                                   deadline=deadline)
     plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__
                     for s, r in results]
+    for v in plan["violations"]:
+        v.setdefault("after", "search")
+    plan["impossible_targets"] = [x.as_dict() for x in impossible]
+    plan["skipped_targets"] = skipped
     if verify:
         plan["verification"] = verify_plan(scenario, plan, sun_at=sun_at)
+    plan["stats"]["answer_s"] = time.perf_counter() - t0
     return plan, best, results
+
+
+def _impossible_plan(problem, impossible, method, seed, algorithm, t0):
+    """The answer when the pre-check finds targets no plan can visit: no legs, not feasible, a
+    violation per target (after "pre-check") naming the bound and the value that would admit it."""
+    sc = problem.scenario
+    wall = time.perf_counter() - t0
+    result = Result(perm=np.arange(problem.n), genes=np.zeros((problem.n, 5)), cost=math.inf, dv_m_s=0.0,
+                    feasible=False, generations=0, evaluations=0, wall_s=wall, first_feasible_generation=None,
+                    stopped="impossible")
+    violations = [{"leg": None, "constraint": x.constraint, "value": x.needed, "limit": x.limit,
+                   "target": x.target, "after": "pre-check", "message": x.message} for x in impossible]
+    plan = {"scenario": sc.name, "epoch": sc.epoch, "method": method, "seed": seed, "frame": "GCRF",
+            "sequence": [], "legs": [], "total_dv_m_s": 0.0, "fuel_kg": 0.0, "mission_time_h": 0.0,
+            "feasible": False, "violations": violations,
+            "stats": {"evaluations": 0, "generations": 0, "wall_s": wall, "answer_s": wall, "runs": 0,
+                      "stopped": "impossible", "algorithm": algorithm, "population": sc.optimizer.population,
+                      "generations_requested": sc.optimizer.generations, "history": [],
+                      "first_feasible_generation": None},
+            "servicer": {"r_km": [float(q) for q in sc.servicer.r0], "v_km_s": [float(q) for q in sc.servicer.v0]},
+            "dynamics": {"model": problem.dynamics, "corrected": False},
+            "impossible_targets": [x.as_dict() for x in impossible], "skipped_targets": [], "runs": [],
+            "verification": {"ok": False, "method": "pre-check (model/precheck.py)", "model": problem.dynamics,
+                             "legs": [], "failures": [x.message for x in impossible]}}
+    return plan, result, [(seed, result)]

@@ -3,6 +3,7 @@ BUSY, bad inputs, published results, and the MCAP log of every request."""
 import copy
 import math
 import os
+import re
 import signal
 import time
 
@@ -110,6 +111,15 @@ def test_action_feedback_every_generation_and_cancel(planner):
     assert len(fbs) <= at_cancel + 3, "stopped within about a generation of the cancel"
 
 
+def planned_or_named(resp) -> list:
+    """The response's sequence, or, when the pre-check found that no plan can exist (no legs), the
+    targets its message names (docs/spec/ROS.md: NO_FEASIBLE_PLAN)."""
+    if resp.schedule.sequence:
+        return list(resp.schedule.sequence)
+    assert resp.error_code == CODES.NO_FEASIBLE_PLAN and "no plan can exist" in resp.message, resp.message
+    return re.findall(r"target (\S+): ", resp.message)
+
+
 def test_busy_while_a_plan_runs_and_inputs_keep_arriving(planner):
     proc, client, rec = planner
     handle, fbs = start_long_goal(client, seed=5, min_feedback=2)
@@ -124,7 +134,9 @@ def test_busy_while_a_plan_runs_and_inputs_keep_arriving(planner):
     assert res_fut.result().result.error_code == CODES.CANCELED
     resp = client.call(example_request(ids=["25544", "1"], generations=3), timeout=120)
     assert resp.error_code in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN), resp.message
-    assert sorted(resp.schedule.sequence) == ["1", "25544"]
+    # the TLE received during the plan is in the catalogue: planned, or (the ISS cannot be flown past
+    # from example 2's sun-synchronous plane within the relative-speed bound) named by the pre-check
+    assert "25544" in planned_or_named(resp)
 
 
 def bad(req, **changes):
@@ -171,7 +183,7 @@ def test_malformed_tle_and_bad_sun_vectors_are_rejected_by_name(tmp_path):
             client.publish_sun(*v)
         resp = client.call(bad(example_request(generations=2), target_ids=[]), timeout=120)
         assert resp.error_code in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN), resp.message
-        assert list(resp.schedule.sequence) == ["good"]     # bad-1 was not taken into the catalogue
+        assert planned_or_named(resp) == ["good"]          # bad-1 was not taken into the catalogue
         assert "sun: analytic" in resp.message               # every sun vector was refused
         unknown = client.call(bad(example_request(generations=2), target_ids=["bad-1"]), timeout=60)
         assert unknown.error_code == CODES.UNKNOWN_TARGET

@@ -1,0 +1,255 @@
+"""Issue 23: impossible catalogues named before any search, one default everywhere, the search's
+j2 margins, the constrained correction, and the time limit as the whole answer."""
+import json
+import math
+import os
+import subprocess
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from msfi_core.astro.constants import MU_EARTH, R_EARTH
+from msfi_core.astro.tle import elements_to_tle
+from msfi_core.cli import main
+from msfi_core.model import layout
+from msfi_core.model.precheck import impossible_targets
+from msfi_core.model.problem import Problem
+from msfi_core.model.scenario import builtin_scenario, scenario_from_dict
+from msfi_core.model.settings import SETTINGS, param_default
+from msfi_core.search.runner import optimize, search_limit
+
+EPOCH = "2024-03-10T12:00:00Z"
+
+
+def _catalogue(retrograde: bool = True) -> dict:
+    """A 53-degree shell: two ordinary targets near the servicer's plane and, with retrograde, one
+    whose orbit runs the other way (inclination 127 deg, node opposite): at every crossing its
+    relative speed is far above the 10.5 km/s bound, so no plan can visit it."""
+    a = R_EARTH + 550.0
+    els = [("T1", {"a_km": a + 10.0, "e": 0.001, "i_deg": 53.5, "raan_deg": 103.0, "argp_deg": 10.0, "nu_deg": 80.0}),
+           ("T2", {"a_km": a - 15.0, "e": 0.002, "i_deg": 52.6, "raan_deg": 97.0, "argp_deg": 50.0, "nu_deg": 200.0})]
+    if retrograde:
+        els.append(("RETRO", {"a_km": a, "e": 0.0, "i_deg": 127.0, "raan_deg": 290.0, "argp_deg": 0.0,
+                              "nu_deg": 30.0}))
+    return {"name": "test shell", "epoch": EPOCH,
+            "servicer": {"elements": {"a_km": a, "e": 0.0, "i_deg": 53.0, "raan_deg": 100.0, "argp_deg": 0.0,
+                                      "nu_deg": 0.0}, "mass_kg": 2000.0, "isp_s": 290.82},
+            "targets": [{"id": tid, "name": tid, "tle": list(elements_to_tle(80000 + k, tid, el, EPOCH))}
+                        for k, (tid, el) in enumerate(els, start=1)],
+            "optimizer": {"population": 40, "generations": 4, "seed": 3}}
+
+
+def _brute_min_rel(problem, j) -> float:
+    """The least relative speed of any flyby of target j that meets the IC bounds other than the
+    relative-speed bound (flight-direction angle, speed, eccentricity, perigee, ASL), on a dense grid
+    of in-plane servicer velocities at every lit crossing: independent of the compiled repair sets."""
+    sc = problem.scenario
+    rp_min = problem.prm[layout.P_RPMIN]
+    best = math.inf
+    gam = np.radians(np.linspace(sc.repair.gamma_min_deg, sc.repair.gamma_max_deg, 61))
+    spd = np.linspace(max(sc.repair.v_min_km_s, 1e-3), sc.repair.v_max_km_s, 561)
+    g, s = np.meshgrid(gam, spd, indexing="ij")
+    for c in range(int(problem.cand_count[j])):
+        r = problem.cand_r[j, c]
+        rn = np.linalg.norm(r)
+        rh = r / rn
+        th = np.cross(problem.normal, rh)
+        v = s[..., None] * (np.cos(g)[..., None] * rh + np.sin(g)[..., None] * th)
+        v2 = np.sum(v * v, axis=-1)
+        rv = v @ r
+        evec = ((v2 - MU_EARTH / rn)[..., None] * r - rv[..., None] * v) / MU_EARTH
+        e = np.linalg.norm(evec, axis=-1)
+        energy = v2 / 2 - MU_EARTH / rn
+        a = np.where(energy < 0, -MU_EARTH / (2 * np.minimum(energy, -1e-12)), np.inf)
+        rp = a * (1 - e)
+        d = v - problem.cand_v[j, c]
+        rel = np.linalg.norm(d, axis=-1)
+        asl = np.degrees(np.arccos(np.clip(d @ problem.cand_s[j, c] / np.maximum(rel, 1e-12), -1, 1)))
+        ok = (e <= sc.repair.e_max) & (rp >= rp_min) & (energy < 0) & (asl >= sc.constraints.asl_min_deg)
+        if ok.any():
+            best = min(best, float(rel[ok].min()))
+    return best
+
+
+def test_impossible_target_is_named_before_any_search():
+    sc = scenario_from_dict(_catalogue())
+    plan, best, _ = optimize(sc)
+    assert plan["feasible"] is False and plan["legs"] == []
+    assert best.evaluations == 0 and plan["stats"]["stopped"] == "impossible"        # no search ran
+    [imp] = plan["impossible_targets"]
+    assert imp["target"] == "RETRO" and imp["constraint"] == "relative_velocity" and imp["limit"] == 10.5
+    assert imp["needed"] > 10.5 and "RETRO" in imp["message"] and "10.5 km/s" in imp["message"]
+    [v] = plan["violations"]
+    assert v["after"] == "pre-check" and v["target"] == "RETRO"
+    # independent: a dense grid of flyby velocities finds none within the bound, and its least
+    # relative speed agrees with the bisected value the message gives
+    problem = Problem(sc)
+    j = problem.ids.index("RETRO")
+    brute = _brute_min_rel(problem, j)
+    assert brute > 10.5
+    assert abs(brute - imp["needed"]) < 0.1, (brute, imp["needed"])
+    # the ordinary targets are not named
+    assert [x.target for x in impossible_targets(problem)] == ["RETRO"]
+
+
+def test_relaxed_bound_admits_the_target():
+    sc = scenario_from_dict(_catalogue())
+    needed = impossible_targets(Problem(sc))[0].needed
+    admitted = sc.with_overrides(constraints={"rel_vel_max_km_s": needed + 0.05})
+    assert impossible_targets(Problem(admitted)) == []
+    still = sc.with_overrides(constraints={"rel_vel_max_km_s": needed - 0.05})
+    assert [x.target for x in impossible_targets(Problem(still))] == ["RETRO"]
+
+
+def test_skip_impossible_plans_the_rest():
+    sc = scenario_from_dict(_catalogue()).with_overrides(optimizer={"skip_impossible": True})
+    plan, _, _ = optimize(sc)
+    assert plan["skipped_targets"] == ["RETRO"]
+    assert sorted(plan["sequence"]) == ["T1", "T2"]
+    assert plan["impossible_targets"][0]["target"] == "RETRO"
+
+
+def test_cli_exit_code_and_message_for_an_impossible_catalogue(tmp_path, capsys):
+    path = tmp_path / "sc.json"
+    path.write_text(json.dumps(_catalogue()))
+    code = main(["plan", str(path), "-o", str(tmp_path / "plan.json")])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "no plan can exist" in err and "target RETRO: relative speed >=" in err and "bound 10.5 km/s" in err
+    assert json.loads((tmp_path / "plan.json").read_text())["impossible_targets"][0]["target"] == "RETRO"
+
+
+def test_one_default_everywhere():
+    """The node's parameter defaults are the scenario defaults (no row has a node-only default),
+    the default optimiser is the node's, and the paper's files pin the paper's method."""
+    for s in SETTINGS:
+        if s.param:
+            assert s.param_default is None, f"{s.path}: the node's default differs from the file's"
+            assert param_default(s) == (s.param_null if s.default is None else s.to_si(s.default))
+    sc = scenario_from_dict(_catalogue(retrograde=False))
+    assert sc.optimizer.algorithm == "memetic" and sc.repair.angle_search is True and sc.dynamics_model == "j2"
+    for name in ("paper_example1", "paper_example2"):
+        paper = builtin_scenario(name)
+        assert paper.optimizer.algorithm == "hega" and paper.repair.angle_search is False
+    demo = builtin_scenario("tle_demo")
+    assert demo.optimizer.algorithm == "memetic" and demo.repair.angle_search is True
+
+
+def test_cli_uses_the_node_kernels_by_default(tmp_path):
+    """A fresh `msfi plan` compiles the node's portable kernels (the plan file says which);
+    --host-kernels the host's (the impossible catalogue: the answer comes after the pre-check)."""
+    path = tmp_path / "sc.json"
+    path.write_text(json.dumps(_catalogue()))
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CPU_NAME"}
+    for extra, want in (([], "generic"), (["--host-kernels"], "host")):
+        out = tmp_path / f"p{len(extra)}.json"
+        proc = subprocess.run([str(ROOT / ".venv" / "bin" / "msfi"), "plan", str(path), "-o", str(out), *extra],
+                              env=env, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 3, proc.stderr
+        assert json.loads(out.read_text())["kernels"]["numba_cpu_name"] == want
+
+
+def test_j2_search_margins_only_in_j2():
+    sc = scenario_from_dict(_catalogue(retrograde=False))
+    pj = Problem(sc)
+    assert pj.prm[layout.P_ASLMIN] == pytest.approx(math.radians(50.0 + sc.dynamics.j2_margin_asl_deg))
+    assert pj.prm[layout.P_RELMAX] == pytest.approx(10.5 - sc.dynamics.j2_margin_rel_vel_km_s)
+    p2 = Problem(builtin_scenario("paper_example2"))
+    assert p2.prm[layout.P_ASLMIN] == pytest.approx(math.radians(50.0)) and p2.prm[layout.P_RELMAX] == 10.5
+
+
+def test_search_share_of_the_limit():
+    assert search_limit(None, 9) is None
+    assert search_limit(60.0, 9, "j2") == pytest.approx(60.0 * (1 - 5.4 / 60.0))
+    assert search_limit(60.0, 1, "two_body") == pytest.approx(57.0)             # at least 5 % kept
+    assert search_limit(60.0, 100, "j2") == pytest.approx(36.0)                 # at most 40 % kept
+
+
+def test_time_limit_is_the_whole_answer():
+    """The answer (pre-check, search, correction of the candidates, verification) within the limit
+    + 5 % (+ 1 s of slack for a loaded machine); the kernels are compiled first, outside it."""
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"])
+    optimize(sc.with_overrides(optimizer={"algorithm": "beam", "time_limit_s": 5.0, "seed": 1}))
+    limit = 12.0
+    plan, _, _ = optimize(sc.with_overrides(optimizer={"time_limit_s": limit, "seed": 2, "generations": 100000}))
+    assert plan["stats"]["answer_s"] <= limit * 1.05 + 1.0
+    assert plan["stats"]["wall_s"] < limit                                   # the search ended inside it
+
+
+@pytest.fixture(scope="module")
+def demo_search_plan():
+    """The TLE demo's targets 1, 2, 3 (j2): the decomposition's answer (the cheapest of its
+    candidates once corrected), and its two-body plan as the search made it (the impulses and flyby
+    velocities the plan keeps under "two_body")."""
+    import copy
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"],
+                                                     optimizer={"algorithm": "beam", "seed": 1})
+    fixed, _, _ = optimize(sc, verify=False)
+    raw = copy.deepcopy(fixed)
+    for leg in raw["legs"]:
+        leg["impulses"][0]["dv_m_s"], leg["impulses"][1]["dv_m_s"] = leg["two_body"]["dv_m_s"]
+        leg["flyby"]["v_servicer_km_s"] = leg["two_body"]["v_servicer_km_s"]
+    return sc, raw, fixed
+
+
+def _raised_asl(demo_search_plan, by_deg):
+    sc, raw, fixed = demo_search_plan
+    assert fixed["feasible"]
+    lowest = min(leg["flyby"]["asl_deg"] for leg in fixed["legs"])
+    return sc.with_overrides(constraints={"asl_min_deg": lowest + by_deg}), dict(raw, feasible=True, violations=[])
+
+
+def test_constrained_correction_holds_a_bound_the_chain_breaks(demo_search_plan, monkeypatch):
+    """ASL bound raised 0.2 deg above the corrected plan's lowest flyby (the drift issue 23 measured
+    was 0.15-0.17 deg): the chain (minimum norm, then the broken bounds held as equations) still
+    breaks it; the constrained step (SLSQP over the flyby velocity, else the bound held in a
+    per-leg solve) ends feasible, and the independent DOP853 verifier agrees."""
+    from msfi_core.plans import correct
+    from msfi_core.plans.verify import verify_plan
+    sc2, raw = _raised_asl(demo_search_plan, 0.2)
+    plan = correct.correct_plan(sc2, raw)
+    assert plan["feasible"], plan["violations"]
+    assert plan["dynamics"]["constrained"]["kept"] and plan["dynamics"]["legs_by_mode"]["constrained"] >= 1
+    assert all(leg["flyby"]["asl_deg"] >= sc2.constraints.asl_min_deg for leg in plan["legs"])
+    rep = verify_plan(sc2, plan)
+    assert rep["ok"], rep["failures"]
+    # without the constrained step the same correction breaks the bound
+    monkeypatch.setattr(correct, "_constrained", lambda y, legs, pole, w, c, rows, deadline: (rows, None))
+    before = correct.correct_plan(sc2, raw)
+    assert not before["feasible"] and {v["constraint"] for v in before["violations"]} == {"asl"}
+
+
+def test_constrained_correction_says_why_it_cannot(demo_search_plan):
+    from msfi_core.plans import correct
+    sc2, raw = _raised_asl(demo_search_plan, 1.0)
+    plan = correct.correct_plan(sc2, raw)
+    if not plan["feasible"]:
+        assert "no flyby velocity holds every bound" in plan["dynamics"]["constrained"]["status"]
+        assert all(v["after"] == "j2 correction" for v in plan["violations"])
+    else:                                   # solved after all: then it holds the raised bound
+        assert all(leg["flyby"]["asl_deg"] >= sc2.constraints.asl_min_deg for leg in plan["legs"])
+
+
+def test_an_infeasible_search_plan_gives_way_to_a_feasible_candidate(monkeypatch):
+    """The search's plan breaks a bound once corrected, an alternative holds: the answer is the
+    alternative (never an infeasible plan when a feasible one was found)."""
+    from msfi_core.search import runner
+    from msfi_core.search.base import Result
+
+    def fake_build(problem, perm, genes, **kw):
+        return {"legs": [{"k": int(perm[0])}], "tag": int(perm[0])}
+
+    def fake_correct(scenario, plan, sun_at=None, deadline=None):
+        tag = plan.get("tag", 0)
+        return {"legs": plan["legs"], "feasible": tag == 2, "total_dv_m_s": 100.0 + tag,
+                "dynamics": {"two_body_total_dv_m_s": 90.0}}
+
+    monkeypatch.setattr(runner, "build_plan", fake_build)
+    monkeypatch.setattr(runner, "correct_plan", fake_correct)
+    best = Result(perm=np.array([0]), genes=np.zeros((1, 5)), cost=1.0, dv_m_s=1.0, feasible=True, generations=1,
+                  evaluations=1, wall_s=0.0, first_feasible_generation=0,
+                  alternatives=[(np.array([1]), None), (np.array([2]), None), (np.array([3]), None)])
+    out = runner._cheapest_corrected(None, None, {"legs": [{}], "tag": 0}, best, "repair", 1, {}, None, None)
+    assert out["feasible"] and out["total_dv_m_s"] == 102.0
+    assert [c["chosen"] for c in out["dynamics"]["candidates"]] == [False, False, True, False]
