@@ -107,6 +107,7 @@ def _better(a: Result, b: Result | None) -> bool:
 #: per leg each (30 legs about 7 s each, #11's note) and the DOP853 verification about 0.1 s per leg
 RESERVE_MIN_SHARE, RESERVE_MAX_SHARE = 0.05, 0.4
 RESERVE_S_PER_LEG = {"j2": 0.6, "two_body": 0.1}
+VERIFY_S_PER_LEG = 0.1
 
 
 def search_limit(time_limit_s: float | None, n_targets: int, model: str = "j2") -> float | None:
@@ -239,8 +240,10 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
              "algorithm": algorithm}
     plan = build_plan(problem, best.perm, best.genes, method=method, seed=best_seed, stats=stats)
     if problem.dynamics == "j2" and plan["legs"]:
+        # the correction of the candidates ends where the verification's share begins
+        until = None if deadline is None else deadline - VERIFY_S_PER_LEG * problem.n
         plan = _cheapest_corrected(scenario, problem, plan, best, method, best_seed, stats, sun_at, interrupt,
-                                   deadline=deadline)
+                                   deadline=until)
     plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__
                     for s, r in results]
     for v in plan["violations"]:
