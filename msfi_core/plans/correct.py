@@ -68,6 +68,7 @@ CHAIN_SCALE = 3.0          #: the chain's minimum-norm step counts a start veloc
 CHAIN_TOL = 1e-5           #: the chain's residual: 1 cm per flyby, 0.01 mm/s per velocity joint
 CHAIN_TRUST = 0.1          #: longest step of the chain's unknowns together
 MAX_TOTAL = 200            #: Newton iterations of one mode on one leg before it gives up
+CONSTRAINED_MAX_S = 60.0   #: the constrained step's longest run on one plan when no deadline is given
 METHOD = (f"differential correction of the impulses under two-body + J2 (RK4, <= {j2.H_MAX:g} s steps; "
           f"J2 = {j2.J2}): all legs at once (multiple shooting, minimum norm), else leg by leg")
 
@@ -393,6 +394,8 @@ def _constrained(y_init, legs, pole, w, c, rows, deadline):
     verifier starts it; returns (the better rows, what was done)."""
     from msfi_core.plans.constrained import constrained_leg, held_leg
     t0 = time.perf_counter()
+    if deadline is None:                    # no time limit: still a bounded step
+        deadline = t0 + CONSTRAINED_MAX_S
     x0 = [r[0] for r in rows]
     statuses = []
 
