@@ -458,8 +458,9 @@ def _outcome_code(outcome, plan, deadline_hit, deadline_s):
         return CODES.NO_FEASIBLE_PLAN, ("no plan can exist, found before searching: "
                                         + "; ".join(x["message"] for x in plan["impossible_targets"]))
     if plan["feasible"]:
-        return CODES.SUCCESS, "feasible plan" + (f" without the impossible target(s) {', '.join(plan['skipped_targets'])}"
-                                                 if plan.get("skipped_targets") else "")
+        skipped = plan.get("skipped_targets") or []
+        return CODES.SUCCESS, "feasible plan" + (f" without the impossible target(s) {', '.join(skipped)}"
+                                                 if skipped else "")
     return CODES.NO_FEASIBLE_PLAN, f"no feasible plan found ({len(plan['violations'])} violations)"
 
 

@@ -32,9 +32,13 @@ def _r(name):
     return lambda pb: getattr(pb.scenario.repair, name)
 
 
+def _in_j2(pb) -> bool:
+    return getattr(pb, "dynamics", "two_body") == "j2"
+
+
 def _j2(pb, name):
     """A search margin of the dynamics section, in the j2 model only (0 in two-body: the paper's bounds)."""
-    return getattr(pb.scenario.dynamics, name) if getattr(pb, "dynamics", "two_body") == "j2" else 0.0
+    return getattr(pb.scenario.dynamics, name) if _in_j2(pb) else 0.0
 
 
 def _pen(name):
@@ -53,7 +57,7 @@ PARAMS = (
      lambda pb: math.radians(pb.scenario.constraints.asl_min_deg + _j2(pb, "j2_margin_asl_deg"))),
     ("RPMIN", "perigee radius bound [km] (j2: raised by J2_PERIGEE_MARGIN_KM)",
      lambda pb: R_EARTH + pb.scenario.constraints.perigee_alt_min_km
-     + (J2_PERIGEE_MARGIN_KM if getattr(pb, "dynamics", "two_body") == "j2" else 0.0)),
+     + (J2_PERIGEE_MARGIN_KM if _in_j2(pb) else 0.0)),
     ("GMIN", "IC repair: lowest flight-direction angle [rad]", lambda pb: math.radians(pb.scenario.repair.gamma_min_deg)),
     ("GMAX", "IC repair: highest flight-direction angle [rad]", lambda pb: math.radians(pb.scenario.repair.gamma_max_deg)),
     ("VMIN", "IC repair: lowest flyby speed [km/s]", _r("v_min_km_s")),

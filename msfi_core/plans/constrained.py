@@ -66,7 +66,7 @@ def constrained_leg(y0, lg, pole, w, constraints, x0, deadline: float | None = N
     the objective (without it a leg's cheapest fix can hand the next leg kilometres per second).
     Returns (x, status): status "ok" when a point holding every row was found (x is the cheapest
     such), else why not (x is then x0)."""
-    from msfi_core.plans.correct import ACTIVE, _fly, _newton
+    from msfi_core.plans.correct import ACTIVE, _fly, _newton, sun_angle_deg
 
     y0 = np.ascontiguousarray(y0, dtype=float)
     asl_b, rel_b = limit("asl", constraints), limit("relative_velocity", constraints)
@@ -122,8 +122,7 @@ def constrained_leg(y0, lg, pole, w, constraints, x0, deadline: float | None = N
         d = v - lg.v_t
         rows = []
         if asl_req is not None:
-            c = float(np.dot(d, lg.sun)) / max(float(np.linalg.norm(d)), 1e-12)
-            rows.append(math.degrees(math.acos(max(-1.0, min(1.0, c)))) - asl_req)
+            rows.append(sun_angle_deg(d, lg.sun) - asl_req)
         if rel_req is not None:
             rows.append((rel_req - float(np.linalg.norm(d))) * 1000.0)
         return np.array(rows)
@@ -191,7 +190,7 @@ def held_leg(y0, lg, pole, w, constraints, x0, names, iterations: int = 20):
     Newton on the impulses (3 + len(names) equations, 6 unknowns), forward differences. The fallback
     of constrained_leg where the state-mode inner solve cannot follow the flyby velocity. Returns
     (x, converged)."""
-    from msfi_core.plans.correct import ACTIVE, EPS_KM_S, POS_TOL_KM, TRUST_KM_S, _fly
+    from msfi_core.plans.correct import ACTIVE, EPS_KM_S, POS_TOL_KM, TRUST_KM_S, _fly, sun_angle_deg
     y0 = np.ascontiguousarray(y0, dtype=float)
     held = []
     for name in names:
@@ -208,8 +207,7 @@ def held_leg(y0, lg, pole, w, constraints, x0, names, iterations: int = 20):
             rel = float(np.linalg.norm(d))
             row = list(end[:3] - lg.r_t)
             for name, target, weight in held:
-                value = rel if name == "relative_velocity" else \
-                    math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(d, lg.sun)) / max(rel, 1e-12)))))
+                value = rel if name == "relative_velocity" else sun_angle_deg(d, lg.sun)
                 row.append((value - target) * weight)
             out.append(row)
         return np.array(out)

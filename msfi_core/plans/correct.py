@@ -357,12 +357,18 @@ def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, activ
     return unpack(z)[0], ok and lam == 1.0, total, z
 
 
+def sun_angle_deg(d, sun) -> float:
+    """The sun exclusion angle (deg) of the relative velocity d: its angle to the sun direction."""
+    rel = max(float(np.linalg.norm(d)), 1e-12)
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(sun, d)) / rel))))
+
+
 def _measure(lg: _Leg, x, end, after) -> dict:
     """The constraint values (model/constraints.py names, plan units) of a corrected leg: end its
     state at the flyby, after (2, 6) its states just after each impulse (osculating perigees)."""
     d = end[3:] - lg.v_t
     rel = float(np.linalg.norm(d))
-    asl = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(lg.sun, d)) / rel))))
+    asl = sun_angle_deg(d, lg.sun)
     rp = min(perigee_radius_one(a[:3], a[3:], MU_EARTH) for a in after) - R_EARTH
     return leg_values(x[:3] * 1000.0, x[3:] * 1000.0, rel, asl, rp)
 
@@ -416,10 +422,9 @@ def _constrained(y_init, legs, pole, w, c, rows, deadline):
         xc, status = constrained_leg(y, lg, pole, w, c, start, deadline=deadline, downstream=k < len(legs) - 1)
         if status != "ok":
             # the broken flyby bounds held as equations of a minimum-norm position solve
-            names = [n for n in ("asl", "relative_velocity")
-                     if not holds(n, _measure(lg, start, *[a[0] for a in _fly(np.ascontiguousarray(y), *lg.times,
-                                                                                start[None], pole, 1.0, w,
-                                                                                after=True)])[n], c)]
+            end, mid = _fly(np.ascontiguousarray(y), *lg.times, start[None], pole, 1.0, w, after=True)
+            values = _measure(lg, start, end[0], mid[0])
+            names = [n for n in ("asl", "relative_velocity") if not holds(n, values[n], c)]
             xh, ok_h = held_leg(y, lg, pole, w, c, start, names) if names else (start, False)
             if ok_h and holds_all(xh):
                 xc, status = xh, f"held {', '.join(names)} at the bound (after SLSQP: {status})"
