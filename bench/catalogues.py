@@ -2,7 +2,7 @@
 TLE catalogues in many regimes (bench/catalogue_gen.py), several seeds each, and a longer reference
 run per catalogue.
 
-    . ./env.sh && python bench/catalogues.py [--seeds 3] [--budget 60] [--reference 600]
+    . ./env.sh && python bench/catalogues.py [--seeds 3] [--budget 60] [--reference 600] [--reference-if-missed]
                                              [--catalogues 0,1,5-9] [--extra tle,ex2] [--json OUT]
 
 Every run is one in-process `optimize` on both cores with the scenario's defaults (the node's:
@@ -11,7 +11,11 @@ answer time is the whole call: pre-check, search, correction of the candidates, 
 Per catalogue: what the pre-check says (impossible targets), feasible and verified seeds, best /
 median / worst dv of the verified plans, median and worst answer time against the limit, and the
 constraints that broke (where: search or correction). --reference 0 skips the reference run.
---extra adds the TLE demo (tle) and example 2 (ex2) at the same budget.
+--extra adds the TLE demo (tle) and example 2 (ex2) at the same budget. --reference-if-missed runs
+the reference only where a seed's plan was not feasible and verified (issue 23's goal asks for 60 s
+plans wherever the reference is feasible, so a catalogue feasible on every seed needs none).
+The kernels are compiled (or loaded from the cache) by a small plan before the table, as the node
+does at start, so that the first row's answer time is not the compiler's.
 """
 from __future__ import annotations
 
@@ -81,6 +85,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--budget", type=float, default=60.0, help="time limit of every run [s]")
     ap.add_argument("--reference", type=float, default=600.0, help="time limit of the reference run [s]; 0: none")
+    ap.add_argument("--reference-if-missed", action="store_true",
+                    help="the reference run only where a seed missed a feasible, verified plan")
     ap.add_argument("--catalogues", default=f"0-{len(REGIMES) - 1}")
     ap.add_argument("--extra", default="", help="also: tle, ex2")
     ap.add_argument("--overrides", default="{}", help="JSON of with_overrides arguments (for a comparison)")
@@ -92,11 +98,16 @@ def main(argv=None) -> int:
           f"{args.seeds} at {args.budget:g} s; reference {args.reference:g} s (seed 101); overrides {overrides}")
     head = (f"{'#':>3} {'catalogue':<24} {'n':>2} {'impossible (pre-check)':<22} {'feas':>4} {'verif':>5} "
             f"{'best':>8} {'median':>8} {'worst':>8} {'t med':>6} {'t max':>6} {'ref dv':>8} {'ref ok':>6}  broke")
+    warm = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2"], optimizer={"algorithm": "beam",
+                                                                                          "time_limit_s": 5.0})
+    optimize(warm)
     print(head)
     records = []
     for key in keys:
         rows = [run(key, s, args.budget, overrides) for s in range(1, args.seeds + 1)]
-        ref = run(key, 101, args.reference, overrides) if args.reference > 0 else None
+        missed = any(not (r["feasible"] and r["verified"]) for r in rows) and not rows[0]["impossible"]
+        want_ref = args.reference > 0 and (missed or not args.reference_if_missed)
+        ref = run(key, 101, args.reference, overrides) if want_ref else None
         ok = [r["dv"] for r in rows if r["feasible"] and r["verified"]]
         walls = [r["wall"] for r in rows]
         broke = sorted({b for r in rows for b in r["broke"]})

@@ -38,6 +38,7 @@ msfi_planner:
     dynamics: ""  # Dynamics of the servicer and of element targets: two_body (the paper's) or j2 (two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its target under J2, and verified so); null (node: ""): j2 if a target is a TLE, else two_body. TLE targets always move by SGP4
     j2_margin_asl: 0.003490658503988659  # j2 model: the search holds the sun exclusion angle this far above its bound, since the J2 correction moves each flyby's ASL (issue 23 measured 0.15-0.17 deg lost on an SSO catalogue; docs/MODEL-DECISIONS.md); the corrected plan is checked against the bound itself [rad]
     j2_margin_relative_speed: 0.0  # j2 model: the search holds the relative speed this far below its bound; checked against the bound itself after correction (0: 0.05 km/s left example 2's targets 1, 2 without a feasible plan, their crossings sit at 10.38-10.50 km/s) [m/s]
+    j2_margin_perigee: -1.0  # j2 model: the search holds the two-body perigee this far above its bound; checked against the bound itself after correction. null (node: -1): by the servicer plane's inclination i, 25 + 100 x max(0, 8 cos^2 i - 2) / 6 km (25 km from 60 deg up, 124 km near the equator: the J2 drift the search's legs leave to the correction; docs/MODEL-DECISIONS.md) [m]
     mass: 2000.0  # Servicer initial mass (node: when the request gives 0) [kg]
     specific_impulse: 290.82  # Engine specific impulse (node: when the request gives 0) [s]
     standard_gravity: 9.80665  # g0 of the propellant formula [m/s^2]

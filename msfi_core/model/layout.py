@@ -55,9 +55,8 @@ PARAMS = (
      lambda pb: pb.scenario.constraints.rel_vel_max_km_s - _j2(pb, "j2_margin_rel_vel_km_s")),
     ("ASLMIN", "sun exclusion angle bound [rad] (j2: raised by dynamics.j2_margin_asl_deg)",
      lambda pb: math.radians(pb.scenario.constraints.asl_min_deg + _j2(pb, "j2_margin_asl_deg"))),
-    ("RPMIN", "perigee radius bound [km] (j2: raised by J2_PERIGEE_MARGIN_KM)",
-     lambda pb: R_EARTH + pb.scenario.constraints.perigee_alt_min_km
-     + (J2_PERIGEE_MARGIN_KM if _in_j2(pb) else 0.0)),
+    ("RPMIN", "perigee radius bound [km] (j2: raised by j2_perigee_margin_km)",
+     lambda pb: R_EARTH + pb.scenario.constraints.perigee_alt_min_km + j2_perigee_margin_km(pb)),
     ("GMIN", "IC repair: lowest flight-direction angle [rad]", lambda pb: math.radians(pb.scenario.repair.gamma_min_deg)),
     ("GMAX", "IC repair: highest flight-direction angle [rad]", lambda pb: math.radians(pb.scenario.repair.gamma_max_deg)),
     ("VMIN", "IC repair: lowest flyby speed [km/s]", _r("v_min_km_s")),
@@ -83,10 +82,30 @@ N_PARAMS = len(PARAMS)
  P_EMAX, P_NT1, P_FINAL, P_REVWIN, P_PEN_DV, P_PEN_REL, P_PEN_ASL, P_PEN_RP, P_M0, P_VEXH, P_REPAIR,
  P_REVCAP, P_WARM, P_ANGLE, P_T1REFINE) = range(N_PARAMS)
 
-#: in the j2 model the search keeps the two-body perigee this far above the bound: the osculating
-#: perigee of a J2 orbit, which the correction and the verifier check, swings by 13-32 km over one
-#: LEO orbit (docs/MODEL-DECISIONS.md), so a transfer at the bound could break it once corrected
+#: in the j2 model the search keeps the two-body perigee at least this far above the bound: the
+#: osculating perigee of a J2 orbit, which the correction and the verifier check, swings by 13-32 km
+#: over one LEO orbit (docs/MODEL-DECISIONS.md), so a transfer at the bound could break it once corrected
 J2_PERIGEE_MARGIN_KM = 25.0
+#: and this much more for an equatorial servicer plane (the default, dynamics.j2_margin_perigee_km
+#: null): the search's frame turns at the J2 node rate but its two-body legs miss J2's drift in
+#: argument of latitude, whose rate goes as 8 cos^2 i - 2 (largest, 6, at i = 0; negative from 60 deg);
+#: the correction of those legs lowered perigees by up to 132 km at 3 deg and 159 km at 28.5 deg,
+#: 5-22 km at 50-70 deg, 23-42 km for polar and SSO planes (bench/catalogues.py's catalogues, issue 23)
+J2_PERIGEE_MARGIN_EQUATOR_KM = 100.0
+
+
+def j2_perigee_margin_km(pb) -> float:
+    """How far above the perigee bound the search keeps its two-body transfers (0 in two-body):
+    dynamics.j2_margin_perigee_km, or, when that is null, J2_PERIGEE_MARGIN_KM plus
+    J2_PERIGEE_MARGIN_EQUATOR_KM x max(0, 8 cos^2 i - 2) / 6 for the servicer plane's inclination i
+    (25 km from 60 deg up, 40 km at 53 deg, 96 km at 28.5 deg, 124 km at 3 deg)."""
+    if not _in_j2(pb):
+        return 0.0
+    fixed = pb.scenario.dynamics.j2_margin_perigee_km
+    if fixed is not None:
+        return float(fixed)
+    cos_i = float(np.dot(pb.normal, pb.pole) / np.linalg.norm(pb.pole))
+    return J2_PERIGEE_MARGIN_KM + J2_PERIGEE_MARGIN_EQUATOR_KM * max(0.0, 8.0 * cos_i * cos_i - 2.0) / 6.0
 
 
 def pack(problem) -> np.ndarray:

@@ -93,6 +93,7 @@ class DynamicsSettings:
     model: str | None = _d("dynamics.model")               # two_body | j2; None: by the targets (dynamics_model)
     j2_margin_asl_deg: float = _d("dynamics.j2_margin_asl_deg")             # search-side margins (j2 model)
     j2_margin_rel_vel_km_s: float = _d("dynamics.j2_margin_rel_vel_km_s")
+    j2_margin_perigee_km: float | None = _d("dynamics.j2_margin_perigee_km")   # None: by inclination
 
 
 @dataclass(frozen=True)

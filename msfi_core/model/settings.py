@@ -66,9 +66,18 @@ class Setting:
         return UNITS[self.unit][0](value)
 
     def from_si(self, value):
+        """value (SI) in the file's units, as the shortest decimal that converts back to exactly
+        value: a node parameter of 105 deg (1.832595714594046 rad) is 105.0 again, not
+        105.00000000000001, so the node's and the file's scenarios are the same numbers."""
         if value is None or self.unit not in UNITS:
             return value
-        return UNITS[self.unit][1](value)
+        to, back, _ = UNITS[self.unit]
+        x = back(value)
+        for digits in range(1, 18):
+            short = float(f"{x:.{digits}g}")
+            if to(short) == value:
+                return short
+        return x
 
     @property
     def si_unit(self) -> str:
@@ -210,6 +219,11 @@ SETTINGS: tuple[Setting, ...] = (
             "bound; checked against the bound itself after correction (0: 0.05 km/s left example 2's targets 1, 2 "
             "without a feasible plan, their crossings sit at 10.38-10.50 km/s)", "km/s", lo=0.0, hi=5.0,
             param="j2_margin_relative_speed"),
+    Setting(_D, "j2_margin_perigee_km", None, "j2 model: the search holds the two-body perigee this far above "
+            "its bound; checked against the bound itself after correction. null (node: -1): by the servicer "
+            "plane's inclination i, 25 + 100 x max(0, 8 cos^2 i - 2) / 6 km (25 km from 60 deg up, 124 km near "
+            "the equator: the J2 drift the search's legs leave to the correction; docs/MODEL-DECISIONS.md)", "km",
+            lo=0.0, hi=2000.0, null=True, param="j2_margin_perigee", param_null=-1.0),
     # ---- servicer (the node's defaults when a request gives 0) ----
     Setting(_S, "mass_kg", 2000.0, "Servicer initial mass (node: when the request gives 0)", "kg", lo=0.0,
             lo_open=True, hi=1e9, param="mass"),

@@ -16,7 +16,7 @@ from msfi_core.model import layout
 from msfi_core.model.precheck import impossible_targets
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario, scenario_from_dict
-from msfi_core.model.settings import SETTINGS, param_default
+from msfi_core.model.settings import SETTINGS, from_param, param_default
 from msfi_core.search.runner import optimize, search_limit
 
 EPOCH = "2024-03-10T12:00:00Z"
@@ -127,6 +127,7 @@ def test_one_default_everywhere():
         if s.param:
             assert s.param_default is None, f"{s.path}: the node's default differs from the file's"
             assert param_default(s) == (s.param_null if s.default is None else s.to_si(s.default))
+            assert from_param(s, param_default(s)) == s.default, f"{s.path}: not the file's value back"
     sc = scenario_from_dict(_catalogue(retrograde=False))
     assert sc.optimizer.algorithm == "memetic" and sc.repair.angle_search is True and sc.dynamics_model == "j2"
     for name in ("paper_example1", "paper_example2"):
@@ -157,6 +158,25 @@ def test_j2_search_margins_only_in_j2():
     assert pj.prm[layout.P_RELMAX] == pytest.approx(10.5 - sc.dynamics.j2_margin_rel_vel_km_s)
     p2 = Problem(builtin_scenario("paper_example2"))
     assert p2.prm[layout.P_ASLMIN] == pytest.approx(math.radians(50.0)) and p2.prm[layout.P_RELMAX] == 10.5
+    assert p2.prm[layout.P_RPMIN] == pytest.approx(R_EARTH + 200.0)
+
+
+@pytest.mark.parametrize("inc_deg, margin_km", [(53.0, 25.0 + 100.0 * (8 * math.cos(math.radians(53.0)) ** 2 - 2) / 6),
+                                                (0.0, 125.0), (28.5, 25.0 + 100.0 * (8 * math.cos(math.radians(28.5)) ** 2
+                                                                                       - 2) / 6),
+                                                (75.0, 25.0), (97.8, 25.0)])
+def test_j2_perigee_margin_by_inclination(inc_deg, margin_km):
+    """The search's perigee bound in j2: raised by 25 km, and more toward the equator (null, the
+    default), or by the value given; the inclination is measured against the Earth's pole of the
+    epoch, within 0.5 deg of GCRF z, hence the 1 km tolerance."""
+    raw = _catalogue(retrograde=False)
+    raw["servicer"]["elements"]["i_deg"] = inc_deg
+    pj = Problem(scenario_from_dict(raw))
+    assert pj.prm[layout.P_RPMIN] - R_EARTH - 200.0 == pytest.approx(margin_km, abs=1.0)
+    raw["dynamics"] = {"j2_margin_perigee_km": 60.0}
+    assert Problem(scenario_from_dict(raw)).prm[layout.P_RPMIN] == pytest.approx(R_EARTH + 260.0)
+    raw["dynamics"] = {"model": "two_body", "j2_margin_perigee_km": 60.0}
+    assert Problem(scenario_from_dict(raw)).prm[layout.P_RPMIN] == pytest.approx(R_EARTH + 200.0)
 
 
 def test_search_share_of_the_limit():

@@ -76,6 +76,50 @@ def test_independent_check_of_the_returned_schedule(planner):
     assert logged.schedule == resp.schedule and logged.error_code == resp.error_code
 
 
+def test_cli_and_node_give_the_same_plan_for_a_seed(planner, tmp_path):
+    """A user who writes the node's request as a scenario file (same servicer, same TLEs, same
+    population, generations and seed, nothing else) gets from `msfi plan` the plan the node answered:
+    one default everywhere (issue 23). The CLI runs as a user runs it, in its own process."""
+    import json
+    import subprocess
+
+    from conftest import ROOT
+
+    from msfi_core.model.scenario import builtin_scenario
+    proc, client, rec = planner
+    req = example_request(population=40, generations=4, seed=23)
+    resp = client.call(req)
+    assert resp.error_code == CODES.SUCCESS, resp.message
+    assert "sun: analytic" in resp.message                      # no published sun vector: the CLI's sun
+    sc = builtin_scenario("paper_example2")
+    tles = {tid: (name, l1, l2) for tid, name, l1, l2 in example_tles()}
+    p, v = req.servicer.position, req.servicer.velocity       # the request's state (m, m/s) in km, km/s
+    scenario = {"name": "user file", "epoch": sc.epoch,
+                "servicer": {"state": {"r_km": [p.x / 1000.0, p.y / 1000.0, p.z / 1000.0],
+                                       "v_km_s": [v.x / 1000.0, v.y / 1000.0, v.z / 1000.0]}},
+                "targets": [{"id": i, "name": tles[i][0], "tle": list(tles[i][1:])} for i in req.target_ids],
+                "optimizer": {"population": 40, "generations": 4, "seed": 23}}
+    path, out = tmp_path / "sc.json", tmp_path / "plan.json"
+    path.write_text(json.dumps(scenario))
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CPU_NAME"}
+    run = subprocess.run([str(ROOT / ".venv" / "bin" / "msfi"), "plan", str(path), "-o", str(out)], env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    plan = json.loads(out.read_text())
+    s = resp.schedule
+    assert plan["stats"]["algorithm"] == "memetic" and plan["method"] == "repair" and plan["dynamics"]["model"] == "j2"
+    assert plan["sequence"] == list(s.sequence)
+    assert plan["total_dv_m_s"] == pytest.approx(s.total_delta_v, abs=1e-6)
+    assert plan["feasible"] == s.feasible and plan["verification"]["ok"] == s.verified
+    impulses = [imp for leg in plan["legs"] for imp in leg["impulses"]]
+    assert len(impulses) == len(s.impulses)
+    for mine, theirs in zip(impulses, s.impulses):
+        at = (theirs.stamp.sec - req.servicer.epoch.sec) + (theirs.stamp.nanosec - req.servicer.epoch.nanosec) * 1e-9
+        assert mine["t_s"] == pytest.approx(at, abs=1e-6)
+        v = theirs.delta_v
+        assert mine["dv_m_s"] == pytest.approx([v.x, v.y, v.z], abs=1e-6)
+
+
 def test_action_feedback_every_generation_and_cancel(planner):
     proc, client, rec = planner
     req = example_request(generations=12, seed=3, algorithm="hega")
