@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from catalogue_gen import REGIMES, catalogue, impossible_ids  # noqa: E402
 
 from msfi_core.model.scenario import builtin_scenario, scenario_from_dict  # noqa: E402
-from msfi_core.search.runner import optimize  # noqa: E402
+from msfi_core.pipeline import optimize  # noqa: E402
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 

@@ -24,7 +24,7 @@ warnings.filterwarnings("ignore", message=".*dubious year.*")
 
 from msfi_core.model.problem import Problem  # noqa: E402
 from msfi_core.model.scenario import builtin_scenario  # noqa: E402
-from msfi_core.search.runner import optimize  # noqa: E402
+from msfi_core.pipeline import optimize  # noqa: E402
 
 PAPER_DV = 2668.60
 

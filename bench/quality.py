@@ -29,7 +29,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from msfi_core.model.scenario import builtin_scenario  # noqa: E402
-from msfi_core.search.runner import optimize  # noqa: E402
+from msfi_core.pipeline import optimize  # noqa: E402
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 

@@ -136,7 +136,7 @@ class _Progress:
 def cmd_plan(args) -> int:
     from msfi_core.plans.plan import write_plan
     from msfi_core.plans.verify import format_report
-    from msfi_core.search.runner import optimize
+    from msfi_core.pipeline import optimize
 
     sc = _scenario(args.scenario)
     ids = [i.strip() for i in args.targets.split(",")] if args.targets else None
@@ -205,6 +205,7 @@ def cmd_report(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from msfi_core.astro import dynamics
     parser = argparse.ArgumentParser(
         prog="msfi",
         description="Multi-satellite flyby inspection planning (msfi_core, no ROS needed).",
@@ -227,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", help="check a plan independently (DOP853 re-propagation)")
     v.add_argument("scenario")
     v.add_argument("plan")
-    v.add_argument("--dynamics", choices=("two_body", "j2"),
+    v.add_argument("--dynamics", choices=dynamics.NAMES,
                    help="verify in this dynamics model (default: the scenario's, scenario key dynamics.model)")
     v.set_defaults(func=cmd_verify)
 

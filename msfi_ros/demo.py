@@ -53,6 +53,55 @@ def print_table(resp) -> None:
     print(f"run log (MCAP): {resp.record_path}\nplanner: {resp.message}")
 
 
+def _publish_inputs(node, sc, targets) -> None:
+    """The catalogue (latched) and the sun vector at the epoch, as a ground segment would publish them."""
+    import rclpy
+    from geometry_msgs.msg import Vector3Stamped
+
+    from msfi_core.astro.sun import sun_direction
+    from msfi_msgs.msg import TargetTle, TargetTleArray
+
+    from .convert import iso_to_time
+    from .qos import LATCHED, STREAM
+    msg = TargetTleArray()
+    msg.header.frame_id = "gcrf"
+    msg.targets = [TargetTle(id=i, name=n, line1=l1, line2=l2) for i, n, l1, l2 in targets]
+    node.create_publisher(TargetTleArray, "targets/tle", LATCHED).publish(msg)
+    print(f"published {len(targets)} TLEs (paper Table 4 at {sc.epoch}):")
+    for i, n, l1, l2 in targets:
+        print(f"  {i}: {l1}\n     {l2}")
+    sun = Vector3Stamped()
+    sun.header.stamp = iso_to_time(sc.epoch)
+    sun.header.frame_id = "gcrf"
+    s = sun_direction(*MissionClock.from_iso(sc.epoch).tt(0.0))
+    sun.vector.x, sun.vector.y, sun.vector.z = (float(x) for x in s)
+    sun_pub = node.create_publisher(Vector3Stamped, "sun_vector", STREAM)
+    deadline = time.monotonic() + 10
+    while sun_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    sun_pub.publish(sun)
+    time.sleep(1.0)
+
+
+def _request(sc, args):
+    """The plan request of the main job: example 2's servicer, every target, the CLI's settings."""
+    from msfi_msgs.msg import PlannerSettings, ServicerState
+    from msfi_msgs.srv import PlanInspection
+
+    from .convert import iso_to_time
+    req = PlanInspection.Request()
+    req.servicer = ServicerState(epoch=iso_to_time(sc.epoch), mass=sc.servicer.mass_kg,
+                                 specific_impulse=sc.servicer.isp_s)
+    r, v = np.asarray(sc.servicer.r0) * 1000.0, np.asarray(sc.servicer.v0) * 1000.0
+    req.servicer.position.x, req.servicer.position.y, req.servicer.position.z = (float(x) for x in r)
+    req.servicer.velocity.x, req.servicer.velocity.y, req.servicer.velocity.z = (float(x) for x in v)
+    req.settings = PlannerSettings(method="repair", population=args.population, generations=args.generations,
+                                   seed=args.seed, relative_speed_max=float("nan"), asl_min=float("nan"),
+                                   delta_v_max=float("nan"), perigee_altitude_min=float("nan"),
+                                   time_limit=args.time_limit, algorithm=args.algorithm)
+    return req
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="msfi-demo", description=__doc__.splitlines()[0])
     ap.add_argument("--population", type=int, default=600)
@@ -65,15 +114,9 @@ def main(argv=None) -> int:
 
     import rclpy
     from ament_index_python.packages import get_package_prefix
-    from geometry_msgs.msg import Vector3Stamped
     from rclpy.node import Node
 
-    from msfi_core.astro.sun import sun_direction
-    from msfi_msgs.msg import PlannerSettings, ServicerState, TargetTle, TargetTleArray
     from msfi_msgs.srv import PlanInspection
-
-    from .convert import iso_to_time
-    from .qos import LATCHED, STREAM
 
     sc, targets = example_targets()
     prefix = get_package_prefix("msfi_ros")
@@ -87,38 +130,12 @@ def main(argv=None) -> int:
     node = Node("msfi_demo")
     code = 1
     try:
-        msg = TargetTleArray()
-        msg.header.frame_id = "gcrf"
-        msg.targets = [TargetTle(id=i, name=n, line1=l1, line2=l2) for i, n, l1, l2 in targets]
-        node.create_publisher(TargetTleArray, "targets/tle", LATCHED).publish(msg)
-        print(f"published {len(targets)} TLEs (paper Table 4 at {sc.epoch}):")
-        for i, n, l1, l2 in targets:
-            print(f"  {i}: {l1}\n     {l2}")
-        epoch = iso_to_time(sc.epoch)
-        sun = Vector3Stamped()
-        sun.header.stamp = epoch
-        sun.header.frame_id = "gcrf"
-        s = sun_direction(*MissionClock.from_iso(sc.epoch).tt(0.0))
-        sun.vector.x, sun.vector.y, sun.vector.z = (float(x) for x in s)
-        sun_pub = node.create_publisher(Vector3Stamped, "sun_vector", STREAM)
         client = node.create_client(PlanInspection, "plan_inspection")
         if not client.wait_for_service(timeout_sec=60.0):
             print("the planner's service did not appear", file=sys.stderr)
             return 1
-        deadline = time.monotonic() + 10
-        while sun_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        sun_pub.publish(sun)
-        time.sleep(1.0)
-        req = PlanInspection.Request()
-        req.servicer = ServicerState(epoch=epoch, mass=sc.servicer.mass_kg, specific_impulse=sc.servicer.isp_s)
-        r, v = np.asarray(sc.servicer.r0) * 1000.0, np.asarray(sc.servicer.v0) * 1000.0
-        req.servicer.position.x, req.servicer.position.y, req.servicer.position.z = (float(x) for x in r)
-        req.servicer.velocity.x, req.servicer.velocity.y, req.servicer.velocity.z = (float(x) for x in v)
-        req.settings = PlannerSettings(method="repair", population=args.population, generations=args.generations,
-                                       seed=args.seed, relative_speed_max=float("nan"), asl_min=float("nan"),
-                                       delta_v_max=float("nan"), perigee_altitude_min=float("nan"),
-                                       time_limit=args.time_limit, algorithm=args.algorithm)
+        _publish_inputs(node, sc, targets)
+        req = _request(sc, args)
         print(f"calling plan_inspection: 9 targets, algorithm {args.algorithm or 'the node default'}, repair, "
               f"population {args.population}, generations {args.generations}, time limit {args.time_limit:g} s, "
               f"seed {args.seed}")

@@ -65,34 +65,6 @@ def check_parameter(name: str, value) -> str | None:
     return None
 
 
-#: conservative leg evaluations per second on 2 cores (bench/optimizer.py: about 4,900 repair and
-#: 74,000 nonrepair 9-leg individuals per second on random populations; the angle search repairs
-#: more legs and about halves the repair rate), for the up-front cost estimate of a request
-LEG_RATE = {"repair": 15_000.0, "nonrepair": 400_000.0}
-
-
-#: legs per second of the decomposition search's TPC sweeps on 2 cores (bench/quality.py: about
-#: 40,000 on example 2), and the flyby samples it tries per candidate
-BEAM_LEG_RATE = 30_000.0
-BEAM_ROWS_PER_CANDIDATE = 27 * 9
-
-
-def estimate_seconds(method: str, population: int, generations: int, runs: int, targets: int,
-                     time_limit: float | None, algorithm: str = "hega", beam_width: int = 30) -> float:
-    """Rough wall time of a request (s): every run evaluates (generations + 1) populations of
-    `targets` legs (hega, memetic), and the beam search about width x targets^2 / 2 x 243 legs
-    (beam, memetic); a run stops at its time limit (plus a generation)."""
-    generation = population * targets / LEG_RATE.get(method, LEG_RATE["repair"])
-    run = 0.0
-    if algorithm in ("hega", "memetic"):
-        run += (generations + 1) * generation
-    if algorithm in ("beam", "memetic"):
-        run += beam_width * targets * targets / 2.0 * BEAM_ROWS_PER_CANDIDATE / BEAM_LEG_RATE
-    if time_limit:
-        run = min(run, time_limit + generation)
-    return runs * run
-
-
 def yaml_text() -> str:
     """config/planner.yaml as generated from PARAMETERS."""
     lines = ["# Default parameters of the msfi_planner node, generated from msfi_ros/params.py",

@@ -44,13 +44,14 @@ from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError
 from msfi_core.model.scenario import ScenarioError, scenario_from_dict
 from msfi_core.plans.trajectory import sample_plan
-from msfi_core.search.runner import resolve_seed
+from msfi_core.search.base import estimate_seconds
+from msfi_core.search.runs import resolve_seed
 from msfi_msgs.action import PlanInspection as PlanAction
 from msfi_msgs.msg import ImpulseSchedule, TargetTleArray
 from msfi_msgs.srv import PlanInspection
 
 from . import convert
-from .params import PARAMETERS, check_parameter, estimate_seconds
+from .params import PARAMETERS, check_parameter
 from .qos import LATCHED, SERVICE, STREAM
 from .recorder import RunRecorder
 from .worker import Job, Outcome, SunAnchor, run_job
@@ -294,9 +295,7 @@ class PlannerNode(Node):
             raise _Refusal(exc.code, str(exc)) from None
         except ScenarioError as exc:
             raise _Refusal(CODES.INVALID_REQUEST, str(exc).replace("scenario key", "request field")) from None
-        o = sc_dict["optimizer"]
-        estimate = estimate_seconds(o["method"], o["population"], o["generations"], runs, len(scenario.targets),
-                                    o["time_limit_s"], o["algorithm"], o["beam_width"])
+        estimate = estimate_seconds(scenario.optimizer, len(scenario.targets), runs)
         if estimate > params["max_plan_time"]:
             raise _Refusal(CODES.INVALID_REQUEST,
                            f"the request would run about {estimate:.0f} s, more than max_plan_time = "

@@ -44,7 +44,7 @@ def run_job(job: Job, progress, cancel, result) -> None:
     try:
         from msfi_core.astro.sun import AnchoredSun
         from msfi_core.model.scenario import ScenarioError, scenario_from_dict
-        from msfi_core.search.runner import optimize
+        from msfi_core.pipeline import optimize
 
         try:
             sc = scenario_from_dict(job.scenario)

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from msfi_core.astro import dynamics
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
 
 #: most revolutions of a Lambert branch considered by the TPC sweep
@@ -33,7 +34,9 @@ def _r(name):
 
 
 def _in_j2(pb) -> bool:
-    return getattr(pb, "dynamics", "two_body") == "j2"
+    """Whether the problem's plans are corrected after the search (the j2 model): the search then
+    holds the dynamics section's margins."""
+    return dynamics.model(getattr(pb, "dynamics", dynamics.TWO_BODY.name)).corrected
 
 
 def _j2(pb, name):

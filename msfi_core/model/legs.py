@@ -76,6 +76,7 @@ from msfi_core.model.layout import (
     S_Y,
 )
 from msfi_core.model.repair import MAX_IV, clamp_to_set, gamma_interval, nearest_feasible_angle, speed_set
+from msfi_core.model.rocket import propellant_kg_jit
 
 # status of a leg
 LEG_OK, LEG_FAILED, LEG_SKIPPED = 0, 1, 2
@@ -169,7 +170,7 @@ def _penalty(dv1n, dv2n, rel, asl, rp, prm):
 
 @nb.njit(**JIT)
 def _fuel(dv_km_s, prm):
-    return prm[P_M0] * (1.0 - math.exp(-dv_km_s * 1000.0 / prm[P_VEXH]))
+    return propellant_kg_jit(prm[P_M0], prm[P_VEXH], dv_km_s * 1000.0)
 
 
 @nb.njit(**JIT)

@@ -14,10 +14,10 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from msfi_core.astro import j2
+from msfi_core.astro import dynamics, j2
 from msfi_core.astro.crossings import plane_crossings
 from msfi_core.astro.sun import sun_direction
-from msfi_core.model import layout, legs, repair
+from msfi_core.model import layout, legs, repair, rocket
 from msfi_core.model.scenario import Scenario
 from msfi_core.model.settings import setting
 
@@ -97,11 +97,10 @@ class Problem:
         # stands still; candidates, sun and the servicer's initial state are expressed in it, and
         # plans are turned back into GCRF (plans/plan.py) and corrected under J2 (plans/correct.py)
         self.dynamics = scenario.dynamics_model
-        self.frame = None
-        self.pole = None
-        if self.dynamics == "j2":
-            self.pole = scenario.pole()
-            self.frame = j2.PrecessingFrame.of_orbit(self.r0, self.v0, self.pole)
+        self.model = dynamics.model(self.dynamics)
+        self.pole = scenario.pole() if self.model.needs_pole else None
+        self.frame = self.model.search_frame(self.r0, self.v0, self.pole)
+        if self.frame is not None:
             self.v0 = self.frame.into(0.0, self.r0, self.v0)[1]
         h = np.cross(self.r0, self.v0)
         self.normal = h / np.linalg.norm(h)          # the reference plane's normal (in the search's frame)
@@ -180,7 +179,7 @@ class Problem:
 
     def fuel(self, dv_km_s):
         sv = self.scenario.servicer
-        return sv.mass_kg * (1.0 - np.exp(-np.asarray(dv_km_s) * 1000.0 / (sv.isp_s * sv.g0_m_s2)))
+        return rocket.propellant_kg(sv.mass_kg, rocket.exhaust_m_s(sv), np.asarray(dv_km_s) * 1000.0)
 
     def evaluate(self, perm: np.ndarray, genes: np.ndarray, detail: bool = False) -> Evaluation:
         """Evaluate P chromosomes: perm (P, n) ints, genes (P, n, 5) in [0, 1]."""

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from msfi_core.astro import j2, kepler
+from msfi_core.astro import dynamics, j2, kepler
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
-from msfi_core.astro.targets import J2Target, KeplerTarget, TleTarget
+from msfi_core.astro.targets import TleTarget
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError, parse_tle
 from msfi_core.model.settings import MAX_TARGETS, default
@@ -135,7 +135,7 @@ class Scenario:
         alone (the paper's examples)."""
         if self.dynamics.model is not None:
             return self.dynamics.model
-        return "j2" if any(t.tle is not None for t in self.targets) else "two_body"
+        return dynamics.default_name(any(t.tle is not None for t in self.targets))
 
     def pole(self) -> np.ndarray:
         """The Earth's pole at the epoch (GCRF), the J2 axis."""
@@ -150,7 +150,8 @@ class Scenario:
         by_id = {t.id: t for t in self.targets}
         chosen = self.targets if ids is None else [by_id[i] for i in ids]
         clock = self.clock
-        pole = self.pole() if self.dynamics_model == "j2" else None
+        model = dynamics.model(self.dynamics_model)
+        pole = self.pole() if model.needs_pole else None
         out = []
         for spec in chosen:
             if spec.tle is not None:
@@ -158,10 +159,7 @@ class Scenario:
                 continue
             e = spec.elements
             el = (e["a_km"], e["e"], e["i_deg"], e["raan_deg"], e["argp_deg"], e["nu_deg"])
-            if pole is None:
-                out.append(KeplerTarget.from_elements(spec.id, spec.name, *el))
-            else:
-                out.append(J2Target.from_elements(spec.id, spec.name, *el, pole=pole))
+            out.append(model.element_target(spec.id, spec.name, el, pole))
         return out
 
     def with_overrides(self, constraints: dict | None = None, optimizer: dict | None = None,

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from msfi_core.astro import dynamics
 from msfi_core.astro.constants import G0, R_EARTH
 from msfi_core.search.base import ALGORITHMS, DEFAULT_ALGORITHM
 
@@ -128,7 +129,7 @@ def show(value, limit: int = 60) -> str:
 _C, _R, _O, _P, _S, _D = "constraints", "repair", "optimizer", "optimizer.penalties", "servicer", "dynamics"
 
 #: the dynamics models (astro/j2.py; docs/spec/MODEL.md)
-DYNAMICS = ("two_body", "j2")
+DYNAMICS = dynamics.NAMES
 
 SETTINGS: tuple[Setting, ...] = (
     # ---- constraints (the constraint table, model/constraints.py, says how each is applied) ----

@@ -10,7 +10,7 @@ verifier starts the leg. Objective: |dv1| + |dv2|. Inequalities, each the bound 
 margin: the sun exclusion angle and the relative speed (explicit in v_f: exact gradients), both
 impulses within the cap and the osculating perigee of both arcs after an impulse (through the inner
 solve, forward differences). Impulse and flyby times stay where the search placed them: moving a
-flyby to another crossing is the candidates' work (search/runner.py). The start point is v_f
+flyby to another crossing is the candidates' work (msfi_core/pipeline.py). The start point is v_f
 projected onto the sun-angle cone and the relative-speed ball (the smallest change of v_f that holds
 both); the best point that holds every row, of all SLSQP evaluated, is kept.
 

@@ -47,11 +47,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from msfi_core.astro import j2
+from msfi_core.astro import dynamics, j2
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.kepler import perigee_radius_one
 from msfi_core.astro.sun import sun_direction
 from msfi_core.model.constraints import BY_NAME, holds, limit
+from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
 from msfi_core.plans.plan import leg_values
 
@@ -534,12 +535,12 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | 
     sv = scenario.servicer
     modes = [r[2] for r in rows]
     out["total_dv_m_s"] = total
-    out["fuel_kg"] = sv.mass_kg * (1.0 - math.exp(-total / (sv.isp_s * sv.g0_m_s2)))
+    out["fuel_kg"] = float(propellant_kg(sv.mass_kg, exhaust_m_s(sv), total))
     out["violations"] = violations
     # every bound is checked above on the corrected legs against the scenario's own value; the search's
     # flag is not used, since the search holds the j2 margins (dynamics.j2_margin_*) on top of the bounds
     out["feasible"] = not violations and len(out["legs"]) == len(plan["sequence"])
-    out["dynamics"] = dict(plan.get("dynamics", {}), model="j2", corrected=True, method=METHOD,
+    out["dynamics"] = dict(plan.get("dynamics", {}), model=dynamics.J2.name, corrected=True, method=METHOD,
                            two_body_total_dv_m_s=float(plan["total_dv_m_s"]),
                            correction_s=time.perf_counter() - t_start,
                            max_miss_km=max(misses, default=0.0),

@@ -14,12 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
+from msfi_core.astro import dynamics
 from msfi_core.astro.constants import R_EARTH
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.model import legs
 from msfi_core.model.constraints import bit as constraint_bit
 from msfi_core.model.constraints import limit as constraint_limit
 from msfi_core.model.problem import Problem
+from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.settings import show
 
 
@@ -81,7 +83,7 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
         _to_gcrf(problem.frame, out_legs)
     total = sum(float(np.linalg.norm(i["dv_m_s"])) for leg in out_legs for i in leg["impulses"])
     sv = problem.scenario.servicer
-    fuel = sv.mass_kg * (1.0 - math.exp(-total / (sv.isp_s * sv.g0_m_s2)))
+    fuel = float(propellant_kg(sv.mass_kg, exhaust_m_s(sv), total))
     mission_h = (out_legs[-1]["flyby_s"] / 3600.0) if out_legs else 0.0
     feasible = bool(ev.feasible[0]) and len(out_legs) == problem.n and not violations
     return {
@@ -101,7 +103,7 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
         "stats": stats,
         "servicer": {"r_km": _vec(sv.r0), "v_km_s": _vec(sv.v0)},
         "dynamics": {"model": problem.dynamics, "corrected": False,
-                     "search": "two_body" if problem.frame is None else
+                     "search": dynamics.TWO_BODY.name if problem.frame is None else
                      f"two_body in a frame turning at {math.degrees(problem.frame.rate) * 86400.0:.6f} deg/day "
                      f"about the pole (the secular J2 node rate of the initial orbit)"},
     }

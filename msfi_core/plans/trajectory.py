@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from msfi_core.astro import j2, kepler
+from msfi_core.astro import dynamics, j2, kepler
 from msfi_core.astro.timescales import MissionClock
 
 
@@ -26,8 +26,9 @@ def sample_plan(r0, v0, plan: dict, step_s: float = 60.0):
     plus every impulse time (state after the impulse) and every flyby time."""
     if step_s <= 0:
         raise ValueError("step_s must be positive")
-    if (plan.get("dynamics") or {}).get("model") == "j2":
-        return _sample_j2(r0, v0, plan, step_s)
+    model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
+    if model.corrected:
+        return _sample_corrected(model, r0, v0, plan, step_s)
     end = max([float(leg["flyby_s"]) for leg in plan["legs"]], default=0.0)
     flybys = [float(leg["flyby_s"]) for leg in plan["legs"]]
     r = np.asarray(r0, dtype=float)
@@ -68,8 +69,10 @@ class _Pieces:
         return t_all[first], np.concatenate(self.r)[first], np.concatenate(self.v)[first]
 
 
-def _sample_j2(r0, v0, plan: dict, step_s: float):
-    pole = j2.pole_at(MissionClock.from_iso(plan["epoch"]))
+def _sample_corrected(model, r0, v0, plan: dict, step_s: float):
+    """Samples of a corrected plan: each leg flown in the model from its start, each next leg from
+    the flyby state the plan records (as the verifier chains them)."""
+    pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
     r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
     pieces = _Pieces()
     for leg in plan["legs"]:
@@ -77,7 +80,7 @@ def _sample_j2(r0, v0, plan: dict, step_s: float):
         events = [(float(i["t_s"]), np.asarray(i["dv_m_s"], dtype=float) / 1000.0) for i in leg["impulses"]]
         for t_next, dv in events + [(float(leg["flyby_s"]), None)]:
             times = np.unique(np.concatenate([np.arange(t, t_next, step_s), [t_next]]))
-            rr, vv = j2.propagate(r, v, times - t, pole)
+            rr, vv = model.propagate(r, v, times - t, pole)
             pieces.add(times[:-1], rr[:-1], vv[:-1])
             r, v = rr[-1], vv[-1]
             t = t_next

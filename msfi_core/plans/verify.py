@@ -35,29 +35,21 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
-from msfi_core.astro.j2 import accel_array
+from msfi_core.astro import dynamics
 from msfi_core.astro.sun import in_shadow, sun_direction
 from msfi_core.astro.targets import J2Target, KeplerTarget
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.model.constraints import BY_NAME, holds, limit
+from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
 
-MISS_KM = {"two_body": 1.0, "j2": 0.1}
 TOL = {"asl_deg": 1e-6, "rel_km_s": 1e-6, "dv_m_s": 1e-6, "perigee_km": 1e-3, "time_s": 1e-3,
        "report_asl_deg": 1e-2, "report_rel_km_s": 1e-4, "report_v_km_s": 1e-6, "total_m_s": 1e-6,
        "fuel_kg": 1e-6}
 METHOD = "scipy DOP853 re-propagation, rtol 1e-12, atol 1e-12"
 
 
-def _rhs(_, y):
-    r = y[:3]
-    return np.concatenate([y[3:], -MU_EARTH * r / np.linalg.norm(r) ** 3])
-
-
-def _rhs_j2(pole):
-    def rhs(_, y):
-        return np.concatenate([y[3:], accel_array(y[:3], pole)])
-    return rhs
+_rhs = dynamics.TWO_BODY.rhs(None)
 
 
 def _coast(y, t_from, t_to, rhs=_rhs):
@@ -101,6 +93,128 @@ def _epoch_gap_s(text, clock) -> float | None:
     return abs((other.tt1 - clock.tt1) + (other.tt2 - clock.tt2)) * 86400.0
 
 
+class _Failures:
+    """The failures found so far, each as a line ("leg k: ...")."""
+
+    def __init__(self, constraints):
+        self.c = constraints
+        self.lines: list[str] = []
+
+    def __call__(self, leg, what):
+        self.lines.append(f"leg {leg}: {what}" if leg else what)
+
+    def check(self, leg, name, value, tol, where=""):
+        """A constraint of model/constraints.py on a re-propagated value (its units)."""
+        if not holds(name, value, self.c, tol):
+            con = BY_NAME[name]
+            self(leg, f"{name}{where} is {value:.6g} {con.unit} ({'>' if con.sense == 'max' else '<'} "
+                      f"{limit(name, self.c):g} {con.unit}: {con.doc})")
+
+
+def _plan_level_failures(scenario, plan, targets, model, fail) -> str | None:
+    """What stops the verification before any leg (returned), and what is wrong with the plan as a
+    whole (added to fail)."""
+    unknown = [leg["target"] for leg in plan["legs"] if leg["target"] not in targets.by_id]
+    if unknown:
+        return f"unknown target(s) {unknown[:10]}"
+    epoch_gap = _epoch_gap_s(plan.get("epoch"), scenario.clock)
+    if epoch_gap is None or epoch_gap > TOL["time_s"]:
+        what = "is not a UTC time" if epoch_gap is None else f"is {epoch_gap:.3f} s from the scenario's"
+        return f"the plan's epoch {str(plan.get('epoch'))[:40]!r} {what} ({scenario.epoch})"
+    if len(plan["legs"]) != len(scenario.targets) or sorted(plan["sequence"]) != sorted(scenario.target_ids()):
+        fail(0, f"the plan visits {len(plan['legs'])} of the scenario's {len(scenario.targets)} targets")
+    planned = (plan.get("dynamics") or {}).get("model", dynamics.TWO_BODY.name)
+    if planned != model:
+        fail(0, f"the plan was made in the {planned} model, the scenario's is {model}")
+    if plan.get("violations"):
+        fail(0, f"the plan reports {len(plan['violations'])} constraint violation(s)")
+    return None
+
+
+def _leg_times_ok(k, leg, t, c, fail) -> bool:
+    """The leg's times against the windows and slides (failures added); False: not flown further."""
+    t_s, t_e = float(leg["t_start_s"]), float(leg["flyby_s"])
+    t1, t2 = (float(i["t_s"]) for i in leg["impulses"])
+    if abs(t_s - t) > TOL["time_s"]:
+        fail(k, f"starts at {t_s:.3f} s, the previous flyby was at {t:.3f} s")
+    dur = t_e - t_s
+    if not (c.leg_time_min_h * 3600 - TOL["time_s"] <= dur <= c.leg_time_max_h * 3600 + TOL["time_s"]):
+        fail(k, f"duration {dur / 3600:.3f} h outside [{c.leg_time_min_h}, {c.leg_time_max_h}] h")
+    if t1 - t_s < c.initial_slide_s - TOL["time_s"]:
+        fail(k, f"first impulse {t1 - t_s:.1f} s after the leg start (< {c.initial_slide_s} s)")
+    if t2 - t1 < c.min_impulse_spacing_s - TOL["time_s"]:
+        fail(k, f"impulses {t2 - t1:.1f} s apart (< {c.min_impulse_spacing_s} s)")
+    if t_e - t2 < c.end_slide_s - TOL["time_s"]:
+        fail(k, f"second impulse {t_e - t2:.1f} s before the flyby (< {c.end_slide_s} s)")
+    if not (t_s <= t1 <= t2 <= t_e) or dur > c.leg_time_max_h * 3600 + TOL["time_s"] or abs(t_s - t) > TOL["time_s"]:
+        fail(k, "its times are out of order or outside the leg window: not propagated further")
+        return False
+    return True
+
+
+def _fly_leg(k, leg, y, y_open, t, total, rhs, fail, row):
+    """The leg re-propagated from state y at t (and the open-loop chain's y_open): each impulse
+    checked against the cap, the perigee after each. Returns (y, y_open at the flyby, perigees
+    after impulse 1 and 2 [km radius], total dv so far with this leg's impulses added [m/s])."""
+    t1, t2, t_e = float(leg["impulses"][0]["t_s"]), float(leg["impulses"][1]["t_s"]), float(leg["flyby_s"])
+    perigees = []
+    y, y_open = _coast(y, t, t1, rhs), _coast(y_open, t, t1, rhs)
+    for q, (imp, tq) in enumerate(zip(leg["impulses"], (t1, t2)), start=1):
+        if q == 2:
+            y, y_open = _coast(y, t1, t2, rhs), _coast(y_open, t1, t2, rhs)
+        dv = np.asarray(imp["dv_m_s"], dtype=float)
+        mag = float(np.linalg.norm(dv))
+        total += mag
+        row[f"dv{q}_m_s"] = mag
+        fail.check(k, f"impulse_{q}", mag, TOL["dv_m_s"])
+        y = y.copy()
+        y[3:] += dv / 1000.0
+        y_open = y_open.copy()
+        y_open[3:] += dv / 1000.0
+        perigees.append(_perigee(y))
+    return _coast(y, t2, t_e, rhs), _coast(y_open, t2, t_e, rhs), perigees, total
+
+
+def _check_flyby(k, leg, y, r_t, v_t, s, perigees, miss_km, fail, row):
+    """The flyby's bounds on the re-propagated state y (ASL, relative speed, perigees, lighting)
+    and what the plan reports of it."""
+    d = y[3:] - v_t
+    rel = float(np.linalg.norm(d))
+    asl = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(s, d) / rel)))))
+    row.update(rel_vel_km_s=rel, asl_deg=asl, perigee_alt_min_km=min(perigees) - R_EARTH)
+    fail.check(k, "asl", asl, TOL["asl_deg"])
+    fail.check(k, "relative_velocity", rel, TOL["rel_km_s"])
+    for q, rp in enumerate(perigees, start=1):
+        fail.check(k, "perigee", rp - R_EARTH, TOL["perigee_km"], f" after impulse {q}")
+    lit = not bool(in_shadow(r_t, s))
+    row["lit"] = lit
+    if not lit:
+        fail(k, "the flyby point is in the Earth's shadow")
+    fb = leg["flyby"]
+    if abs(fb["asl_deg"] - asl) > TOL["report_asl_deg"]:
+        fail(k, f"reported ASL {fb['asl_deg']:.4f} deg, re-propagated {asl:.4f} deg")
+    if abs(fb["rel_vel_km_s"] - rel) > TOL["report_rel_km_s"]:
+        fail(k, f"reported relative speed {fb['rel_vel_km_s']:.6f}, re-propagated {rel:.6f} km/s")
+    if np.linalg.norm(np.asarray(fb["v_servicer_km_s"]) - y[3:]) > TOL["report_v_km_s"]:
+        fail(k, "reported servicer velocity differs from the re-propagated one")
+    if np.linalg.norm(np.asarray(fb["r_km"]) - y[:3]) > miss_km:
+        fail(k, "reported flyby position differs from the re-propagated one")
+
+
+def _check_totals(plan, total, sv, fail) -> float:
+    """The plan's total dv, propellant and mission time against its impulses; returns the propellant."""
+    if abs(total - float(plan["total_dv_m_s"])) > TOL["total_m_s"] * max(1.0, total):
+        fail(0, f"total dv reported {plan['total_dv_m_s']:.6f} m/s, impulses add to {total:.6f} m/s")
+    fuel = float(propellant_kg(sv.mass_kg, exhaust_m_s(sv), total))
+    if abs(fuel - float(plan["fuel_kg"])) > TOL["fuel_kg"] * max(1.0, fuel):
+        fail(0, f"propellant reported {plan['fuel_kg']:.6f} kg, the impulses need {fuel:.6f} kg")
+    if plan["legs"] and abs(plan["mission_time_h"] - plan["legs"][-1]["flyby_s"] / 3600.0) > 1e-9:
+        fail(0, "mission time does not end at the last flyby")
+    if not plan.get("feasible", False):
+        fail(0, "the plan is marked infeasible")
+    return fuel
+
+
 def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     """Check plan against scenario (module docstring), in the scenario's dynamics model. sun_at(t)
     -> Earth-to-Sun unit vectors: the sun model the plan was made with (default: the analytic
@@ -109,84 +223,25 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     sv = scenario.servicer
     clock = scenario.clock
     model = scenario.dynamics_model
-    rhs = _rhs_j2(scenario.pole()) if model == "j2" else _rhs
-    miss_km = MISS_KM[model]
-    method = f"{METHOD}, {'two-body + J2' if model == 'j2' else 'two-body'} ({model})"
+    dyn = dynamics.model(model)
+    rhs = dyn.rhs(scenario.pole() if dyn.needs_pole else None)
+    miss_km = dyn.verify_miss_km
+    method = f"{METHOD}, {dyn.label} ({model})"
     targets = _TargetStates(scenario, rhs)
-    failures: list[str] = []
+    fail = _Failures(c)
+    stop = _plan_level_failures(scenario, plan, targets, model, fail)
+    if stop:
+        return {"ok": False, "method": method, "model": model, "legs": [], "failures": [stop]}
     rows = []
-
-    def fail(leg, what):
-        failures.append(f"leg {leg}: {what}" if leg else what)
-
-    def check(leg, name, value, tol, where=""):
-        """A constraint of model/constraints.py on a re-propagated value (its units)."""
-        if not holds(name, value, c, tol):
-            con = BY_NAME[name]
-            fail(leg, f"{name}{where} is {value:.6g} {con.unit} ({'>' if con.sense == 'max' else '<'} "
-                      f"{limit(name, c):g} {con.unit}: {con.doc})")
-
-    unknown = [leg["target"] for leg in plan["legs"] if leg["target"] not in targets.by_id]
-    if unknown:
-        return {"ok": False, "method": method, "model": model, "legs": [],
-                "failures": [f"unknown target(s) {unknown[:10]}"]}
-    epoch_gap = _epoch_gap_s(plan.get("epoch"), clock)
-    if epoch_gap is None or epoch_gap > TOL["time_s"]:
-        what = "is not a UTC time" if epoch_gap is None else f"is {epoch_gap:.3f} s from the scenario's"
-        return {"ok": False, "method": method, "model": model, "legs": [],
-                "failures": [f"the plan's epoch {str(plan.get('epoch'))[:40]!r} {what} ({scenario.epoch})"]}
-    if len(plan["legs"]) != len(scenario.targets) or sorted(plan["sequence"]) != sorted(scenario.target_ids()):
-        fail(0, f"the plan visits {len(plan['legs'])} of the scenario's {len(scenario.targets)} targets")
-    planned = (plan.get("dynamics") or {}).get("model", "two_body")
-    if planned != model:
-        fail(0, f"the plan was made in the {planned} model, the scenario's is {model}")
-    if plan.get("violations"):
-        fail(0, f"the plan reports {len(plan['violations'])} constraint violation(s)")
-
     y = np.concatenate([sv.r0, sv.v0])
     y_open = y.copy()                 # the open-loop chain, for information
-    t = 0.0
-    total = 0.0
-    max_miss = 0.0
+    t = total = max_miss = 0.0
     for k, leg in enumerate(plan["legs"], start=1):
-        t_s, t_e = float(leg["t_start_s"]), float(leg["flyby_s"])
-        (i1, i2) = leg["impulses"]
-        t1, t2 = float(i1["t_s"]), float(i2["t_s"])
-        row = {"leg": k, "target": leg["target"], "t_start_s": t_s, "flyby_s": t_e}
-        if abs(t_s - t) > TOL["time_s"]:
-            fail(k, f"starts at {t_s:.3f} s, the previous flyby was at {t:.3f} s")
-        dur = t_e - t_s
-        if not (c.leg_time_min_h * 3600 - TOL["time_s"] <= dur <= c.leg_time_max_h * 3600 + TOL["time_s"]):
-            fail(k, f"duration {dur / 3600:.3f} h outside [{c.leg_time_min_h}, {c.leg_time_max_h}] h")
-        if t1 - t_s < c.initial_slide_s - TOL["time_s"]:
-            fail(k, f"first impulse {t1 - t_s:.1f} s after the leg start (< {c.initial_slide_s} s)")
-        if t2 - t1 < c.min_impulse_spacing_s - TOL["time_s"]:
-            fail(k, f"impulses {t2 - t1:.1f} s apart (< {c.min_impulse_spacing_s} s)")
-        if t_e - t2 < c.end_slide_s - TOL["time_s"]:
-            fail(k, f"second impulse {t_e - t2:.1f} s before the flyby (< {c.end_slide_s} s)")
-        if not (t_s <= t1 <= t2 <= t_e) or dur > c.leg_time_max_h * 3600 + TOL["time_s"] \
-                or abs(t_s - t) > TOL["time_s"]:
-            fail(k, "its times are out of order or outside the leg window: not propagated further")
+        t_e = float(leg["flyby_s"])
+        row = {"leg": k, "target": leg["target"], "t_start_s": float(leg["t_start_s"]), "flyby_s": t_e}
+        if not _leg_times_ok(k, leg, t, c, fail):
             break
-        perigees = [_perigee(y)]
-        y = _coast(y, t, t1, rhs)
-        y_open = _coast(y_open, t, t1, rhs)
-        for q, (imp, tq) in enumerate(((i1, t1), (i2, t2)), start=1):
-            if q == 2:
-                y = _coast(y, t1, t2, rhs)
-                y_open = _coast(y_open, t1, t2, rhs)
-            dv = np.asarray(imp["dv_m_s"], dtype=float)
-            mag = float(np.linalg.norm(dv))
-            total += mag
-            row[f"dv{q}_m_s"] = mag
-            check(k, f"impulse_{q}", mag, TOL["dv_m_s"])
-            y = y.copy()
-            y[3:] += dv / 1000.0
-            y_open = y_open.copy()
-            y_open[3:] += dv / 1000.0
-            perigees.append(_perigee(y))
-        y = _coast(y, t2, t_e, rhs)
-        y_open = _coast(y_open, t2, t_e, rhs)
+        y, y_open, perigees, total = _fly_leg(k, leg, y, y_open, t, total, rhs, fail, row)
         t = t_e
         r_t, v_t = targets.at(leg["target"], t_e)
         miss = float(np.linalg.norm(y[:3] - r_t))
@@ -195,43 +250,14 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         row["miss_km"] = miss
         if miss > miss_km:
             fail(k, f"misses the target by {miss:.3f} km (> {miss_km} km)")
-        d = y[3:] - v_t
-        rel = float(np.linalg.norm(d))
         s = sun_at(np.array([t_e]))[0] if sun_at is not None else sun_direction(*clock.tt(t_e))
-        asl = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(s, d) / rel)))))
-        row.update(rel_vel_km_s=rel, asl_deg=asl, perigee_alt_min_km=min(perigees[1:]) - R_EARTH)
-        check(k, "asl", asl, TOL["asl_deg"])
-        check(k, "relative_velocity", rel, TOL["rel_km_s"])
-        for q, rp in enumerate(perigees[1:], start=1):
-            check(k, "perigee", rp - R_EARTH, TOL["perigee_km"], f" after impulse {q}")
-        lit = not bool(in_shadow(r_t, s))
-        row["lit"] = lit
-        if not lit:
-            fail(k, "the flyby point is in the Earth's shadow")
-        fb = leg["flyby"]
-        if abs(fb["asl_deg"] - asl) > TOL["report_asl_deg"]:
-            fail(k, f"reported ASL {fb['asl_deg']:.4f} deg, re-propagated {asl:.4f} deg")
-        if abs(fb["rel_vel_km_s"] - rel) > TOL["report_rel_km_s"]:
-            fail(k, f"reported relative speed {fb['rel_vel_km_s']:.6f}, re-propagated {rel:.6f} km/s")
-        if np.linalg.norm(np.asarray(fb["v_servicer_km_s"]) - y[3:]) > TOL["report_v_km_s"]:
-            fail(k, "reported servicer velocity differs from the re-propagated one")
-        if np.linalg.norm(np.asarray(fb["r_km"]) - y[:3]) > miss_km:
-            fail(k, "reported flyby position differs from the re-propagated one")
+        _check_flyby(k, leg, y, r_t, v_t, s, perigees, miss_km, fail, row)
         rows.append(row)
         # the next leg starts from this leg's verified flyby state
-        y = np.concatenate([r_t, np.asarray(fb["v_servicer_km_s"], dtype=float)])
-
-    if abs(total - float(plan["total_dv_m_s"])) > TOL["total_m_s"] * max(1.0, total):
-        fail(0, f"total dv reported {plan['total_dv_m_s']:.6f} m/s, impulses add to {total:.6f} m/s")
-    fuel = sv.mass_kg * (1.0 - math.exp(-total / (sv.isp_s * sv.g0_m_s2)))
-    if abs(fuel - float(plan["fuel_kg"])) > TOL["fuel_kg"] * max(1.0, fuel):
-        fail(0, f"propellant reported {plan['fuel_kg']:.6f} kg, the impulses need {fuel:.6f} kg")
-    if plan["legs"] and abs(plan["mission_time_h"] - plan["legs"][-1]["flyby_s"] / 3600.0) > 1e-9:
-        fail(0, "mission time does not end at the last flyby")
-    if not plan.get("feasible", False):
-        fail(0, "the plan is marked infeasible")
-    return {"ok": not failures, "method": method, "model": model, "max_miss_km": max_miss, "total_dv_m_s": total,
-            "fuel_kg": fuel, "legs": rows, "failures": failures}
+        y = np.concatenate([r_t, np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])
+    fuel = _check_totals(plan, total, sv, fail)
+    return {"ok": not fail.lines, "method": method, "model": model, "max_miss_km": max_miss, "total_dv_m_s": total,
+            "fuel_kg": fuel, "legs": rows, "failures": fail.lines}
 
 
 def format_report(report: dict) -> str:

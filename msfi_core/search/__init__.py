@@ -1,2 +1,3 @@
-"""Optimisers behind one interface (base): the paper's HEGA (hega) and the runner that makes
-independent runs and the plan of the best (runner). ``ALGORITHMS`` in base names them."""
+"""Optimisers behind one interface (base): the paper's HEGA (hega), the decomposition (beam), the
+memetic GA (memetic), their parts (flybys, polish), and independent runs of any of them (runs).
+``ALGORITHMS`` in base names them; the plan pipeline above them is msfi_core/pipeline.py."""

@@ -1,8 +1,11 @@
 """The optimiser seam: what every optimiser takes, reports and returns (after pymoo's separation of
 problem, algorithm and termination, and Nav2's planners behind one interface).
 
-An optimiser is a module in this package with a module-level ``run`` of the signature of
-:class:`Optimizer`, named in :data:`ALGORITHMS`. It gets the problem (model.problem.Problem: the
+An optimiser is a module in this package named in :data:`ALGORITHMS`, with a module-level ``run`` of
+the signature of :class:`Optimizer`, ``estimate_seconds(settings, n_targets)`` and
+``step_seconds(settings, n_targets)`` (its rough cost without a time limit, and past one: the node's
+``max_plan_time`` check), and ``SETTINGS_ROWS``, the setting rows it reads beyond
+:data:`SHARED_ROWS` (test/core/test_optimizers.py checks every optimizer row has a reader). It gets the problem (model.problem.Problem: the
 candidate table and the evaluation of chromosomes), the optimiser settings of the scenario
 (model.scenario.OptimizerSettings), a seed, and three hooks:
 
@@ -13,8 +16,8 @@ candidate table and the evaluation of chromosomes), the optimiser settings of th
 - ``time_limit_s``: stop at the first step end past the limit (None: settings.time_limit_s).
 
 It returns a :class:`Result`: the best chromosome (perm, genes) and its stats. The same seed and
-settings must give the same result. search.runner makes independent runs of any optimiser and
-the plan of the best; the CLI progress line and the node's action feedback read Progress only.
+settings must give the same result. search/runs.py makes independent runs of any optimiser and
+msfi_core/pipeline.py the plan of the best; the CLI progress line and the node's action feedback read Progress only.
 """
 from __future__ import annotations
 
@@ -33,6 +36,9 @@ ALGORITHMS = {
 }
 #: the default everywhere (scenario files, CLI, node); the paper's scenario files pin "hega"
 DEFAULT_ALGORITHM = "memetic"
+#: the optimizer rows every optimiser honours (through the problem or the pipeline)
+SHARED_ROWS = ("optimizer.seed", "optimizer.time_limit_s", "optimizer.method", "optimizer.rev_window",
+               "optimizer.algorithm", "optimizer.skip_impossible")
 
 
 @dataclass
@@ -52,7 +58,7 @@ class Progress:
     finished: bool = False
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Result:
     perm: np.ndarray            # (n,) visiting order (target indices)
     genes: np.ndarray           # (n, 5) genes in [0, 1] (model.problem)
@@ -65,7 +71,7 @@ class Result:
     first_feasible_generation: int | None
     history: list = field(default_factory=list)     # best cost per step
     stopped: str = "generations"                    # generations | time_limit | cancelled
-    #: other complete missions (perm, genes) worth flying: in the j2 model the runner corrects them
+    #: other complete missions (perm, genes) worth flying: in the j2 model the pipeline corrects them
     #: too and keeps the cheapest corrected plan (the search's cost is not the corrected one)
     alternatives: list = field(default_factory=list)
 
@@ -75,8 +81,23 @@ class Optimizer(Protocol):
                  time_limit_s: float | None = None, interrupt: Callable[[], bool] | None = None) -> Result: ...
 
 
-def optimizer(name: str) -> Optimizer:
-    """The run function of the optimiser called name (ValueError naming the choices otherwise)."""
+def module(name: str):
+    """The module of the optimiser called name (ValueError naming the choices otherwise)."""
     if name not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ALGORITHMS)}")
-    return importlib.import_module(ALGORITHMS[name][0]).run
+    return importlib.import_module(ALGORITHMS[name][0])
+
+
+def optimizer(name: str) -> Optimizer:
+    """The run function of the optimiser called name (ValueError naming the choices otherwise)."""
+    return module(name).run
+
+
+def estimate_seconds(settings, n_targets: int, runs: int = 1) -> float:
+    """Rough wall time of `runs` runs of settings.algorithm on n_targets targets (s): each stops at
+    settings.time_limit_s plus about one of its steps."""
+    m = module(settings.algorithm)
+    run = m.estimate_seconds(settings, n_targets)
+    if settings.time_limit_s:
+        run = min(run, settings.time_limit_s + m.step_seconds(settings, n_targets))
+    return runs * run

@@ -22,6 +22,7 @@ mission is completed with unevaluated legs and the result says cancelled).
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -36,6 +37,40 @@ POLISHED = 12         # missions of the last beam polished (fewer when the time 
 INFEASIBLE = 1e3      # km/s added to the rank of a child whose leg breaks a constraint
 SEARCH_SHARE = 0.6    # of the time limit: the beam search ends by then (memetic's too), the polish by POLISH_END
 POLISH_END = 0.95
+#: the setting rows this optimiser reads beyond the shared ones (search/base.py)
+SETTINGS_ROWS = ("optimizer.beam_width",)
+#: legs per second of the decomposition search's TPC sweeps on 2 cores (bench/quality.py: about
+#: 40,000 on example 2), and the flyby samples it tries per candidate
+LEG_RATE = 30_000.0
+ROWS_PER_CANDIDATE = 27 * 9
+
+
+def estimate_seconds(settings: OptimizerSettings, n_targets: int) -> float:
+    """Rough wall time of one run without a time limit: about width x n^2 / 2 (partial mission,
+    target) pairs, ROWS_PER_CANDIDATE flyby samples each (the polish is small beside it)."""
+    return settings.beam_width * n_targets * n_targets / 2.0 * ROWS_PER_CANDIDATE / LEG_RATE
+
+
+def step_seconds(settings: OptimizerSettings, n_targets: int) -> float:
+    """Rough wall time of one step (a leg of every partial mission of the beam)."""
+    return settings.beam_width * n_targets * ROWS_PER_CANDIDATE / LEG_RATE
+
+
+@dataclass
+class Node:
+    """A partial mission of the beam: the targets visited (bit mask and order), each leg's flyby
+    candidate and sampled flyby velocity (gamma, speed genes), the dv and penalty so far [km/s], and
+    the servicer's state at the last flyby (r, v in the search's frame, t since the start [s])."""
+    mask: int
+    seq: list
+    cand: list
+    gamma: list
+    speed: list
+    dv: float
+    pen: float
+    r: np.ndarray
+    v: np.ndarray
+    t: float
 
 
 def _expand(problem, samples, nodes, t_start):
@@ -43,7 +78,7 @@ def _expand(problem, samples, nodes, t_start):
     par, tj, cj, sj = [], [], [], []
     for b, node in enumerate(nodes):
         for j in range(problem.n):
-            if node["mask"] >> j & 1:
+            if node.mask >> j & 1:
                 continue
             ch = problem.choices(j, t_start[b])
             if ch.size == 0:
@@ -122,20 +157,21 @@ def width_for(width: int, left_s: float | None, pair_s: float | None, unvisited:
 
 def search(problem: Problem, width: int, *, deadline: float | None = None, interrupt=None, callback=None,
            t0: float | None = None, clock=time.perf_counter):
-    """The beam search. Returns (best complete missions as (perm, cand, gamma, speed, dv, pen) sorted
-    by rank, steps done, stopped). ``clock`` is the time that ``deadline`` and ``t0`` are on."""
+    """The beam search. Returns (the last beam's partial missions as :class:`Node`, best first:
+    complete ones when the search ran to the end; evaluations; stopped). ``clock`` is the time that
+    ``deadline`` and ``t0`` are on."""
     t0 = clock() if t0 is None else t0
     prm = flybys.search_params(problem, BEAM_T1_SAMPLES)
     samples = flybys.flyby_samples(problem, prm)
     deadlines = _deadlines(problem, samples)
     n = problem.n
-    nodes = [{"mask": 0, "seq": [], "cand": [], "gamma": [], "speed": [], "dv": 0.0, "pen": 0.0,
-              "r": problem.r0.copy(), "v": problem.v0.copy(), "t": 0.0}]
+    nodes = [Node(mask=0, seq=[], cand=[], gamma=[], speed=[], dv=0.0, pen=0.0, r=problem.r0.copy(),
+                  v=problem.v0.copy(), t=0.0)]
     stopped = "generations"
     evaluations = 0
     for level in range(n):
         t_level = clock()
-        t_start = np.array([nd["t"] for nd in nodes])
+        t_start = np.array([nd.t for nd in nodes])
         rows = _expand(problem, samples, nodes, t_start)
         if rows is None:
             break
@@ -146,8 +182,8 @@ def search(problem: Problem, width: int, *, deadline: float | None = None, inter
         pen = np.empty(par.size)
         vfly = np.empty((par.size, 3))
         lgenes = np.empty((par.size, 4))
-        rs = np.array([nd["r"] for nd in nodes])
-        vs = np.array([nd["v"] for nd in nodes])
+        rs = np.array([nd.r for nd in nodes])
+        vs = np.array([nd.v for nd in nodes])
         done = 0
         for a in range(0, par.size, CHUNK):
             if interrupt is not None and interrupt():
@@ -160,9 +196,9 @@ def search(problem: Problem, width: int, *, deadline: float | None = None, inter
         evaluations += done
         if stopped == "cancelled":
             break
-        parent_dv = np.array([nd["dv"] for nd in nodes])[par]
-        parent_pen = np.array([nd["pen"] for nd in nodes])[par]
-        masks = np.array([nd["mask"] for nd in nodes], dtype=np.int64)[par] | (np.int64(1) << tj)
+        parent_dv = np.array([nd.dv for nd in nodes])[par]
+        parent_pen = np.array([nd.pen for nd in nodes])[par]
+        masks = np.array([nd.mask for nd in nodes], dtype=np.int64)[par] | (np.int64(1) << tj)
         late = ~_viable(problem, deadlines, masks, problem.cand_t[tj, cj])
         broken = (pen > 0) | (parent_pen > 0) | late
         rank = np.where(np.isfinite(dv), parent_dv + dv + np.where(broken, INFEASIBLE, 0.0), np.inf)
@@ -178,28 +214,33 @@ def search(problem: Problem, width: int, *, deadline: float | None = None, inter
         new = []
         for i in keep:
             nd = nodes[par[i]]
-            new.append({"mask": int(masks[i]), "seq": nd["seq"] + [int(tj[i])], "cand": nd["cand"] + [int(cj[i])],
-                        "gamma": nd["gamma"] + [float(g[i])], "speed": nd["speed"] + [float(v[i])],
-                        "dv": float(nd["dv"] + dv[i]), "pen": float(nd["pen"] + pen[i]),
-                        "r": problem.cand_r[tj[i], cj[i]].copy(), "v": vfly[i].copy(),
-                        "t": float(problem.cand_t[tj[i], cj[i]])})
+            new.append(Node(mask=int(masks[i]), seq=nd.seq + [int(tj[i])], cand=nd.cand + [int(cj[i])],
+                            gamma=nd.gamma + [float(g[i])], speed=nd.speed + [float(v[i])],
+                            dv=float(nd.dv + dv[i]), pen=float(nd.pen + pen[i]),
+                            r=problem.cand_r[tj[i], cj[i]].copy(), v=vfly[i].copy(),
+                            t=float(problem.cand_t[tj[i], cj[i]])))
         nodes = new
         if callback is not None:
             best = nodes[0]
-            info = Progress(level + 1, n, best["dv"] * 1000.0, best["dv"] * 1000.0, best["pen"] == 0.0,
-                            float(np.mean([nd["pen"] == 0.0 for nd in nodes])), evaluations,
-                            clock() - t0)
+            info = Progress(level + 1, n, best.dv * 1000.0, best.dv * 1000.0, best.pen == 0.0,
+                            float(np.mean([nd.pen == 0.0 for nd in nodes])), evaluations, clock() - t0)
             if callback(info) is False:
                 stopped = "cancelled"
                 break
     return nodes, evaluations, stopped
 
 
-def _complete(problem: Problem, node) -> tuple[np.ndarray, np.ndarray]:
-    """A chromosome for a (possibly partial) mission: its legs as flown, the rest unevaluated."""
-    if not node["seq"]:
+def chromosome(problem: Problem, node: Node) -> tuple[np.ndarray, np.ndarray]:
+    """A chromosome (perm, genes) for a (possibly partial) mission: its legs as flown, the rest
+    unevaluated."""
+    if not node.seq:
         return np.arange(problem.n, dtype=np.int64), np.full((problem.n, 5), 0.5)
-    return flybys.chromosome(problem, node["seq"], node["cand"], node["gamma"], node["speed"])
+    return flybys.chromosome(problem, node.seq, node.cand, node.gamma, node.speed)
+
+
+def complete_missions(problem: Problem, nodes: list[Node]) -> list[Node]:
+    """The nodes that visit every target, in the beam's order (best first)."""
+    return [nd for nd in nodes if len(nd.seq) == problem.n]
 
 
 def polish_best(problem: Problem, candidates, *, deadline=None, interrupt=None, callback=None, step0=0,
@@ -234,17 +275,19 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
     deadline = None if limit is None else t0 + limit
     nodes, evaluations, stopped = search(problem, settings.beam_width, deadline=None if limit is None else
                                          t0 + SEARCH_SHARE * limit, interrupt=interrupt, callback=callback, t0=t0)
-    complete = [nd for nd in nodes if len(nd["seq"]) == problem.n]
+    complete = complete_missions(problem, nodes)
     if stopped == "cancelled" or not complete:
-        perm, genes = _complete(problem, nodes[0])
+        perm, genes = chromosome(problem, nodes[0])
         best = [(None, None, None, perm, genes)]
     else:
-        chromosomes = [_complete(problem, nd) for nd in complete[:POLISHED]]
+        chromosomes = [chromosome(problem, nd) for nd in complete[:POLISHED]]
         best, evaluations = polish_best(problem, chromosomes, deadline=None if deadline is None else
                                         t0 + POLISH_END * limit, interrupt=interrupt, callback=callback,
                                         step0=problem.n, evaluations=evaluations, t0=t0)
     _, _, _, perm, genes = best[0]
     ev = problem.evaluate(perm[None], genes[None])
     feasible = bool(ev.feasible[0])
-    return Result(perm, genes, float(ev.cost[0]), float(ev.dv[0] * 1000.0), feasible, problem.n, evaluations,
-                  time.perf_counter() - t0, problem.n if feasible else None, [float(ev.cost[0])], stopped)
+    return Result(perm=perm, genes=genes, cost=float(ev.cost[0]), dv_m_s=float(ev.dv[0] * 1000.0), feasible=feasible,
+                  generations=problem.n, evaluations=evaluations, wall_s=time.perf_counter() - t0,
+                  first_feasible_generation=problem.n if feasible else None, history=[float(ev.cost[0])],
+                  stopped=stopped)

@@ -28,6 +28,25 @@ ETA_C, ETA_M = 15.0, 20.0
 #: individuals evaluated between two looks at ``interrupt`` (about 0.1 s of repair on 2 cores)
 CHUNK = 512
 
+#: the setting rows this optimiser reads beyond the shared ones (optimizer.seed, time_limit_s,
+#: penalties, method, rev_window): the GA's own (search/base.py OWNED checks each row has an owner)
+SETTINGS_ROWS = ("optimizer.population", "optimizer.generations", "optimizer.p_crossover",
+                 "optimizer.p_mutation", "optimizer.tournament", "optimizer.elite", "optimizer.lamarckian")
+#: conservative leg evaluations per second on 2 cores (bench/optimizer.py: about 4,900 repair and
+#: 74,000 nonrepair 9-leg individuals per second on random populations; the angle search repairs
+#: more legs and about halves the repair rate), for the up-front cost estimate of a request
+LEG_RATE = {"repair": 15_000.0, "nonrepair": 400_000.0}
+
+
+def step_seconds(settings: OptimizerSettings, n_targets: int) -> float:
+    """Rough wall time of one generation (one population of n_targets legs) on 2 cores."""
+    return settings.population * n_targets / LEG_RATE.get(settings.method, LEG_RATE["repair"])
+
+
+def estimate_seconds(settings: OptimizerSettings, n_targets: int) -> float:
+    """Rough wall time of one run without a time limit: the initial population and every generation."""
+    return (settings.generations + 1) * step_seconds(settings, n_targets)
+
 
 @nb.njit(**JIT)
 def _order_crossover(p1, p2, cuts, out1, out2):
@@ -129,8 +148,10 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
     if done < pop:                       # interrupted in the initial population: its evaluated part
         perm, genes = perm[:done], genes[:done]
         best = int(np.argmin(ev.cost))
-        return Result(perm[best].copy(), genes[best].copy(), float(ev.cost[best]), float(ev.dv[best] * 1000.0),
-                        bool(ev.feasible[best]), 0, done, time.perf_counter() - t0, None, [], "cancelled")
+        return Result(perm=perm[best].copy(), genes=genes[best].copy(), cost=float(ev.cost[best]),
+                      dv_m_s=float(ev.dv[best] * 1000.0), feasible=bool(ev.feasible[best]), generations=0,
+                      evaluations=done, wall_s=time.perf_counter() - t0, first_feasible_generation=None,
+                      stopped="cancelled")
     if lamarck:
         genes = _write_back(genes, ev.repaired_genes)
     cost = ev.cost
@@ -139,36 +160,8 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
     first_feasible = None
     stopped = "generations"
     g = 0
-    n_genes = n * N_GENES
     for g in range(1, gens + 1):
-        # --- offspring ---
-        parents = _tournament(rng, cost, pop, settings.tournament)
-        half = pop // 2
-        a, b = parents[:half], parents[half:2 * half]
-        c_perm = perm[parents].copy()
-        c_genes = genes[parents].copy()
-        cross = rng.random(half) < settings.p_crossover
-        if cross.any():
-            ia, ib = a[cross], b[cross]
-            g1, g2 = _sbx(rng, genes[ia].reshape(-1, n_genes), genes[ib].reshape(-1, n_genes))
-            rows = np.nonzero(cross)[0]
-            c_genes[rows] = g1.reshape(-1, n, N_GENES)
-            c_genes[half + rows] = g2.reshape(-1, n, N_GENES)
-            cuts = np.sort(rng.integers(0, n + 1, size=(rows.size, 2)), axis=1)
-            o1 = np.empty((rows.size, n), dtype=np.int64)
-            o2 = np.empty((rows.size, n), dtype=np.int64)
-            _order_crossover(perm[ia].astype(np.int64), perm[ib].astype(np.int64), cuts, o1, o2)
-            c_perm[rows] = o1
-            c_perm[half + rows] = o2
-        mutate = rng.random(pop) < settings.p_mutation
-        if mutate.any():
-            flat = c_genes.reshape(pop, n_genes)
-            mask = (rng.random((pop, n_genes)) < 1.0 / n_genes) & mutate[:, None]
-            forced = mutate & ~mask.any(axis=1)
-            mask[np.nonzero(forced)[0], rng.integers(0, n_genes, size=int(forced.sum()))] = True
-            c_genes = _polynomial_mutation(rng, flat, mask).reshape(pop, n, N_GENES)
-            _mutate_perm(rng, c_perm, mutate & (rng.random(pop) < 0.5))
-        # --- evaluation and survivor selection ---
+        c_perm, c_genes = _offspring(rng, settings, perm, genes, cost)
         c_ev, done = _evaluate(problem, c_perm, c_genes, interrupt)
         if done < pop:                   # interrupted: the last whole generation stands
             evaluations += done
@@ -178,25 +171,13 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
         if lamarck:
             c_genes = _write_back(c_genes, c_ev.repaired_genes)
         evaluations += pop
-        best_parents = np.argsort(cost, kind="stable")[:elite]
-        worst_children = np.argsort(c_ev.cost, kind="stable")[pop - elite:] if elite else np.array([], int)
-        c_perm[worst_children] = perm[best_parents]
-        c_genes[worst_children] = genes[best_parents]
-        c_cost = c_ev.cost.copy()
-        c_cost[worst_children] = cost[best_parents]
-        c_feas = c_ev.feasible.copy()
-        c_dv = c_ev.dv.copy()
-        # carry the parents' evaluation for the elite
-        c_feas[worst_children] = ev.feasible[best_parents]
-        c_dv[worst_children] = ev.dv[best_parents]
-        perm, genes, cost = c_perm, c_genes, c_cost
-        ev = type(ev)(cost, None, c_dv, None, c_feas, None)
+        perm, genes, cost, ev = _survivors(perm, genes, ev, c_perm, c_genes, c_ev, elite)
         best = int(np.argmin(cost))
         history.append(float(cost[best]))
-        if first_feasible is None and c_feas[best]:
+        if first_feasible is None and ev.feasible[best]:
             first_feasible = g
-        info = Progress(g, gens, float(cost[best]), float(c_dv[best] * 1000.0), bool(c_feas[best]),
-                              float(c_feas.mean()), evaluations, time.perf_counter() - t0)
+        info = Progress(g, gens, float(cost[best]), float(ev.dv[best] * 1000.0), bool(ev.feasible[best]),
+                        float(ev.feasible.mean()), evaluations, time.perf_counter() - t0)
         if callback is not None and callback(info) is False:
             stopped = "cancelled"
             break
@@ -204,9 +185,63 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
             stopped = "time_limit"
             break
     best = int(np.argmin(cost))
-    return Result(perm[best].copy(), genes[best].copy(), float(cost[best]), float(ev.dv[best] * 1000.0),
-                    bool(ev.feasible[best]), g, evaluations, time.perf_counter() - t0, first_feasible, history,
-                    stopped)
+    return Result(perm=perm[best].copy(), genes=genes[best].copy(), cost=float(cost[best]),
+                  dv_m_s=float(ev.dv[best] * 1000.0), feasible=bool(ev.feasible[best]), generations=g,
+                  evaluations=evaluations, wall_s=time.perf_counter() - t0, first_feasible_generation=first_feasible,
+                  history=history, stopped=stopped)
+
+
+def _offspring(rng, settings: OptimizerSettings, perm, genes, cost):
+    """One generation's children (perm, genes): tournament selection, then with probability
+    p_crossover per pair order crossover of the orders and SBX of the genes, then with probability
+    p_mutation per child polynomial mutation of at least one gene and, for half of those, a swap
+    in the order. The draws come from rng in a fixed order (seeded runs repeat)."""
+    pop, n = perm.shape
+    n_genes = n * N_GENES
+    parents = _tournament(rng, cost, pop, settings.tournament)
+    half = pop // 2
+    a, b = parents[:half], parents[half:2 * half]
+    c_perm = perm[parents].copy()
+    c_genes = genes[parents].copy()
+    cross = rng.random(half) < settings.p_crossover
+    if cross.any():
+        ia, ib = a[cross], b[cross]
+        g1, g2 = _sbx(rng, genes[ia].reshape(-1, n_genes), genes[ib].reshape(-1, n_genes))
+        rows = np.nonzero(cross)[0]
+        c_genes[rows] = g1.reshape(-1, n, N_GENES)
+        c_genes[half + rows] = g2.reshape(-1, n, N_GENES)
+        cuts = np.sort(rng.integers(0, n + 1, size=(rows.size, 2)), axis=1)
+        o1 = np.empty((rows.size, n), dtype=np.int64)
+        o2 = np.empty((rows.size, n), dtype=np.int64)
+        _order_crossover(perm[ia].astype(np.int64), perm[ib].astype(np.int64), cuts, o1, o2)
+        c_perm[rows] = o1
+        c_perm[half + rows] = o2
+    mutate = rng.random(pop) < settings.p_mutation
+    if mutate.any():
+        flat = c_genes.reshape(pop, n_genes)
+        mask = (rng.random((pop, n_genes)) < 1.0 / n_genes) & mutate[:, None]
+        forced = mutate & ~mask.any(axis=1)
+        mask[np.nonzero(forced)[0], rng.integers(0, n_genes, size=int(forced.sum()))] = True
+        c_genes = _polynomial_mutation(rng, flat, mask).reshape(pop, n, N_GENES)
+        _mutate_perm(rng, c_perm, mutate & (rng.random(pop) < 0.5))
+    return c_perm, c_genes
+
+
+def _survivors(perm, genes, ev, c_perm, c_genes, c_ev, elite: int):
+    """The next population: the children, their worst `elite` replaced by the parents' best (with
+    the parents' evaluation). Returns (perm, genes, cost, evaluation with cost, dv, feasible)."""
+    pop = perm.shape[0]
+    best_parents = np.argsort(ev.cost, kind="stable")[:elite]
+    worst_children = np.argsort(c_ev.cost, kind="stable")[pop - elite:] if elite else np.array([], int)
+    c_perm[worst_children] = perm[best_parents]
+    c_genes[worst_children] = genes[best_parents]
+    c_cost = c_ev.cost.copy()
+    c_cost[worst_children] = ev.cost[best_parents]
+    c_feas = c_ev.feasible.copy()
+    c_dv = c_ev.dv.copy()
+    c_feas[worst_children] = ev.feasible[best_parents]
+    c_dv[worst_children] = ev.dv[best_parents]
+    return c_perm, c_genes, c_cost, type(ev)(c_cost, None, c_dv, None, c_feas, None)
 
 
 def _write_back(genes, repaired):

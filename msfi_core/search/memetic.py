@@ -8,7 +8,7 @@ its best individual polished (a memetic GA). The node's default optimiser.
    whose first individuals are those seeds, the rest random as in the paper.
 3. The polish of the GA's best individual.
 The decomposition's best mission (the first seed, polished) is returned as an alternative: in the
-j2 model the runner corrects both and keeps the cheaper corrected plan (a lower search cost does
+j2 model the pipeline corrects both and keeps the cheaper corrected plan (a lower search cost does
 not always correct to a lower J2 cost).
 
 With a time limit the phases end at shares of it (``phase_ends``): the beam search by 60 %, as
@@ -33,11 +33,23 @@ from msfi_core.search import beam, hega, polish
 from msfi_core.search.base import Progress, Result
 
 SEEDS = 20
+#: it reads the settings of both optimisers it is made of (search/base.py)
+SETTINGS_ROWS = beam.SETTINGS_ROWS + hega.SETTINGS_ROWS
 POLISHED_SEEDS = beam.POLISHED        # as many as the beam search alone polishes: memetic starts from its result
 
 
 BEAM_SHARE = beam.SEARCH_SHARE   # of the time limit: the beam search ends by then, as in beam alone
 SEED_POLISH, GA_END, FINAL_END = 0.55, 0.85, 0.98
+
+
+def estimate_seconds(settings: OptimizerSettings, n_targets: int) -> float:
+    """Rough wall time of one run without a time limit: the beam search, then the GA."""
+    return beam.estimate_seconds(settings, n_targets) + hega.estimate_seconds(settings, n_targets)
+
+
+def step_seconds(settings: OptimizerSettings, n_targets: int) -> float:
+    """Rough wall time of one step past a time limit (a generation, or a leg of the beam)."""
+    return max(beam.step_seconds(settings, n_targets), hega.step_seconds(settings, n_targets))
 
 
 def phase_ends(beam_end: float) -> tuple[float, float, float]:
@@ -62,13 +74,13 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
     nodes, evaluations, stopped = beam.search(problem, settings.beam_width, deadline=at(BEAM_SHARE),
                                               interrupt=interrupt, callback=phase, t0=t0)
     if stopped == "cancelled":                    # cancelled while seeding: the best mission so far
-        perm, genes = beam._complete(problem, nodes[0])
+        perm, genes = beam.chromosome(problem, nodes[0])
         ev = problem.evaluate(perm[None], genes[None])
-        return Result(perm, genes, float(ev.cost[0]), float(ev.dv[0] * 1000.0), bool(ev.feasible[0]), 0, evaluations,
-                      time.perf_counter() - t0, None, [], "cancelled")
+        return Result(perm=perm, genes=genes, cost=float(ev.cost[0]), dv_m_s=float(ev.dv[0] * 1000.0),
+                      feasible=bool(ev.feasible[0]), generations=0, evaluations=evaluations,
+                      wall_s=time.perf_counter() - t0, first_feasible_generation=None, stopped="cancelled")
     ends = phase_ends(0.0 if limit is None or limit <= 0 else (time.perf_counter() - t0) / limit)
-    complete = [nd for nd in nodes if len(nd["seq"]) == problem.n][:SEEDS]
-    seeds = [beam._complete(problem, nd) for nd in complete]
+    seeds = [beam.chromosome(problem, nd) for nd in beam.complete_missions(problem, nodes)[:SEEDS]]
     if seeds:
         polished, evaluations = beam.polish_best(problem, seeds[:POLISHED_SEEDS], deadline=at(ends[0]),
                                                  interrupt=interrupt, callback=phase, evaluations=evaluations,
@@ -91,6 +103,7 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
     history = list(res.history) + ([cost] if cost < (res.history[-1] if res.history else np.inf) else [])
     alternatives = [seeds[0]] if seeds and not (np.array_equal(seeds[0][0], perm)
                                                  and np.array_equal(seeds[0][1], genes)) else []
-    return Result(perm, genes, cost, float(ev.dv[0] * 1000.0), bool(ev.feasible[0]), res.generations, evaluations,
-                  time.perf_counter() - t0, res.first_feasible_generation, history,
-                  "cancelled" if stopped == "cancelled" else res.stopped, alternatives)
+    return Result(perm=perm, genes=genes, cost=cost, dv_m_s=float(ev.dv[0] * 1000.0), feasible=bool(ev.feasible[0]),
+                  generations=res.generations, evaluations=evaluations, wall_s=time.perf_counter() - t0,
+                  first_feasible_generation=res.first_feasible_generation, history=history,
+                  stopped="cancelled" if stopped == "cancelled" else res.stopped, alternatives=alternatives)

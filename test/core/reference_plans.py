@@ -32,7 +32,7 @@ CASES = [
 
 def run_case(name, scenario_name, method, angle_search, population, generations, seed) -> dict:
     from msfi_core.model.scenario import builtin_scenario
-    from msfi_core.search.runner import optimize
+    from msfi_core.pipeline import optimize
     warnings.filterwarnings("ignore", message=".*dubious year.*")
     sc = builtin_scenario(scenario_name).with_overrides(
         optimizer={"population": population, "generations": generations, "seed": seed, "method": method},

@@ -187,7 +187,7 @@ def test_the_runner_keeps_the_cheapest_corrected_plan_of_the_search_and_its_alte
     without violations is kept, whichever comes first, and the plan lists every candidate."""
     from dataclasses import replace
 
-    from msfi_core.search import runner
+    from msfi_core import pipeline as runner
     sc = builtin_scenario("paper_example2").with_overrides(target_ids=["1", "2", "3"], dynamics={"model": "j2"},
                                                            repair={"angle_search": True})
     pb = Problem(sc)

@@ -12,7 +12,7 @@ from dask.distributed import Client, LocalCluster
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario
 from msfi_core.search.hega import run as run_ga
-from msfi_core.search.runner import optimize
+from msfi_core.pipeline import optimize
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 

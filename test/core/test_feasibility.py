@@ -17,7 +17,7 @@ from msfi_core.model.precheck import impossible_targets
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario, scenario_from_dict
 from msfi_core.model.settings import SETTINGS, from_param, param_default
-from msfi_core.search.runner import optimize, search_limit
+from msfi_core.pipeline import optimize, search_limit
 
 EPOCH = "2024-03-10T12:00:00Z"
 
@@ -254,7 +254,7 @@ def test_constrained_correction_says_why_it_cannot(demo_search_plan):
 def test_an_infeasible_search_plan_gives_way_to_a_feasible_candidate(monkeypatch):
     """The search's plan breaks a bound once corrected, an alternative holds: the answer is the
     alternative (never an infeasible plan when a feasible one was found)."""
-    from msfi_core.search import runner
+    from msfi_core import pipeline as runner
     from msfi_core.search.base import Result
 
     def fake_build(problem, perm, genes, **kw):

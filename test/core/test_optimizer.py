@@ -13,7 +13,7 @@ from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario
 from msfi_core.plans.plan import build_plan, load_plan, write_plan
 from msfi_core.plans.verify import verify_plan
-from msfi_core.search.runner import optimize
+from msfi_core.pipeline import optimize
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 IDS = ["1", "2", "3"]
@@ -245,7 +245,7 @@ def test_runs_in_worker_processes_report_every_generation_and_stop_on_cancel():
     """Several runs on a pool: the callback sees generations of each run (best over all runs), one
     record per finished run, and the same plans as the runs one after another; returning False
     stops every run within a generation."""
-    from msfi_core.search.runner import optimize
+    from msfi_core.pipeline import optimize
     sc = builtin_scenario("paper_example2").with_overrides(
         target_ids=["1", "2", "3"], optimizer={"population": 40, "generations": 6, "seed": 3})
     seen = []

@@ -9,7 +9,7 @@ from msfi_core.cli import main
 from msfi_core.model.scenario import builtin_scenario
 from msfi_core.plans.report import write_report
 from msfi_core.plans.trajectory import sample_plan
-from msfi_core.search.runner import optimize
+from msfi_core.pipeline import optimize
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 

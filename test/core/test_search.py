@@ -11,7 +11,7 @@ from msfi_core.model import layout, repair
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario
 from msfi_core.search import base, beam, flybys, memetic, polish
-from msfi_core.search.runner import optimize
+from msfi_core.pipeline import optimize
 
 
 def _scenario(ids, **optimizer):
@@ -80,11 +80,11 @@ def test_a_mission_of_flybys_is_flown_again_by_its_chromosome(three):
     pb = three
     nodes, _, _ = beam.search(pb, 10)
     nd = nodes[0]
-    perm, genes = flybys.chromosome(pb, nd["seq"], nd["cand"], nd["gamma"], nd["speed"])
+    perm, genes = beam.chromosome(pb, nd)
     ev = pb.evaluate(perm[None], genes[None], detail=True)
     assert ev.feasible[0] and not ev.details.repaired[0].any()          # the non-repaired scheme holds
-    dv, pen, _ = flybys.fly_chains(pb, flybys.search_params(pb), np.array([nd["seq"]]),
-                                   np.array([nd["cand"]]), np.array([nd["gamma"]]), np.array([nd["speed"]]))
+    dv, pen, _ = flybys.fly_chains(pb, flybys.search_params(pb), np.array([nd.seq]),
+                                   np.array([nd.cand]), np.array([nd.gamma]), np.array([nd.speed]))
     assert pen[0] == 0.0 and ev.dv[0] == pytest.approx(dv[0], abs=2e-5)  # km/s
 
 
@@ -127,7 +127,7 @@ def test_beam_is_deterministic_polished_and_verified(three):
     assert plan1["sequence"] == plan2["sequence"] and plan1["total_dv_m_s"] == plan2["total_dv_m_s"]
     assert plan1["feasible"] and plan1["verification"]["ok"]
     nodes, _, _ = beam.search(three, 30)
-    assert plan1["total_dv_m_s"] < nodes[0]["dv"] * 1000.0 - 1.0          # the polish gained
+    assert plan1["total_dv_m_s"] < nodes[0].dv * 1000.0 - 1.0          # the polish gained
     assert plan1["stats"]["algorithm"] == "beam"
 
 
@@ -213,7 +213,7 @@ def test_a_short_deadline_narrows_the_whole_beam_instead_of_turning_it_greedy(mo
                         or select(rank, masks, tj, cj, width))
     clock.t = 0.0
     nodes, _, stopped = beam.search(pb, 30, deadline=0.4 * full, t0=0.0, clock=clock)
-    assert stopped == "generations" and len(nodes[0]["seq"]) == 9
+    assert stopped == "generations" and len(nodes[0].seq) == 9
     assert len(widths) == 9 and widths[0] == 30 and 1 < min(widths[1:-1]) and max(widths[1:-1]) < 30, widths
     assert clock.t <= 0.4 * full * 1.05, (clock.t, full)
 

@@ -1,0 +1,67 @@
+"""The dynamics models behind one interface (issue 19, astro/dynamics.py): the settings, the CLI
+and the node take their names from the registry, each model's verifier right-hand side agrees with
+its own propagation, and no module outside the registry compares model names."""
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from scipy.integrate import solve_ivp
+
+from msfi_core.astro import dynamics
+from msfi_core.astro.constants import MU_EARTH, R_EARTH
+from msfi_core.astro.j2 import J2
+from msfi_core.cli import build_parser
+from msfi_core.model.settings import setting
+
+POLE = np.array([0.0, 0.0, 1.0])
+R0 = np.array([R_EARTH + 700.0, 0.0, 0.0])
+V0 = math.sqrt(MU_EARTH / (R_EARTH + 700.0)) * np.array([0.0, math.cos(math.radians(40.0)), math.sin(math.radians(40.0))])
+
+
+def test_names_come_from_the_registry():
+    assert setting("dynamics.model").choices == dynamics.NAMES == ("two_body", "j2")
+    verify = build_parser()._subparsers._group_actions[0].choices["verify"]
+    dyn = next(a for a in verify._actions if a.dest == "dynamics")
+    assert tuple(dyn.choices) == dynamics.NAMES
+    with pytest.raises(ValueError, match="choose one of two_body, j2"):
+        dynamics.model("n_body")
+    assert dynamics.default_name(True) == "j2" and dynamics.default_name(False) == "two_body"
+
+
+@pytest.mark.parametrize("name", dynamics.NAMES)
+def test_verifier_rhs_agrees_with_the_models_propagation(name):
+    """Two implementations per model: the numpy right-hand side under scipy's DOP853 (the verifier's)
+    and the model's propagation (Kepler's equation, or the compiled J2 RK4)."""
+    m = dynamics.model(name)
+    times = np.array([600.0, 3000.0, 7200.0])
+    sol = solve_ivp(m.rhs(POLE), (0.0, times[-1]), np.concatenate([R0, V0]), method="DOP853", rtol=1e-12,
+                    atol=1e-12, t_eval=times)
+    r, v = m.propagate(R0, V0, times, POLE)
+    np.testing.assert_allclose(np.asarray(r).reshape(-1, 3), sol.y[:3].T, atol=1e-3)      # km
+    np.testing.assert_allclose(np.asarray(v).reshape(-1, 3), sol.y[3:].T, atol=1e-6)      # km/s
+
+
+def test_search_frames():
+    assert dynamics.TWO_BODY.search_frame(R0, V0, None) is None
+    frame = dynamics.J2.search_frame(R0, V0, POLE)
+    a = R_EARTH + 700.0
+    n = math.sqrt(MU_EARTH / a ** 3)
+    node_rate = -1.5 * n * J2 * (R_EARTH / a) ** 2 * math.cos(math.radians(40.0))   # circular orbit
+    assert frame.rate == pytest.approx(node_rate, rel=1e-6)
+
+
+def test_no_model_name_is_compared_outside_the_registry():
+    """A model is chosen by asking the registry, not by `== "j2"` in the modules that use it."""
+    pattern = re.compile(r"""(==|!=)\s*["'](j2|two_body)["']|["'](j2|two_body)["']\s*(==|!=)""")
+    found = []
+    for pkg in ("msfi_core", "msfi_ros"):
+        for path in sorted(Path(ROOT, pkg).rglob("*.py")):
+            if path.name == "dynamics.py":
+                continue
+            for k, line in enumerate(path.read_text().splitlines(), start=1):
+                if pattern.search(line):
+                    found.append(f"{path.relative_to(ROOT)}:{k}: {line.strip()}")
+    assert not found, found
