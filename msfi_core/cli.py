@@ -8,6 +8,7 @@ The setting flags (from --algorithm to --angle-search) override the scenario's k
 made from the rows of model/settings.py that name a flag.
     msfi verify SCENARIO.json PLAN.json
     msfi report PLAN.json --out DIR [--scenario SCENARIO.json]
+    msfi screen PLAN.json CATALOGUE.tle [--threshold KM] [-o APPROACHES.json]
 
 SCENARIO may also name a built-in scenario: paper_example1, paper_example2, tle_demo, leo_mixed_30.
 Exit codes: 0 success (``plan``: also when no feasible plan was found, the plan says so;
@@ -192,6 +193,39 @@ def cmd_verify(args) -> int:
     return 0 if rep["ok"] else 1
 
 
+def cmd_screen(args) -> int:
+    import json
+
+    import numpy as np
+
+    from msfi_core.plans.plan import load_plan
+    from msfi_core.plans.screen import read_catalogue, screen
+
+    plan = load_plan(args.plan)
+    if not plan["legs"]:
+        raise UsageError("the plan has no legs: nothing to screen")
+    text = Path(args.catalogue).read_text(errors="replace")
+    objects, bad = read_catalogue(text)
+    if not objects:
+        raise UsageError(f"{args.catalogue}: no valid TLE in it" + (f" ({bad[0]})" if bad else ""))
+    if args.threshold <= 0 or not np.isfinite(args.threshold):
+        raise UsageError(f"--threshold must be a positive distance in km, got {args.threshold}")
+    sv = plan["servicer"]
+    out = screen(plan, np.asarray(sv["r_km"]), np.asarray(sv["v_km_s"]), objects, threshold_km=args.threshold,
+                 exclude=set(plan["sequence"]))
+    out["skipped_lines"] = bad
+    print(f"screened {out['screened']} of {out['objects']} objects (the plan's targets left out; "
+          f"{len(bad)} unreadable element sets skipped) against {plan['mission_time_h']:.1f} h of the "
+          f"plan: {out['after_band']} pass the radius band, {out['windows']} segments refined")
+    print(f"{len(out['approaches'])} approach(es) under {args.threshold:g} km")
+    for a in out["approaches"]:
+        print(f"  {a['utc']}  {a['object_id']:>8} {a['name'][:24]:<24} miss {a['miss_km']:8.3f} km  "
+              f"relative speed {a['rel_speed_km_s']:6.3f} km/s")
+    if args.output:
+        Path(args.output).write_text(json.dumps(out, indent=1))
+    return 0
+
+
 def cmd_report(args) -> int:
     from msfi_core.plans.plan import load_plan
     from msfi_core.plans.report import write_report
@@ -231,6 +265,13 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--dynamics", choices=dynamics.NAMES,
                    help="verify in this dynamics model (default: the scenario's, scenario key dynamics.model)")
     v.set_defaults(func=cmd_verify)
+
+    s = sub.add_parser("screen", help="screen a plan's trajectory against a TLE catalogue (conjunctions)")
+    s.add_argument("plan")
+    s.add_argument("catalogue", help="TLE or 3LE text file (e.g. a CelesTrak or Space-Track catalogue)")
+    s.add_argument("--threshold", type=float, default=5.0, help="list approaches closer than this [km]")
+    s.add_argument("-o", "--output", help="write the approaches as JSON here")
+    s.set_defaults(func=cmd_screen)
 
     r = sub.add_parser("report", help="PNG figures of a plan")
     r.add_argument("plan")

@@ -1,0 +1,258 @@
+"""Conjunction screening of a plan's trajectory against a catalogue of TLEs (issue 20, item 5):
+every approach of the servicer closer than a threshold to any catalogued object, with the object,
+the time of closest approach, the miss distance and the relative speed.
+
+Three stages, each conservative (it may keep an object that cannot come close, never drop one that
+can; test/core/test_screen.py checks that against brute force on random orbits):
+
+1. **Radius band**: an object whose SGP4 mean-element perigee and apogee radii, widened by
+   ``BAND_PAD_KM`` (the osculating radius swings around the mean one by J2's short-period terms,
+   up to ~10 km in LEO, and drag lowers it over the days screened), do not overlap the servicer's
+   radius range over the plan widened by the threshold is dropped.
+2. **Time filter**: the rest are propagated together (``sgp4.api.SatrecArray``, TEME turned to GCRF
+   at every sample) at the servicer's trajectory samples (``step_s`` apart, every impulse and flyby
+   time among them). Within tau of a sample the distance cannot fall below the straight-line
+   relative motion's least distance |dr + dv tau*| less a_max tau^2 / 2 (a_max = 2 x 0.0098 km/s^2
+   bounds the relative acceleration of two bodies above the Earth's surface); the coast segments
+   next to a sample where that bound is under the threshold are kept. The same filter runs again
+   inside each kept segment on samples ``fine_s`` apart.
+3. **Refinement**: on each fine interval kept the closest approach is the root of the range rate
+   (r_rel . v_rel = 0, scipy's brentq), the servicer propagated from the segment's start in the
+   plan's dynamics model and the object by SGP4; else the interval's nearer end. The closest of
+   each pass (hits less than a minute apart) is the approach.
+
+The servicer's trajectory is the plan's own (plans/trajectory.py: J2 plans leg by leg from their
+corrected impulses). Objects named in ``exclude`` (the plan's targets) are not screened.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+from sgp4.api import SatrecArray
+
+from msfi_core.astro import dynamics, j2
+from msfi_core.astro.constants import MU_EARTH
+from msfi_core.astro.frames import teme_to_gcrf_matrix
+from msfi_core.astro.timescales import MissionClock
+from msfi_core.astro.tle import TleError, parse_tle
+from msfi_core.plans.trajectory import sample_plan
+
+THRESHOLD_KM = 5.0
+BAND_PAD_KM = 60.0
+A_MAX_KM_S2 = 2 * 0.0098
+CHUNK = 256                  # objects propagated together (memory: CHUNK x samples x 6 doubles)
+STEP_S = 120.0              # the servicer samples of the first time filter [s]
+FINE_S = 10.0               # and of the second, inside a kept segment
+
+
+@dataclass
+class Approach:
+    object_id: str
+    name: str
+    t_s: float                  # mission seconds of the closest approach
+    utc: str
+    miss_km: float
+    rel_speed_km_s: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def read_catalogue(text: str) -> tuple[list[tuple[str, str, object]], list[str]]:
+    """TLE or 3LE text -> ([(id, name, Tle)], problems): an object per valid element set (its id the
+    catalogue number), and one line per set that does not parse (the screen skips it, and says so)."""
+    lines = [ln.rstrip() for ln in text.splitlines() if ln.strip()]
+    out, bad = [], []
+    k = 0
+    while k < len(lines):
+        name = ""
+        if not lines[k].startswith("1 ") and k + 1 < len(lines) and lines[k + 1].startswith("1 "):
+            name = lines[k].strip()
+            if name.startswith("0 "):
+                name = name[2:].strip()
+            k += 1
+        if k + 1 >= len(lines) or not lines[k].startswith("1 ") or not lines[k + 1].startswith("2 "):
+            bad.append(f"line {k + 1}: not a TLE line pair: {lines[k][:40]!r}")
+            k += 1
+            continue
+        try:
+            tle = parse_tle(lines[k], lines[k + 1])
+            out.append((tle.catalog_number, name or tle.catalog_number, tle))
+        except TleError as exc:
+            bad.append(f"lines {k + 1}-{k + 2}: {exc}")
+        k += 2
+    return out, bad
+
+
+def _band(tle) -> tuple[float, float]:
+    """Perigee and apogee radius [km] of the SGP4 mean elements."""
+    n = tle.satrec.no_kozai / 60.0                    # rad/s
+    a = (MU_EARTH / (n * n)) ** (1.0 / 3.0)
+    return a * (1.0 - tle.satrec.ecco), a * (1.0 + tle.satrec.ecco)
+
+
+class _Servicer:
+    """The plan's trajectory: samples, and its states at any times of a coast segment."""
+
+    def __init__(self, plan: dict, r0, v0, step_s: float):
+        self.t, self.r, self.v = sample_plan(r0, v0, plan, step_s)
+        self.model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
+        self.clock = MissionClock.from_iso(plan["epoch"])
+        self.pole = j2.pole_at(self.clock) if self.model.needs_pole else None
+
+    def states(self, k: int, t):
+        """States at times t (array) of segment k, propagated from sample k (no impulse inside)."""
+        r, v = self.model.propagate(self.r[k], self.v[k], np.asarray(t, dtype=float) - self.t[k], self.pole)
+        return np.asarray(r).reshape(-1, 3), np.asarray(v).reshape(-1, 3)
+
+
+def _radius_range(r, v) -> tuple[float, float]:
+    """Bounds [km] of the servicer's distance from the Earth's centre over its coast arcs: each arc
+    stays between its osculating perigee and apogee radii (two-body; J2's short-period swing of a
+    few km is inside BAND_PAD_KM), escape arcs unbounded above."""
+    rn = np.linalg.norm(r, axis=1)
+    energy = 0.5 * np.sum(v * v, axis=1) - MU_EARTH / rn
+    h = np.linalg.norm(np.cross(r, v), axis=1)
+    p = h * h / MU_EARTH
+    e = np.sqrt(np.maximum(0.0, 1.0 + 2.0 * energy * h * h / MU_EARTH ** 2))
+    rp = p / (1.0 + e)
+    ra = np.where(e < 1.0, p / np.maximum(1e-12, 1.0 - e), np.inf)
+    return float(min(rn.min(), rp.min())), float(max(rn.max(), ra.max()))
+
+
+def _teme_states(sats, u1, u2):
+    """SGP4 states (km, km/s, TEME) of every Satrec of SatrecArray sats at the UTC dates u1 + u2:
+    (N, T, 3) x 2, NaN where SGP4 fails."""
+    err, r, v = sats.sgp4(u1, u2)
+    r[err != 0] = np.nan
+    v[err != 0] = np.nan
+    return r, v
+
+
+class _Segment:
+    """One coast segment of the servicer against one object: the object by SGP4 turned to GCRF with
+    the rotation m of the segment's start (TEME turns against GCRF by ~1e-9 rad in two minutes: a
+    few micrometres), the servicer propagated from the segment's start."""
+
+    def __init__(self, srv: _Servicer, tle, k: int, m):
+        self.srv, self.sat, self.k, self.m = srv, tle.satrec, k, m
+
+    def relative(self, t):
+        """Object minus servicer (position km, velocity km/s) at times t (array); NaN where SGP4 fails."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        u1, u2 = self.srv.clock.utc(t)
+        err, r, v = self.sat.sgp4_array(np.ascontiguousarray(u1, dtype=float), np.ascontiguousarray(u2, dtype=float))
+        r, v = np.asarray(r, dtype=float), np.asarray(v, dtype=float)
+        r[err != 0] = np.nan
+        rs, vs = self.srv.states(self.k, t)
+        return r @ self.m.T - rs, v @ self.m.T - vs
+
+
+def _closest(seg: _Segment, t0: float, t1: float):
+    """(t, miss, rel speed) of the closest approach on [t0, t1]: the root of the range rate, else the
+    nearer end; None where SGP4 fails there."""
+    def rate(t):
+        dr, dv = seg.relative(t)
+        return float(dr[0] @ dv[0])
+
+    f0, f1 = rate(t0), rate(t1)
+    if not (math.isfinite(f0) and math.isfinite(f1)):
+        return None
+    if f0 < 0.0 < f1:
+        t = brentq(rate, t0, t1, xtol=1e-6, rtol=1e-14)
+    else:
+        ends = seg.relative(np.array([t0, t1]))[0]
+        t = t0 if np.linalg.norm(ends[0]) <= np.linalg.norm(ends[1]) else t1
+    dr, dv = seg.relative(t)
+    return t, float(np.linalg.norm(dr[0])), float(np.linalg.norm(dv[0]))
+
+
+def _near(dr, dv, reach, threshold_km):
+    """Samples near which the object may come within the threshold: the straight-line relative
+    motion's least distance within +-reach of the sample, less a_max reach^2 / 2 (the most the
+    relative acceleration can bend it), under the threshold. dr, dv (..., 3); NaN counts as near."""
+    w2 = np.einsum("...i,...i->...", dv, dv)
+    tau = np.clip(-np.einsum("...i,...i->...", dr, dv) / np.maximum(w2, 1e-30), -reach, reach)
+    d = np.linalg.norm(dr + dv * tau[..., None], axis=-1)
+    return np.nan_to_num(d - 0.5 * A_MAX_KM_S2 * reach * reach, nan=-np.inf) < threshold_km
+
+
+def _segment_hits(srv: _Servicer, tle, k: int, m, threshold_km: float, fine_s: float):
+    """The closest approaches on coarse segment k: fine samples fine_s apart, the time filter again,
+    then the range-rate root on each fine interval it keeps. Returns [(t, miss, speed)] per fine
+    interval, in time order."""
+    seg = _Segment(srv, tle, k, m)
+    t0, t1 = float(srv.t[k]), float(srv.t[k + 1])
+    n = max(1, int(math.ceil((t1 - t0) / fine_s)))
+    tf = np.linspace(t0, t1, n + 1)
+    dr, dv = seg.relative(tf)
+    near = _near(dr, dv, tf[1] - tf[0], threshold_km)
+    out = []
+    for q in sorted({int(x) for i in np.nonzero(near)[0] for x in (i - 1, i) if 0 <= x < n}):
+        hit = _closest(seg, tf[q], tf[q + 1])
+        if hit is not None:
+            out.append((q, hit))
+    return out
+
+
+def _merge(hits, gap_s: float = 60.0) -> list:
+    """The closest hit of each pass: hits [(key, (t, miss, speed))] in time order, a pass being a run
+    of hits less than gap_s apart (two passes of one object in LEO are tens of minutes apart)."""
+    out, t_last = [], None
+    for _, hit in hits:
+        if out and hit[0] - t_last < gap_s:
+            if hit[1] < out[-1][1]:
+                out[-1] = hit
+        else:
+            out.append(hit)
+        t_last = hit[0]
+    return out
+
+
+def screen(plan: dict, r0, v0, catalogue, *, threshold_km: float = THRESHOLD_KM, exclude=(),
+           step_s: float = STEP_S, fine_s: float = FINE_S) -> dict:
+    """Every approach of the plan's servicer (initial state r0, v0) within threshold_km of an object
+    of catalogue ([(id, name, Tle)], read_catalogue's), excluding the ids in exclude. Returns
+    {"threshold_km", "objects", "screened", "after_band", "windows", "refined", "approaches"}
+    (approaches as Approach dicts by time: the closest point of each pass)."""
+    srv = _Servicer(plan, r0, v0, step_s)
+    skip = set(exclude)
+    objs = [(i, n, t) for i, n, t in catalogue if i not in skip]
+    lo, hi = _radius_range(srv.r, srv.v)
+    lo, hi = lo - threshold_km, hi + threshold_km
+    kept = []
+    for o in objs:
+        rp, ra = _band(o[2])
+        if rp - BAND_PAD_KM <= hi and ra + BAND_PAD_KM >= lo:
+            kept.append(o)
+    approaches, windows, refined = [], 0, 0
+    dt = np.diff(srv.t)
+    reach = np.maximum(np.concatenate([dt, [0.0]]), np.concatenate([[0.0], dt]))[None]
+    last = len(srv.t) - 1
+    # the first filter in TEME: the servicer's samples turned once, distances and products unchanged
+    m = teme_to_gcrf_matrix(*srv.clock.tt(srv.t))
+    r_srv, v_srv = np.einsum("tji,tj->ti", m, srv.r), np.einsum("tji,tj->ti", m, srv.v)
+    u1, u2 = (np.ascontiguousarray(u, dtype=float) for u in srv.clock.utc(srv.t))
+    for a in range(0, len(kept), CHUNK):
+        part = kept[a:a + CHUNK]
+        r, v = _teme_states(SatrecArray([t.satrec for _, _, t in part]), u1, u2)
+        near = _near(r - r_srv[None], v - v_srv[None], reach, threshold_km)
+        for j in np.nonzero(near.any(axis=1))[0]:
+            oid, name, tle = part[j]
+            segs = sorted({int(q) for k in np.nonzero(near[j])[0] for q in (k - 1, k) if 0 <= q < last})
+            windows += len(segs)
+            hits = []
+            for k in segs:
+                found = _segment_hits(srv, tle, k, m[k], threshold_km, fine_s)
+                refined += len(found)
+                hits += [((k, q), hit) for q, hit in found]
+            for t, miss, speed in _merge(hits):
+                if miss < threshold_km:
+                    approaches.append(Approach(oid, name, t, srv.clock.iso(t), miss, speed))
+    approaches.sort(key=lambda x: x.t_s)
+    return {"threshold_km": threshold_km, "objects": len(catalogue), "screened": len(objs),
+            "after_band": len(kept), "windows": windows, "refined": refined,
+            "approaches": [x.as_dict() for x in approaches]}

@@ -1,0 +1,114 @@
+"""Conjunction screening (issue 20, item 5; plans/screen.py) against brute force: planted close
+approaches found with their miss distance to 10 m, and the filters never drop an object that a
+dense search over the whole plan finds within the threshold (seeded random crossing orbits), and
+`msfi screen` on a TLE file."""
+import json
+import math
+import sys
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "bench"))
+from screen_cases import brute_min, plant, random_catalogue  # noqa: E402
+
+from msfi_core.astro.tle import parse_tle  # noqa: E402
+from msfi_core.cli import main  # noqa: E402
+from msfi_core.model.scenario import builtin_scenario  # noqa: E402
+from msfi_core.pipeline import optimize  # noqa: E402
+from msfi_core.plans.plan import write_plan  # noqa: E402
+from msfi_core.plans.screen import _radius_range, read_catalogue, screen  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def planned():
+    """A two-leg plan of the TLE demo (j2: the servicer's trajectory as corrected)."""
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2"],
+                                                     optimizer={"algorithm": "beam", "beam_width": 4, "seed": 1})
+    plan, _, _ = optimize(sc, verify=False)
+    assert plan["legs"] and plan["dynamics"]["model"] == "j2"
+    return plan, np.asarray(plan["servicer"]["r_km"]), np.asarray(plan["servicer"]["v_km_s"])
+
+
+def _tles(objs):
+    return "\n".join(f"{name}\n{l1}\n{l2}" for _, name, l1, l2 in objs)
+
+
+def test_planted_approaches_found_to_ten_metres(planned):
+    plan, r0, v0 = planned
+    end = plan["mission_time_h"] * 3600.0
+    cases = [(0.15 * end, 1.2, 30.0), (0.5 * end, 3.3, 100.0), (0.8 * end, 4.6, 12.0)]
+    planted = [(f"{91000 + k}", f"P{k}", *plant(plan, r0, v0, t, off, ang, 91000 + k))
+               for k, (t, off, ang) in enumerate(cases)]
+    cat, bad = read_catalogue(_tles(random_catalogue(200, 3, plan["epoch"]) + planted))
+    assert not bad and len(cat) == 203
+    res = screen(plan, r0, v0, cat, exclude=set(plan["sequence"]))
+    found = {}                                  # an object on a crossing orbit of the same period
+    for a in res["approaches"]:                 # meets the servicer again each revolution: its closest
+        if a["miss_km"] < found.get(a["object_id"], {"miss_km": math.inf})["miss_km"]:
+            found[a["object_id"]] = a
+    for (oid, _, l1, l2), (t_c, off, _) in zip(planted, cases):
+        t_b, d_b = brute_min(plan, r0, v0, parse_tle(l1, l2))
+        assert d_b < off + 0.2                  # the plant passes off km away at t_c (or closer, another time)
+        assert oid in found, (oid, d_b)
+        assert abs(found[oid]["miss_km"] - d_b) < 0.010                # 10 m
+        assert abs(found[oid]["t_s"] - t_b) < 0.01
+
+
+def test_filters_never_drop_what_brute_force_finds(planned):
+    """Seeded crossing orbits 0-150 km from the trajectory at random times and angles, screened at
+    a 100 km threshold: an object the dense search finds within it is reported (miss within 10 m),
+    and nothing farther is."""
+    plan, r0, v0 = planned
+    end = plan["mission_time_h"] * 3600.0
+    rng = np.random.default_rng(11)
+    objs = []
+    for k in range(14):
+        l1, l2 = plant(plan, r0, v0, float(rng.uniform(0.02, 0.98) * end), float(rng.uniform(0.0, 150.0)),
+                       float(rng.uniform(1.0, 170.0)), 92000 + k)
+        objs.append((f"{92000 + k}", f"X{k}", l1, l2))
+    cat, _ = read_catalogue(_tles(objs))
+    threshold = 100.0
+    res = screen(plan, r0, v0, cat, threshold_km=threshold)
+    found = {}
+    for a in res["approaches"]:
+        found.setdefault(a["object_id"], []).append(a["miss_km"])
+    inside = 0
+    for oid, _, tle in cat:
+        _, d_b = brute_min(plan, r0, v0, tle, near_km=threshold + 5.0)
+        if d_b < threshold - 0.01:
+            inside += 1
+            assert oid in found, (oid, d_b)
+            assert min(abs(m - d_b) for m in found[oid]) < 0.010, (oid, d_b, found[oid])
+        if oid in found:
+            assert min(found[oid]) > d_b - 0.010                   # no approach closer than the truth
+            assert d_b < threshold + 0.01
+    assert inside >= 5                                             # the case tests something
+
+
+def test_radius_band_bounds_every_coast_arc():
+    """_radius_range against sampling: an eccentric arc between two samples dips below both."""
+    r = np.array([[7000.0, 0.0, 0.0]])
+    v = np.array([[0.0, 8.5, 0.0]])                                # above circular: perigee here
+    lo, hi = _radius_range(r, v)
+    a = 1.0 / (2.0 / 7000.0 - 8.5 ** 2 / 398600.4418)
+    assert lo == pytest.approx(7000.0) and hi == pytest.approx(2 * a - 7000.0)
+    lo, hi = _radius_range(np.array([[0.0, 7000.0, 0.0]]), np.array([[-1.0, 7.0, 0.0]]))
+    assert lo < 7000.0 < hi
+
+
+def test_msfi_screen_reads_a_tle_file_and_writes_json(planned, tmp_path, capsys):
+    plan, r0, v0 = planned
+    l1, l2 = plant(plan, r0, v0, 0.4 * plan["mission_time_h"] * 3600.0, 2.0, 60.0, 93001)
+    text = _tles(random_catalogue(20, 5, plan["epoch"])) + f"\nPLANTED\n{l1}\n{l2}\nnot a tle line\n"
+    (tmp_path / "cat.tle").write_text(text)
+    write_plan(plan, tmp_path / "plan.json")
+    assert main(["screen", str(tmp_path / "plan.json"), str(tmp_path / "cat.tle"), "-o", str(tmp_path / "a.json")]) == 0
+    out = json.loads((tmp_path / "a.json").read_text())
+    assert [a["object_id"] for a in out["approaches"]] == ["93001"]
+    assert math.isclose(out["approaches"][0]["miss_km"], 2.0, abs_tol=0.2) and len(out["skipped_lines"]) == 1
+    assert "93001" in capsys.readouterr().out
+    assert main(["screen", str(tmp_path / "plan.json"), str(tmp_path / "cat.tle"), "--threshold", "-1"]) == 2
+    (tmp_path / "empty.tle").write_text("nothing here\n")
+    assert main(["screen", str(tmp_path / "plan.json"), str(tmp_path / "empty.tle")]) == 2
