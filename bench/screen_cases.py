@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from msfi_core.astro import dynamics, j2, kepler
-from msfi_core.astro.constants import MU_EARTH, R_EARTH
+from msfi_core.astro.constants import R_EARTH
 from msfi_core.astro.frames import teme_to_gcrf_matrix
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import elements_to_tle, parse_tle

@@ -101,4 +101,14 @@ case \$- in *u*) _msfi_nounset=1; set +u ;; *) _msfi_nounset= ;; esac
 if [ -n "\$_msfi_nounset" ]; then set -u; fi
 unset _msfi_nounset
 ENVEOF
+# 6. the kernels, compiled once now (numba's disk cache) -----------------------------------------
+# the node's portable kernels (the CLI's default too), through a small j2 plan that runs every phase
+# (decomposition, GA, polish, J2 correction, verification): otherwise the first plan request after
+# a fresh setup compiles them inside its time limit (measured: 12.7 s of a 60 s main job, which then
+# ended infeasible at 803.20 m/s; warm: 360.82 m/s, verified)
+say "compiling the kernels (cached for the node and the CLI)"
+WARM_PLAN="$(mktemp)"
+"$VENV/bin/msfi" plan tle_demo --targets 1,2 --population 20 --generations 2 --time-limit 60 -o "$WARM_PLAN" \
+  > "$ROOT/log/kernels-warm.txt" 2>&1 || { cat "$ROOT"/log/kernels-warm.txt >&2; say "kernel warm-up failed"; exit 1; }
+rm -f "$WARM_PLAN"
 say "ready: . ./env.sh  (then: planner, msfi --help)"

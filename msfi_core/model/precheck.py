@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from msfi_core.astro.constants import R_EARTH
 from msfi_core.model import layout, repair
 
 #: bisection steps on a bound (relative speed 0-30 km/s: ~0.5 m/s; ASL 0-180 deg: ~0.003 deg)
@@ -111,10 +112,11 @@ def impossible_targets(problem) -> list[Impossible]:
             both = prm.copy()
             both[layout.P_RELMAX] = REL_CEILING_KM_S
             both[layout.P_ASLMIN] = 0.0
+            rp_alt = float(prm[layout.P_RPMIN]) - R_EARTH     # the search's, its j2 margin included
             why = ("neither the relative-speed bound nor the sun exclusion angle alone admits a flyby; both "
                    "relaxed do" if _any_feasible(problem, j, both, usable) else
                    "no flyby meets the IC repair's flight-direction, eccentricity and perigee bounds at any "
-                   "lit crossing")
+                   f"lit crossing (the search's perigee bound {rp_alt:.0f} km, its j2 margin included)")
             out.append(Impossible(tid, "ic_repair", None, None, f"target {tid}: {why} (relative speed bound "
                                   f"{rel_bound:g} km/s, ASL bound {c.asl_min_deg:g} deg)"))
     return out

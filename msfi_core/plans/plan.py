@@ -201,6 +201,9 @@ def load_plan(source) -> dict:
         raise PlanError(f"plan key 'epoch': expected an ISO 8601 UTC time, got {show(plan['epoch'])}") from None
     if plan["frame"] != "GCRF":
         raise PlanError(f"plan key 'frame': only GCRF is supported, got {plan['frame']!r}")
+    model = plan.get("dynamics", {}).get("model") if isinstance(plan.get("dynamics"), dict) else None
+    if model is not None and model not in dynamics.NAMES:
+        raise PlanError(f"plan key 'dynamics.model': expected one of {', '.join(dynamics.NAMES)}, got {show(model)}")
     for k, leg in enumerate(plan["legs"]):
         where = f"legs[{k}]."
         if not isinstance(leg, dict):

@@ -63,6 +63,8 @@ BAD_PLANS = [
     ("infinite flyby time", lambda p: json.dumps(_edited(p, _set(["legs", 1, "flyby_s"], float("inf")))),
      "flyby_s"),
     ("garbage epoch", lambda p: json.dumps(_edited(p, _set(["epoch"], "garbage"))), "epoch"),
+    ("unknown dynamics model", lambda p: json.dumps(_edited(p, _set(["dynamics", "model"], "n_body"))),
+     "dynamics.model"),
     ("huge epoch text", lambda p: json.dumps(_edited(p, _set(["epoch"], "x" * 1_000_000))), "epoch"),
     ("nested 100000 deep", lambda p: _deep(100_000), "nested too deeply"),
     ("nested object", lambda p: json.dumps(_edited(p, _set(["legs", 0, "flyby"], {"a": {"b": {"c": 1}}}))),
