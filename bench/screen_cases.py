@@ -32,8 +32,20 @@ def _elements(r, v) -> dict:
             "nu_deg": math.degrees(float(el["nu"]))}
 
 
+_CACHE: dict = {}
+
+
+def _cached(plan, r0, v0) -> dict:
+    """The plan's trajectory samples (60 s), and what brute_min keeps of it, for the last plan asked."""
+    key = (plan["epoch"], plan["total_dv_m_s"], tuple(np.round(np.asarray(r0, dtype=float), 9)))
+    if key not in _CACHE:
+        _CACHE.clear()
+        _CACHE[key] = {"samples": sample_plan(r0, v0, plan, 60.0)}
+    return _CACHE[key]
+
+
 def _servicer_at(plan, r0, v0, t):
-    ts, rs, vs = sample_plan(r0, v0, plan, 60.0)
+    ts, rs, vs = _cached(plan, r0, v0)["samples"]
     k = int(np.searchsorted(ts, t, side="right") - 1)
     model = dynamics.model(plan["dynamics"]["model"])
     pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
@@ -93,18 +105,16 @@ def random_catalogue(n: int, seed: int, epoch_iso: str, first_satnum: int = 1000
     return out
 
 
-_GRID: dict = {}
-
-
 def brute_min(plan, r0, v0, tle, coarse_s: float = 1.0, fine_s: float = 1e-3, near_km: float = 200.0):
     """(t, miss km) of the closest approach of tle (a parsed Tle) over the plan, by sampling every
     coarse_s and then every fine_s within coarse_s of each local minimum under near_km (there with
     the rotation TEME -> GCRF of the minimum's time: it turns by ~1e-10 rad in a second). The
-    servicer's coarse samples and rotations are kept for the next object of the same plan."""
+    servicer's samples and rotations are kept for the next object of the same plan (_cached)."""
     clock = MissionClock.from_iso(plan["epoch"])
     model = dynamics.model(plan["dynamics"]["model"])
     pole = j2.pole_at(clock) if model.needs_pole else None
-    ts, rs, vs = sample_plan(r0, v0, plan, 60.0)
+    cache = _cached(plan, r0, v0)
+    ts, rs, vs = cache["samples"]
 
     def servicer(t):
         k = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, len(ts) - 2)
@@ -120,12 +130,10 @@ def brute_min(plan, r0, v0, tle, coarse_s: float = 1.0, fine_s: float = 1e-3, ne
         _, r, _ = tle.satrec.sgp4_array(np.ascontiguousarray(u1), np.ascontiguousarray(u2))
         return np.asarray(r)
 
-    key = (plan["epoch"], float(ts[-1]), tuple(np.round(rs[0], 9)), coarse_s)
-    if key not in _GRID:
+    if ("grid", coarse_s) not in cache:
         t = np.arange(0.0, ts[-1], coarse_s)
-        _GRID.clear()
-        _GRID[key] = (t, teme_to_gcrf_matrix(*clock.tt(t)), servicer(t))
-    t, m, srv = _GRID[key]
+        cache["grid", coarse_s] = (t, teme_to_gcrf_matrix(*clock.tt(t)), servicer(t))
+    t, m, srv = cache["grid", coarse_s]
     d = np.linalg.norm(np.einsum("tij,tj->ti", m, teme(t)) - srv, axis=1)
     best = (math.inf, math.inf)
     local = np.nonzero((d[1:-1] <= d[:-2]) & (d[1:-1] <= d[2:]) & (d[1:-1] < near_km))[0] + 1

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.optimize import brentq
 from sgp4.api import SatrecArray
 
-from msfi_core.astro import dynamics, j2
+from msfi_core.astro import dynamics, j2, kepler
 from msfi_core.astro.constants import MU_EARTH
 from msfi_core.astro.frames import teme_to_gcrf_matrix
 from msfi_core.astro.timescales import MissionClock
@@ -114,10 +114,8 @@ def _radius_range(r, v) -> tuple[float, float]:
     stays between its osculating perigee and apogee radii (two-body; J2's short-period swing of a
     few km is inside BAND_PAD_KM), escape arcs unbounded above."""
     rn = np.linalg.norm(r, axis=1)
-    energy = 0.5 * np.sum(v * v, axis=1) - MU_EARTH / rn
-    h = np.linalg.norm(np.cross(r, v), axis=1)
-    p = h * h / MU_EARTH
-    e = np.sqrt(np.maximum(0.0, 1.0 + 2.0 * energy * h * h / MU_EARTH ** 2))
+    el = kepler.state_to_elements(r, v)
+    p, e = el["p"], el["e"]
     rp = p / (1.0 + e)
     ra = np.where(e < 1.0, p / np.maximum(1e-12, 1.0 - e), np.inf)
     return float(min(rn.min(), rp.min())), float(max(rn.max(), ra.max()))
