@@ -1,16 +1,51 @@
 """The constraint model as one table: every constraint a leg is checked against, with its bound
 (a setting of model/settings.py, whose row gives units, default, bounds, node parameter, request
-field and CLI flag), its penalty factor, the penalty's form, its violation bit in the compiled
-kernel and its name in plans, reports and the verifier.
+field and CLI flag), its penalty factor, the penalty's form, its violation bit and value column in
+the compiled kernel, its conversion to the plan's units, the search's and the correction's margins,
+its measured value from a flown leg (:class:`FlownLeg`) and its name in plans, reports and the
+verifier.
 
-Adding a constraint: one row here (and its setting rows), its kernel expression (model/legs.py
-``_penalty``), the plan's measured value (plans/plan.py ``leg_values``), its re-propagated check
-(plans/verify.py), and its test.
+Everything that evaluates constraints loops over this table: the kernel's penalty and violation
+bits (model/legs.py ``_penalty``, over the value block ``O_CON`` of model/layout.py), the plan's
+values and violations (plans/plan.py), the correction's checks and active set (plans/correct.py),
+the search's tightened bounds (search/flybys.py) and the verifier's report (plans/verify.py).
+
+Adding a constraint: its row here (and its setting rows), its kernel expression (the value the leg
+kernel writes into its column, model/legs.py), its ``measure`` on a flown leg (the verifier's and
+the correction's independent expression), its test and its docs.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from msfi_core.astro.constants import MU_EARTH, R_EARTH
+
+
+class FlownLeg(NamedTuple):
+    """What a constraint is measured on, from a leg flown in some dynamics (plan units)."""
+    dv1_m_s: np.ndarray          # (3,) first impulse
+    dv2_m_s: np.ndarray          # (3,) second impulse
+    v_rel_km_s: np.ndarray       # (3,) servicer minus target velocity at the flyby
+    sun: np.ndarray              # (3,) unit vector, Earth to Sun, at the flyby
+    after: tuple                 # the servicer's states (6,) just after each impulse (km, km/s)
+
+
+def perigee_radius_km(y) -> float:
+    """The osculating (two-body) perigee radius of a state (km, km/s)."""
+    r, v = np.asarray(y[:3], dtype=float), np.asarray(y[3:], dtype=float)
+    h = np.cross(r, v)
+    e = np.linalg.norm(np.cross(v, h) / MU_EARTH - r / np.linalg.norm(r))
+    return float(np.dot(h, h) / MU_EARTH / (1.0 + e))
+
+
+def sun_angle_deg(d, sun) -> float:
+    """The sun exclusion angle (deg) of the relative velocity d: its angle to the sun direction."""
+    rel = max(float(np.linalg.norm(d)), 1e-12)
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(sun, d)) / rel))))
 
 
 @dataclass(frozen=True)
@@ -23,29 +58,59 @@ class Constraint:
     form: str                   # the penalty term of the objective (paper Eq. 5), SI
     unit: str                   # unit of the value and limit in the plan
     doc: str
+    # ---- the compiled kernel (bounded rows only) ----
+    kernel_bound: str | None = None     # model/layout.py parameter holding the bound (kernel units)
+    kernel_penalty: str | None = None   # model/layout.py parameter holding the penalty factor
+    kernel_si: float = 1.0              # SI per kernel unit of the value (the penalty is SI)
+    to_plan: Callable[[float], float] | None = None     # kernel value -> plan units
+    search_margin: float = 0.0          # the decomposition search tightens the bound by this (kernel units)
+    # ---- the correction (plans/correct.py): held this far inside the bound, residual weight ----
+    active: tuple[float, float] | None = None
+    # ---- a flown leg's value (plan units): the verifier's and the correction's expression ----
+    measure: Callable[[FlownLeg], float] | None = None
+    verify_tol: float = 0.0             # the verifier's tolerance on the bound (plan units)
 
 
 CONSTRAINTS: tuple[Constraint, ...] = (
     Constraint("impulse_1", 1, "constraints.dv_max_m_s", "max", "optimizer.penalties.dv",
-               "factor x (|dv1| - cap) [m/s]", "m/s", "first impulse of the leg within the impulse cap"),
+               "factor x (|dv1| - cap) [m/s]", "m/s", "first impulse of the leg within the impulse cap",
+               "DVMAX", "PEN_DV", 1000.0, lambda v: v * 1000.0, 1e-9, (0.1, 1.0),
+               lambda f: float(np.linalg.norm(f.dv1_m_s)), 1e-6),
     Constraint("impulse_2", 2, "constraints.dv_max_m_s", "max", "optimizer.penalties.dv",
-               "factor x (|dv2| - cap) [m/s]", "m/s", "second impulse of the leg within the impulse cap"),
+               "factor x (|dv2| - cap) [m/s]", "m/s", "second impulse of the leg within the impulse cap",
+               "DVMAX", "PEN_DV", 1000.0, lambda v: v * 1000.0, 1e-9, (0.1, 1.0),
+               lambda f: float(np.linalg.norm(f.dv2_m_s)), 1e-6),
     Constraint("relative_velocity", 4, "constraints.rel_vel_max_km_s", "max", "optimizer.penalties.rel_vel",
-               "factor x (v_rel - bound) [m/s]", "km/s", "relative speed at the flyby (null bound: none)"),
+               "factor x (v_rel - bound) [m/s]", "km/s", "relative speed at the flyby (null bound: none)",
+               "RELMAX", "PEN_REL", 1000.0, lambda v: v, 1e-6, (1e-3, 1000.0),
+               lambda f: float(np.linalg.norm(f.v_rel_km_s)), 1e-6),
     Constraint("asl", 8, "constraints.asl_min_deg", "min", "optimizer.penalties.asl",
-               "factor x (bound - ASL) [rad]", "deg", "sun exclusion angle at the flyby (lighting)"),
+               "factor x (bound - ASL) [rad]", "deg", "sun exclusion angle at the flyby (lighting)",
+               "ASLMIN", "PEN_ASL", 1.0, math.degrees, 1e-7, (1e-2, 10.0),
+               lambda f: sun_angle_deg(f.v_rel_km_s, f.sun), 1e-6),
     Constraint("perigee", 16, "constraints.perigee_alt_min_km", "min", "optimizer.penalties.perigee",
-               "factor x (bound - r_p) [m]", "km", "perigee altitude of every coast arc after an impulse"),
+               "factor x (bound - r_p) [m]", "km", "perigee altitude of every coast arc after an impulse",
+               "RPMIN", "PEN_RP", 1000.0, lambda v: v - R_EARTH, 1e-6, (1.0, 1.0),
+               lambda f: min(perigee_radius_km(a) for a in f.after) - R_EARTH, 1e-3),
     Constraint("transfer", 32, None, None, None,
                "1e12 for the leg and every later one", "", "the leg has a transfer at all (Lambert solved)"),
 )
 BY_NAME = {c.name: c for c in CONSTRAINTS}
 VIOLATION_NAMES = {c.bit: c.name for c in CONSTRAINTS}
 assert len(VIOLATION_NAMES) == len(CONSTRAINTS) and all(c.bit & (c.bit - 1) == 0 for c in CONSTRAINTS)
+#: the bounded rows, in the order of the kernel's value columns (model/layout.py O_CON)
+BOUNDED: tuple[Constraint, ...] = tuple(c for c in CONSTRAINTS if c.bound is not None)
+N_CON = len(BOUNDED)
+assert all(c.kernel_bound and c.kernel_penalty and c.to_plan and c.measure for c in BOUNDED)
 
 
 def bit(name: str) -> int:
     return BY_NAME[name].bit
+
+
+def column(name: str) -> int:
+    """The kernel's value column of a bounded constraint (offset in the O_CON block)."""
+    return next(k for k, c in enumerate(BOUNDED) if c.name == name)
 
 
 def limit(name: str, constraints) -> float | None:
@@ -64,3 +129,13 @@ def holds(name: str, value: float, constraints, tol: float = 0.0) -> bool:
     if lim is None:
         return True
     return value <= lim + tol if c.sense == "max" else value >= lim - tol
+
+
+def plan_values(kernel_values) -> dict:
+    """The plan's value of each bounded constraint (name -> plan units) from a kernel value block."""
+    return {c.name: float(c.to_plan(float(v))) for c, v in zip(BOUNDED, kernel_values)}
+
+
+def measured(leg: FlownLeg) -> dict:
+    """The value of each bounded constraint (name -> plan units) on a flown leg."""
+    return {c.name: c.measure(leg) for c in BOUNDED}

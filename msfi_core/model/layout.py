@@ -17,6 +17,7 @@ import numpy as np
 
 from msfi_core.astro import dynamics
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
+from msfi_core.model import constraints
 
 #: most revolutions of a Lambert branch considered by the TPC sweep
 REV_CAP = 60
@@ -111,6 +112,19 @@ def j2_perigee_margin_km(pb) -> float:
     return J2_PERIGEE_MARGIN_KM + J2_PERIGEE_MARGIN_EQUATOR_KM * max(0.0, 8.0 * cos_i * cos_i - 2.0) / 6.0
 
 
+def search_bounds(prm: np.ndarray) -> np.ndarray:
+    """prm with every bound tightened by its constraint's search margin (model/constraints.py
+    ``search_margin``; a parameter shared by two rows, as the impulse cap, once)."""
+    out = prm.copy()
+    done = set()
+    for j, c in enumerate(constraints.BOUNDED):
+        k = int(CON_BOUND[j])
+        if k not in done:
+            out[k] -= CON_SENSE[j] * c.search_margin
+            done.add(k)
+    return out
+
+
 def pack(problem) -> np.ndarray:
     """The kernel's parameter vector for a problem (model.problem.Problem)."""
     return np.array([float(value(problem)) for _, _, value in PARAMS])
@@ -139,9 +153,9 @@ OUTPUTS = (
     ("T1", 1, "first impulse time [s]"),
     ("T2", 1, "second impulse time [s]"),
     ("VFLY", 3, "servicer velocity at the flyby [km/s]"),
-    ("REL", 1, "relative speed at the flyby [km/s]"),
-    ("ASL", 1, "sun exclusion angle at the flyby [rad]"),
-    ("RP", 1, "lowest perigee radius of the leg's arcs after each impulse [km]"),
+    ("CON", constraints.N_CON, "the value of each bounded constraint, model/constraints.py BOUNDED order, "
+                               "kernel units (impulses km/s, relative speed km/s, ASL rad, perigee radius km: "
+                               "the lowest of the leg's arcs after each impulse)"),
     ("RP_FIRST", 1, "perigee radius of the arc before the first impulse [km]"),
     ("PEN", 1, "penalty (SI)"),
     ("BITS", 1, "violation bits (model/constraints.py)"),
@@ -150,13 +164,33 @@ OUTPUTS = (
     ("GENES", 4, "the repaired scheme as genes dv1, theta1, tau1, tau2 (NaN: not repaired)"),
 )
 _O, N_OUT = _offsets(OUTPUTS)
-(O_DV1, O_DV2, O_T1, O_T2, O_VFLY, O_REL, O_ASL, O_RP, O_RP_FIRST, O_PEN, O_BITS, O_STATUS, O_REPAIRED,
+(O_DV1, O_DV2, O_T1, O_T2, O_VFLY, O_CON, O_RP_FIRST, O_PEN, O_BITS, O_STATUS, O_REPAIRED,
  O_GENES) = (_O[name] for name, _, _ in OUTPUTS)
+#: the value columns of the bounded constraints, as offsets from O_CON
+C_DV1, C_DV2, C_REL, C_ASL, C_RP = (constraints.column(n) for n in ("impulse_1", "impulse_2", "relative_velocity",
+                                                                     "asl", "perigee"))
+
+#: the constraint table as the kernel's constant arrays (model/legs.py ``_penalty`` loops over them):
+#: per value column, the parameter of its bound and of its penalty factor, its sense (+1: value <=
+#: bound, -1: value >= bound), SI per kernel unit and violation bit
+_P = {name: k for k, (name, _, _) in enumerate(PARAMS)}
+CON_BOUND = np.array([_P[c.kernel_bound] for c in constraints.BOUNDED], dtype=np.int64)
+CON_PENALTY = np.array([_P[c.kernel_penalty] for c in constraints.BOUNDED], dtype=np.int64)
+CON_SENSE = np.array([1.0 if c.sense == "max" else -1.0 for c in constraints.BOUNDED])
+CON_SI = np.array([c.kernel_si for c in constraints.BOUNDED])
+CON_BIT = np.array([c.bit for c in constraints.BOUNDED], dtype=np.int64)
+
+#: the TPC sweep's kept transfer (model/legs.py tpc_sweep), a record of the scratch buffer; K_<NAME>
+#: is its offset
+SWEEP = (("COST", 1), ("T1", 1), ("PEN", 1), ("BITS", 1), ("CON", constraints.N_CON), ("DV1", 3), ("DV2", 3))
+_K, N_SWEEP = _offsets(SWEEP)
+K_COST, K_T1, K_PEN, K_BITS, K_CON, K_DV1, K_DV2 = (_K[n] for n, _ in SWEEP)
+assert K_DV2 == K_DV1 + 3          # dv1, dv2 read as one slice of 6
 
 SCRATCH = (("W", 18), ("R1", 3), ("V1", 3), ("R2", 3), ("V2", 3), ("VDEP", 3), ("VARR", 3), ("X", 3),
-           ("Y", 3), ("VNEW", 3), ("BEST_DV", 6), ("TPC", 6))
+           ("Y", 3), ("VNEW", 3), ("SWEEP", N_SWEEP))
 _S, N_SCRATCH = _offsets(SCRATCH)
-(S_W, S_R1, S_V1, S_R2, S_V2, S_VDEP, S_VARR, S_X, S_Y, S_VNEW, S_BEST_DV, S_TPC) = (_S[n] for n, _ in SCRATCH)
+(S_W, S_R1, S_V1, S_R2, S_V2, S_VDEP, S_VARR, S_X, S_Y, S_VNEW, S_SWEEP) = (_S[n] for n, _ in SCRATCH)
 
 
 _COLUMNS = {name: (_O[name] if w == 1 else slice(_O[name], _O[name] + w)) for name, w, _ in OUTPUTS}

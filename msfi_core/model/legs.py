@@ -12,6 +12,7 @@ model/layout.py; the constraints, their violation bits and names in model/constr
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numba as nb
 import numpy as np
@@ -20,18 +21,34 @@ from msfi_core.astro.kepler import kepler_one, perigee_radius_one
 from msfi_core.astro.lambert import OK as LAMBERT_OK
 from msfi_core.astro.lambert import best_one
 from msfi_core.jit import JIT, PARALLEL
-from msfi_core.model.constraints import bit
+from msfi_core.model.constraints import N_CON, bit
 from msfi_core.model.layout import (
+    C_ASL,
+    C_DV1,
+    C_DV2,
+    C_REL,
+    C_RP,
+    CON_BIT,
+    CON_BOUND,
+    CON_PENALTY,
+    CON_SENSE,
+    CON_SI,
+    K_BITS,
+    K_CON,
+    K_COST,
+    K_DV1,
+    K_DV2,
+    K_PEN,
+    K_T1,
     N_SCRATCH,
-    O_ASL,
+    N_SWEEP,
     O_BITS,
+    O_CON,
     O_DV1,
     O_DV2,
     O_GENES,
     O_PEN,
-    O_REL,
     O_REPAIRED,
-    O_RP,
     O_RP_FIRST,
     O_STATUS,
     O_T1,
@@ -50,10 +67,6 @@ from msfi_core.model.layout import (
     P_MSTI,
     P_MU,
     P_NT1,
-    P_PEN_ASL,
-    P_PEN_DV,
-    P_PEN_REL,
-    P_PEN_RP,
     P_RELMAX,
     P_REPAIR,
     P_REVCAP,
@@ -62,10 +75,9 @@ from msfi_core.model.layout import (
     P_T1REFINE,
     P_VEXH,
     P_WARM,
-    S_BEST_DV,
     S_R1,
     S_R2,
-    S_TPC,
+    S_SWEEP,
     S_V1,
     S_V2,
     S_VARR,
@@ -144,27 +156,17 @@ def _ic_values(vfly, vt, s):
 
 
 @nb.njit(**JIT)
-def _penalty(dv1n, dv2n, rel, asl, rp, prm):
-    """Penalty (SI, paper Eq. 5) and violation bits of one leg; dv and rel in km/s, rp in km."""
+def _penalty(vals, prm):
+    """Penalty (SI, paper Eq. 5) and violation bits of one leg from its constraint values vals
+    (kernel units, the columns of model/constraints.py BOUNDED): each row's factor times its excess
+    over the bound in SI, over the table's constant arrays (model/layout.py CON_*)."""
     pen = 0.0
     bits = 0
-    over1 = (dv1n - prm[P_DVMAX]) * 1000.0
-    over2 = (dv2n - prm[P_DVMAX]) * 1000.0
-    if over1 > 0.0:
-        pen += prm[P_PEN_DV] * over1
-        bits |= V_DV1
-    if over2 > 0.0:
-        pen += prm[P_PEN_DV] * over2
-        bits |= V_DV2
-    if rel > prm[P_RELMAX]:
-        pen += prm[P_PEN_REL] * (rel - prm[P_RELMAX]) * 1000.0
-        bits |= V_REL
-    if asl < prm[P_ASLMIN]:
-        pen += prm[P_PEN_ASL] * (prm[P_ASLMIN] - asl)
-        bits |= V_ASL
-    if rp < prm[P_RPMIN]:
-        pen += prm[P_PEN_RP] * (prm[P_RPMIN] - rp) * 1000.0
-        bits |= V_PERIGEE
+    for j in range(N_CON):
+        excess = CON_SENSE[j] * (vals[j] - prm[CON_BOUND[j]])
+        if excess > 0.0:
+            pen += prm[CON_PENALTY[j]] * (excess * CON_SI[j])
+            bits |= CON_BIT[j]
     return pen, bits
 
 
@@ -173,43 +175,56 @@ def _fuel(dv_km_s, prm):
     return propellant_kg_jit(prm[P_M0], prm[P_VEXH], dv_km_s * 1000.0)
 
 
+# the context of one TPC sweep: the servicer state (rs, vs) at t_s, the second impulse point (r2d,
+# v2d) at t2r and the perigee of the flyby arc after it, the leg's constraint values (vals: the
+# flyby's relative speed and ASL are fixed by the desired flyby state; the others are written per t1)
+Sweep = namedtuple("Sweep", "rs vs t_s t2r r2d v2d rp_final msti normal prm vals")
+# its work arrays: Lambert workspace, the state at t1, the transfer's velocities, warm starts
+Work = namedtuple("Work", "w r1 v1 vdep varr x_warm chi_warm")
+
+
 @nb.njit(**JIT)
-def _tpc_point(rs, vs, t_s, t1k, t2r, r2d, v2d, rp_final, rel_new, asl_new, lo_m, hi_m, normal, prm, w, r1, v1,
-               vdep, varr, x_warm, chi_warm):
+def _tpc_point(sw, wk, t1k, lo_m, hi_m):
     """One t1 of the TPC sweep: the least-cost Lambert branch with lo_m..hi_m revolutions from the
-    servicer at t1k to the second impulse point r2d at t2r (warm-started from x_warm, chi_warm).
-    Writes the transfer's velocities into vdep, varr and the state at t1k into r1, v1. Returns
-    (cost = fuel + penalty, penalty, violation bits, lowest perigee, branch); cost inf: none."""
+    servicer at t1k to the second impulse point (warm-started from wk.x_warm, wk.chi_warm).
+    Writes the transfer's velocities into wk.vdep, wk.varr, the state at t1k into wk.r1, wk.v1 and
+    the impulses and perigee into sw.vals. Returns (cost = fuel + penalty, penalty, violation bits,
+    branch); cost inf: none."""
+    prm = sw.prm
     mu = prm[P_MU]
-    kepler_one(rs, vs, t1k - t_s, mu, r1, v1, 1e-13, 60, chi_warm)
-    st, br, _ = best_one(r1, r2d, t2r - t1k, normal, v1, v2d, True, mu, lo_m, hi_m, w, vdep, varr, x_warm,
-                         prm[P_RPMIN], prm[P_DVMAX])
+    r1, v1, vdep, varr, v2d = wk.r1, wk.v1, wk.vdep, wk.varr, sw.v2d
+    kepler_one(sw.rs, sw.vs, t1k - sw.t_s, mu, r1, v1, 1e-13, 60, wk.chi_warm)
+    st, br, _ = best_one(r1, sw.r2d, sw.t2r - t1k, sw.normal, v1, v2d, True, mu, lo_m, hi_m, wk.w, vdep, varr,
+                         wk.x_warm, prm[P_RPMIN], prm[P_DVMAX])
     if st != LAMBERT_OK:
-        return math.inf, 0.0, 0, math.nan, -1
+        return math.inf, 0.0, 0, -1
     e1x, e1y, e1z = vdep[0] - v1[0], vdep[1] - v1[1], vdep[2] - v1[2]
     e2x, e2y, e2z = v2d[0] - varr[0], v2d[1] - varr[1], v2d[2] - varr[2]
     n1 = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
     n2 = math.sqrt(e2x * e2x + e2y * e2y + e2z * e2z)
-    rpk = min(perigee_radius_one(r1, vdep, mu), rp_final)
-    penk, bitsk = _penalty(n1, n2, rel_new, asl_new, rpk, prm)
-    return _fuel(n1 + n2, prm) + penk, penk, bitsk, rpk, br
+    vals = sw.vals
+    vals[C_DV1] = n1
+    vals[C_DV2] = n2
+    vals[C_RP] = min(perigee_radius_one(r1, vdep, mu), sw.rp_final)
+    penk, bitsk = _penalty(vals, prm)
+    return _fuel(n1 + n2, prm) + penk, penk, bitsk, br
 
 
 @nb.njit(**JIT)
-def _keep(kept, cost, t1k, pen, bits, rp, best_dv, vdep, v1, v2d, varr):
-    """Keep a t1's transfer if it is the cheapest so far: kept = (cost, t1, penalty, violation bits,
-    lowest perigee), best_dv = its dv1, dv2."""
-    if not cost < kept[0]:
+def _keep(best, cost, t1k, pen, bits, sw, wk):
+    """Keep a t1's transfer in best (the SWEEP record of model/layout.py) if it is the cheapest so far."""
+    if not cost < best[K_COST]:
         return
-    kept[0], kept[1], kept[2], kept[3], kept[4] = cost, t1k, pen, bits, rp
+    best[K_COST], best[K_T1], best[K_PEN], best[K_BITS] = cost, t1k, pen, bits
+    for j in range(N_CON):
+        best[K_CON + j] = sw.vals[j]
     for q in range(3):
-        best_dv[q] = vdep[q] - v1[q]
-        best_dv[3 + q] = v2d[q] - varr[q]
+        best[K_DV1 + q] = wk.vdep[q] - wk.v1[q]
+        best[K_DV2 + q] = sw.v2d[q] - wk.varr[q]
 
 
 @nb.njit(**JIT)
-def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_dv, final=math.nan,
-              t1_fixed=math.nan):
+def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, best, final=math.nan, t1_fixed=math.nan):
     """TPC repair for one leg: the desired flyby state (rf, vnew) at t_e, the second impulse at
     t2 = t_e - final (default: the final arc of prm), and t1 swept over n_t1 evenly spaced times in
     [t_s + IST, min(t_s + IST + T_SS, t_e - EST - MSTI)], or t1 = t1_fixed alone; each t1 is joined
@@ -217,24 +232,30 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
     cap (the least-cost one if none does). With P_T1REFINE = k > 0, each of the T1_BASINS best local
     minima of the sweep is then refined by k more t1 between its two neighbouring samples, on the
     revolution count of the sample (_refine: parabolic steps, bisection towards a penalised side,
-    golden-section steps where neither serves). Keeps the t1 of least fuel + penalty. best_dv (6) receives dv1, dv2 (km/s). Returns (cost, t1, penalty, violation bits,
-    lowest perigee, rel, asl); cost inf: no transfer."""
+    golden-section steps where neither serves). Keeps the t1 of least fuel + penalty in best (the
+    SWEEP record of model/layout.py: cost, t1, penalty, violation bits, constraint values, dv1, dv2
+    in km/s); cost inf: no transfer (the constraint values then hold the flyby's relative speed and
+    ASL only)."""
     mu = prm[P_MU]
     ist, est, msti = prm[P_IST], prm[P_EST], prm[P_MSTI]
     win = int(prm[P_REVWIN])
     cap = int(prm[P_REVCAP])
-    r1 = np.empty(3)
-    v1 = np.empty(3)
-    r2d = np.empty(3)
-    v2d = np.empty(3)
-    vdep = scratch[0:3]
-    varr = scratch[3:6]
     if math.isnan(final):
         final = prm[P_FINAL]
     t2r = t_e - final
+    r2d = np.empty(3)
+    v2d = np.empty(3)
     kepler_one(rf, vnew, -final, mu, r2d, v2d)
-    rel_new, asl_new = _ic_values(vnew, vt, s)
-    rp_final = perigee_radius_one(r2d, v2d, mu)
+    vals = np.full(N_CON, math.nan)
+    vals[C_REL], vals[C_ASL] = _ic_values(vnew, vt, s)
+    best[:] = math.nan
+    best[K_COST], best[K_PEN], best[K_BITS] = math.inf, 0.0, 0.0
+    for j in range(N_CON):
+        best[K_CON + j] = vals[j]
+    sw = Sweep(rs, vs, t_s, t2r, r2d, v2d, perigee_radius_one(r2d, v2d, mu), msti, normal, prm, vals)
+    k_half = 2 * cap + 1
+    wk = Work(w, np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.full(2 * k_half, math.nan),
+              np.full(2, math.nan))
     t_ss = _period(rs, vs, mu)
     t_fly = _period(r2d, v2d, mu)
     t1_lo = t_s + ist
@@ -245,19 +266,15 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
     n_ref = int(prm[P_T1REFINE])
     if not math.isnan(t1_fixed):
         if not (t1_lo <= t1_fixed <= t_e - est - msti):
-            return math.inf, math.nan, 0.0, 0, math.nan, rel_new, asl_new
+            return
         t1_lo = t1_hi = t1_fixed
         n_t1 = 1
         n_ref = 0
     if t1_hi < t1_lo or t2r - t1_lo < msti:
-        return math.inf, math.nan, 0.0, 0, math.nan, rel_new, asl_new
-    kept = np.array([math.inf, math.nan, 0.0, 0.0, math.nan])
+        return
     # each branch starts from the previous t1s' roots, and so does the propagation to t1; P_WARM 0
     # gives the cold-started reference (the same results to the iterations' tolerance, slower)
     warm = prm[P_WARM] != 0.0
-    k_half = 2 * cap + 1
-    x_warm = np.full(2 * k_half, math.nan)
-    chi_warm = np.full(2, math.nan)
     costs = np.full(n_t1, math.inf)
     revs = np.full(n_t1, -1, dtype=np.int64)
     for k in range(n_t1):
@@ -266,25 +283,22 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, scratch, best_d
             continue
         lo_m, hi_m = _rev_window_between(t2r - t1k, t_ss, t_fly, win, cap)
         if not warm:
-            x_warm[:] = math.nan
-            chi_warm[:] = math.nan
-        cost, penk, bitsk, rpk, br = _tpc_point(rs, vs, t_s, t1k, t2r, r2d, v2d, rp_final, rel_new, asl_new,
-                                                lo_m, hi_m, normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm)
+            wk.x_warm[:] = math.nan
+            wk.chi_warm[:] = math.nan
+        cost, penk, bitsk, br = _tpc_point(sw, wk, t1k, lo_m, hi_m)
         costs[k] = cost
         revs[k] = (br + 1) // 2
-        _keep(kept, cost, t1k, penk, bitsk, rpk, best_dv, vdep, v1, v2d, varr)
-    if n_ref > 0 and n_t1 >= 3 and math.isfinite(kept[0]):
-        _refine(rs, vs, t_s, t2r, r2d, v2d, rp_final, rel_new, asl_new, t1_lo, (t1_hi - t1_lo) / (n_t1 - 1), n_ref,
-                costs, revs, msti, normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm, kept, best_dv)
-    return kept[0], kept[1], kept[2], int(kept[3]), kept[4], rel_new, asl_new
+        _keep(best, cost, t1k, penk, bitsk, sw, wk)
+    if n_ref > 0 and n_t1 >= 3 and math.isfinite(best[K_COST]):
+        _refine(sw, wk, t1_lo, (t1_hi - t1_lo) / (n_t1 - 1), n_ref, costs, revs, best)
 
 
 @nb.njit(**JIT)
-def _refine(rs, vs, t_s, t2r, r2d, v2d, rp_final, rel_new, asl_new, t1_lo, step, n_ref, costs, revs, msti,
-            normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm, kept, best_dv):
+def _refine(sw, wk, t1_lo, step, n_ref, costs, revs, best):
     """The refinement of the t1 sweep (samples t1_lo + k step, costs[k] on revs[k] revolutions):
     n_ref t1 around each of its T1_BASINS best local minima (see tpc_sweep), kept as _keep does."""
     n_t1 = costs.shape[0]
+    x_warm, chi_warm = wk.x_warm, wk.chi_warm
     k_half = x_warm.shape[0] // 2
     taken = np.zeros(n_t1, dtype=np.bool_)
     for _ in range(T1_BASINS):
@@ -304,10 +318,10 @@ def _refine(rs, vs, t_s, t2r, r2d, v2d, rp_final, rel_new, asl_new, t1_lo, step,
         a, fa = t1_lo + ka * step, costs[ka]
         m, fm = t1_lo + kb * step, costs[kb]
         b_, fb = t1_lo + kc * step, costs[kc]
-        b_ = min(b_, t2r - msti)
+        b_ = min(b_, sw.t2r - sw.msti)
         x_warm[:] = math.nan
         chi_warm[:] = math.nan
-        jump = prm[P_M0]                                  # no difference of fuel alone is larger
+        jump = sw.prm[P_M0]                               # no difference of fuel alone is larger
         for _j in range(n_ref):                           # n_ref evaluations per local minimum
             u = math.nan
             jump_a, jump_b = fa - fm > jump, fb - fm > jump
@@ -325,9 +339,8 @@ def _refine(rs, vs, t_s, t2r, r2d, v2d, rp_final, rel_new, asl_new, t1_lo, step,
                 break
             x_warm[k_half:] = math.nan                    # start from the last root, no extrapolation
             chi_warm[1] = math.nan
-            cost, penk, bitsk, rpk, _ = _tpc_point(rs, vs, t_s, u, t2r, r2d, v2d, rp_final, rel_new, asl_new,
-                                                   rev, rev, normal, prm, w, r1, v1, vdep, varr, x_warm, chi_warm)
-            _keep(kept, cost, u, penk, bitsk, rpk, best_dv, vdep, v1, v2d, varr)
+            cost, penk, bitsk, _ = _tpc_point(sw, wk, u, rev, rev)
+            _keep(best, cost, u, penk, bitsk, sw, wk)
             if cost <= fm:                                # u is the new middle point of the bracket
                 if u > m:
                     a, fa = m, fm
@@ -357,18 +370,120 @@ def _encode(rs, vs, t_s, t_e, t1, t2, dv, normal, prm, r1, v1, x, y, o):
     o[O_GENES + 3] = min(1.0, max(0.0, (t2 - t1 - msti) / den2)) if den2 > 0 else 1.0
 
 
+@nb.njit(**JIT)
+def _fly_genes(rsi, vsi, t_s, t_e, rfi, vti, si, g, normal, prm, buf, o):
+    """The non-repaired scheme of one individual (genes g: dv1 km/s, theta1 rad, tau1, tau2): its
+    impulses, flyby velocity, constraint values, penalty and status into the output row o. Returns
+    the perigee radius of its flyby orbit (the arc after the second impulse; NaN: no transfer)."""
+    mu = prm[P_MU]
+    ist, est, msti = prm[P_IST], prm[P_EST], prm[P_MSTI]
+    w = buf[S_W:S_W + 18]
+    r1, v1 = buf[S_R1:S_R1 + 3], buf[S_V1:S_V1 + 3]
+    r2, v2 = buf[S_R2:S_R2 + 3], buf[S_V2:S_V2 + 3]
+    vdep, varr = buf[S_VDEP:S_VDEP + 3], buf[S_VARR:S_VARR + 3]
+    x, y = buf[S_X:S_X + 3], buf[S_Y:S_Y + 3]
+    dv1m, th1, tau1, tau2 = g[0], g[1], g[2], g[3]
+    t1 = t_s + ist + tau1 * (t_e - est - msti - t_s - ist)
+    t2 = t1 + msti + tau2 * (t_e - est - t1 - msti)
+    kepler_one(rsi, vsi, t1 - t_s, mu, r1, v1)
+    _lvlh_xy(r1, normal, x, y)
+    c1, s1 = math.cos(th1), math.sin(th1)
+    d1x = dv1m * (c1 * x[0] + s1 * y[0])
+    d1y = dv1m * (c1 * x[1] + s1 * y[1])
+    d1z = dv1m * (c1 * x[2] + s1 * y[2])
+    v1[0] += d1x
+    v1[1] += d1y
+    v1[2] += d1z
+    rp_after1 = perigee_radius_one(r1, v1, mu)
+    kepler_one(r1, v1, t2 - t1, mu, r2, v2)
+    lo_m, hi_m = _rev_window(t_e - t2, _period(r2, v2, mu), int(prm[P_REVWIN]) + 2, int(prm[P_REVCAP]))
+    st, br, _ = best_one(r2, rfi, t_e - t2, normal, v2, v2, False, mu, lo_m, hi_m, w, vdep, varr)
+    vals = o[O_CON:O_CON + N_CON]
+    vals[:] = math.nan
+    if st != LAMBERT_OK:
+        o[O_STATUS] = LEG_FAILED
+        o[O_PEN] = BIG
+        o[O_BITS] = V_FAILED
+        return math.nan
+    d2x, d2y, d2z = vdep[0] - v2[0], vdep[1] - v2[1], vdep[2] - v2[2]
+    rp_flyby_orbit = perigee_radius_one(r2, vdep, mu)
+    vals[C_DV1] = dv1m
+    vals[C_DV2] = math.sqrt(d2x * d2x + d2y * d2y + d2z * d2z)
+    vals[C_REL], vals[C_ASL] = _ic_values(varr, vti, si)
+    vals[C_RP] = min(rp_after1, rp_flyby_orbit)
+    pen, bits = _penalty(vals, prm)
+    o[O_DV1], o[O_DV1 + 1], o[O_DV1 + 2] = d1x, d1y, d1z
+    o[O_DV2], o[O_DV2 + 1], o[O_DV2 + 2] = d2x, d2y, d2z
+    o[O_VFLY], o[O_VFLY + 1], o[O_VFLY + 2] = varr[0], varr[1], varr[2]
+    o[O_T1] = t1
+    o[O_T2] = t2
+    o[O_STATUS] = LEG_OK
+    o[O_PEN] = pen
+    o[O_BITS] = bits
+    return rp_flyby_orbit
+
+
+@nb.njit(**JIT)
+def _ic_velocity(failed, th1, rfi, vti, si, varr, normal, prm, x, y, vnew):
+    """IC repair of one leg's flyby velocity (docs/spec/MODEL.md): from the scheme's own (varr;
+    none if failed) to the nearest one in the feasible speed set, at the scheme's flight-direction
+    angle if the set there is not empty (else, with P_ANGLE, the nearest angle that has one; if the
+    scheme's angle is outside the feasible interval, one picked in it by theta1). Writes vnew (x, y:
+    the plane's LVLH at rfi, filled here); returns False where the repair fails."""
+    mu = prm[P_MU]
+    _lvlh_xy(rfi, normal, x, y)
+    rfn = _norm(rfi)
+    glo, ghi = gamma_interval(rfn, prm[P_RPMIN], prm[P_GMIN], prm[P_GMAX], prm[P_EMAX])
+    if math.isnan(glo):
+        return False
+    if failed:
+        g0 = math.nan
+        v0 = math.sqrt(mu / rfn)
+    else:
+        g0 = math.atan2(varr[0] * y[0] + varr[1] * y[1] + varr[2] * y[2],
+                        varr[0] * x[0] + varr[1] * x[1] + varr[2] * x[2])
+        v0 = _norm(varr)
+    g = g0
+    if not (glo <= g0 <= ghi):
+        g = glo + (th1 / (2.0 * math.pi)) * (ghi - glo)
+    lo = np.empty(MAX_IV)
+    hi = np.empty(MAX_IV)
+    if prm[P_ANGLE] != 0.0:                       # the nearest angle whose speed set is not empty
+        g, n_iv = nearest_feasible_angle(g, glo, ghi, rfi, vti, si, normal, prm, lo, hi)
+    else:                                         # the paper's repair: this angle only
+        n_iv = speed_set(g, rfi, vti, si, normal, prm, lo, hi)
+    if n_iv == 0:
+        return False
+    v = clamp_to_set(v0, lo, hi, n_iv)
+    cg, sg = math.cos(g), math.sin(g)
+    for q in range(3):
+        vnew[q] = v * (cg * x[q] + sg * y[q])
+    return True
+
+
+@nb.njit(**JIT)
+def _take_sweep(o, best, vnew, t2r):
+    """The TPC sweep's kept transfer (best, the SWEEP record) into the output row o."""
+    o[O_STATUS] = LEG_OK
+    o[O_T1] = best[K_T1]
+    o[O_T2] = t2r
+    for q in range(3):
+        o[O_DV1 + q] = best[K_DV1 + q]
+        o[O_DV2 + q] = best[K_DV2 + q]
+        o[O_VFLY + q] = vnew[q]
+    for j in range(N_CON):
+        o[O_CON + j] = best[K_CON + j]
+    o[O_PEN] = best[K_PEN]
+    o[O_BITS] = best[K_BITS]
+
+
 @nb.njit(**PARALLEL)
 def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm, out):
     """Evaluate leg k of every individual i (see the module docstring). genes[i] = (dv1 km/s,
     theta1 rad, tau1, tau2). out (P, N_OUT) receives row i's results in the columns of
     model/layout.py OUTPUTS; its GENES columns the repaired scheme re-encoded as genes (NaN where
     not repaired), for Lamarckian write-back."""
-    n_ind = rs.shape[0]
-    mu = prm[P_MU]
-    ist, est, msti = prm[P_IST], prm[P_EST], prm[P_MSTI]
-    win = int(prm[P_REVWIN])
-    cap = int(prm[P_REVCAP])
-    for i in nb.prange(n_ind):
+    for i in nb.prange(rs.shape[0]):
         o = out[i]
         o[O_REPAIRED] = 0.0
         for q in range(4):
@@ -379,123 +494,36 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm, out):
             o[O_BITS] = V_FAILED
             continue
         buf = np.empty(N_SCRATCH)
-        w = buf[S_W:S_W + 18]
-        r1 = buf[S_R1:S_R1 + 3]
-        v1 = buf[S_V1:S_V1 + 3]
-        r2 = buf[S_R2:S_R2 + 3]
-        v2 = buf[S_V2:S_V2 + 3]
-        vdep = buf[S_VDEP:S_VDEP + 3]
-        varr = buf[S_VARR:S_VARR + 3]
-        x = buf[S_X:S_X + 3]
-        y = buf[S_Y:S_Y + 3]
-        vnew = buf[S_VNEW:S_VNEW + 3]
-        lo = np.empty(MAX_IV)
-        hi = np.empty(MAX_IV)
         rsi, vsi, rfi, vti, si = rs[i], vs[i], rf[i], vt[i], sun[i]
         t_s, t_e = ts[i], te[i]
-        o[O_RP_FIRST] = perigee_radius_one(rsi, vsi, mu)
-
-        # ---- the non-repaired scheme ---------------------------------------------------------
-        dv1m, th1, tau1, tau2 = genes[i, 0], genes[i, 1], genes[i, 2], genes[i, 3]
-        t1 = t_s + ist + tau1 * (t_e - est - msti - t_s - ist)
-        t2 = t1 + msti + tau2 * (t_e - est - t1 - msti)
-        kepler_one(rsi, vsi, t1 - t_s, mu, r1, v1)
-        _lvlh_xy(r1, normal, x, y)
-        c1, s1 = math.cos(th1), math.sin(th1)
-        d1x = dv1m * (c1 * x[0] + s1 * y[0])
-        d1y = dv1m * (c1 * x[1] + s1 * y[1])
-        d1z = dv1m * (c1 * x[2] + s1 * y[2])
-        v1[0] += d1x
-        v1[1] += d1y
-        v1[2] += d1z
-        rp_after1 = perigee_radius_one(r1, v1, mu)
-        kepler_one(r1, v1, t2 - t1, mu, r2, v2)
-        lo_m, hi_m = _rev_window(t_e - t2, _period(r2, v2, mu), win + 2, cap)
-        st, br, _ = best_one(r2, rfi, t_e - t2, normal, v2, v2, False, mu, lo_m, hi_m, w, vdep, varr)
-        failed = st != LAMBERT_OK
-        pen = BIG
-        bits = V_FAILED
-        rel = math.nan
-        asl = math.nan
-        rp = math.nan
-        rp_flyby_orbit = math.nan
-        if not failed:
-            d2x, d2y, d2z = vdep[0] - v2[0], vdep[1] - v2[1], vdep[2] - v2[2]
-            rp_flyby_orbit = perigee_radius_one(r2, vdep, mu)
-            rp = min(rp_after1, rp_flyby_orbit)
-            rel, asl = _ic_values(varr, vti, si)
-            pen, bits = _penalty(dv1m, math.sqrt(d2x * d2x + d2y * d2y + d2z * d2z), rel, asl, rp, prm)
-            o[O_DV1], o[O_DV1 + 1], o[O_DV1 + 2] = d1x, d1y, d1z
-            o[O_DV2], o[O_DV2 + 1], o[O_DV2 + 2] = d2x, d2y, d2z
-            o[O_VFLY], o[O_VFLY + 1], o[O_VFLY + 2] = varr[0], varr[1], varr[2]
-            o[O_T1] = t1
-            o[O_T2] = t2
-        o[O_STATUS] = LEG_FAILED if failed else LEG_OK
-        o[O_REL] = rel
-        o[O_ASL] = asl
-        o[O_RP] = rp
-        o[O_PEN] = pen
-        o[O_BITS] = bits
-        if prm[P_REPAIR] == 0.0 or (not failed and pen == 0.0):
+        o[O_RP_FIRST] = perigee_radius_one(rsi, vsi, prm[P_MU])
+        rp_flyby_orbit = _fly_genes(rsi, vsi, t_s, t_e, rfi, vti, si, genes[i], normal, prm, buf, o)
+        failed = o[O_STATUS] != LEG_OK
+        if prm[P_REPAIR] == 0.0 or (not failed and o[O_PEN] == 0.0):
             continue
-
-        # ---- IC repair ----------------------------------------------------------------------
-        # Entered when an inspection constraint fails, and also when the flyby orbit itself (the
-        # arc after the second impulse, which TPC repair keeps) is below the perigee bound: no t1
-        # could mend that, while the IC speed set includes the perigee bound.
-        ic_bad = failed or rel > prm[P_RELMAX] or asl < prm[P_ASLMIN] or rp_flyby_orbit < prm[P_RPMIN]
-        _lvlh_xy(rfi, normal, x, y)
+        # IC repair is entered when an inspection constraint fails, and also when the flyby orbit
+        # itself (the arc after the second impulse, which TPC repair keeps) is below the perigee
+        # bound: no t1 could mend that, while the IC speed set includes the perigee bound
+        vals = o[O_CON:O_CON + N_CON]
+        ic_bad = failed or vals[C_REL] > prm[P_RELMAX] or vals[C_ASL] < prm[P_ASLMIN] or rp_flyby_orbit < prm[P_RPMIN]
+        vnew = buf[S_VNEW:S_VNEW + 3]
         if ic_bad:
-            rfn = _norm(rfi)
-            glo, ghi = gamma_interval(rfn, prm[P_RPMIN], prm[P_GMIN], prm[P_GMAX], prm[P_EMAX])
-            if math.isnan(glo):
+            if not _ic_velocity(failed, genes[i, 1], rfi, vti, si, buf[S_VARR:S_VARR + 3], normal, prm,
+                                buf[S_X:S_X + 3], buf[S_Y:S_Y + 3], vnew):
                 continue                                  # repair fails: keep the original
-            if failed:
-                g0 = math.nan
-                v0 = math.sqrt(mu / rfn)
-            else:
-                g0 = math.atan2(varr[0] * y[0] + varr[1] * y[1] + varr[2] * y[2],
-                                varr[0] * x[0] + varr[1] * x[1] + varr[2] * x[2])
-                v0 = _norm(varr)
-            g = g0
-            if not (glo <= g0 <= ghi):
-                g = glo + (th1 / (2.0 * math.pi)) * (ghi - glo)
-            if prm[P_ANGLE] != 0.0:                       # the nearest angle whose speed set is not empty
-                g, n_iv = nearest_feasible_angle(g, glo, ghi, rfi, vti, si, normal, prm, lo, hi)
-            else:                                         # the paper's repair: this angle only
-                n_iv = speed_set(g, rfi, vti, si, normal, prm, lo, hi)
-            if n_iv == 0:
-                continue                                  # repair fails: keep the original
-            v = clamp_to_set(v0, lo, hi, n_iv)
-            cg, sg = math.cos(g), math.sin(g)
-            for q in range(3):
-                vnew[q] = v * (cg * x[q] + sg * y[q])
         else:
-            for q in range(3):
-                vnew[q] = varr[q]
-
-        # ---- TPC repair: the t1 sweep with the final arc ------------------------------------
-        b = buf[S_BEST_DV:S_BEST_DV + 6]                 # best dv1, dv2
-        best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new = tpc_sweep(
-            rsi, vsi, t_s, t_e, rfi, vnew, vti, si, normal, prm, w, buf[S_TPC:S_TPC + 6], b)
-        if not math.isfinite(best):
+            vnew[:] = buf[S_VARR:S_VARR + 3]
+        # TPC repair: the t1 sweep with the final arc
+        best = buf[S_SWEEP:S_SWEEP + N_SWEEP]
+        tpc_sweep(rsi, vsi, t_s, t_e, rfi, vnew, vti, si, normal, prm, buf[S_W:S_W + 18], best)
+        if not math.isfinite(best[K_COST]):
             continue                                      # no transfer: keep the original
         t2r = t_e - prm[P_FINAL]
-        o[O_STATUS] = LEG_OK
+        _take_sweep(o, best, vnew, t2r)
         o[O_REPAIRED] = 1.0
-        o[O_T1] = b_t1
-        o[O_T2] = t2r
-        for q in range(3):
-            o[O_DV1 + q] = b[q]
-            o[O_DV2 + q] = b[3 + q]
-            o[O_VFLY + q] = vnew[q]
-        o[O_REL] = rel_new
-        o[O_ASL] = asl_new
-        o[O_RP] = b_rp
-        o[O_PEN] = b_pen
-        o[O_BITS] = b_bits
         # the repaired scheme as genes (Lamarckian write-back)
-        _encode(rsi, vsi, t_s, t_e, b_t1, t2r, b, normal, prm, r1, v1, x, y, o)
+        _encode(rsi, vsi, t_s, t_e, best[K_T1], t2r, best[K_DV1:K_DV2 + 3], normal, prm, buf[S_R1:S_R1 + 3],
+                buf[S_V1:S_V1 + 3], buf[S_X:S_X + 3], buf[S_Y:S_Y + 3], o)
 
 
 @nb.njit(**PARALLEL)
@@ -503,30 +531,27 @@ def leg_to_flyby(rs, vs, ts, te, rf, vt, sun, gamma, speed, final, t1, normal, p
     """The least-cost leg of each row i to a chosen flyby state: from the servicer state (rs, vs)
     at ts to the flyby point rf at te with velocity of flight-direction angle gamma[i] (rad, in the
     plane's LVLH at rf) and magnitude speed[i] (km/s), by the TPC sweep (t2 = te - final[i], NaN:
-    the final arc of prm; t1 = t1[i], NaN: swept). out (P, N_OUT) as evaluate_leg's, with the genes that fly it (GENES) and STATUS
-    LEG_FAILED where no transfer exists. Used by the decomposition search and the polish."""
+    the final arc of prm; t1 = t1[i], NaN: swept). out (P, N_OUT) as evaluate_leg's, with the genes
+    that fly it (GENES) and STATUS LEG_FAILED where no transfer exists. Used by the decomposition
+    search and the polish."""
     for i in nb.prange(rs.shape[0]):
         o = out[i]
         buf = np.empty(N_SCRATCH)
-        w = buf[S_W:S_W + 18]
-        r1 = buf[S_R1:S_R1 + 3]
-        v1 = buf[S_V1:S_V1 + 3]
         x = buf[S_X:S_X + 3]
         y = buf[S_Y:S_Y + 3]
         vnew = buf[S_VNEW:S_VNEW + 3]
-        b = buf[S_BEST_DV:S_BEST_DV + 6]
+        best = buf[S_SWEEP:S_SWEEP + N_SWEEP]
         rsi, vsi, rfi, vti, si = rs[i], vs[i], rf[i], vt[i], sun[i]
         o[O_RP_FIRST] = perigee_radius_one(rsi, vsi, prm[P_MU])
         _lvlh_xy(rfi, normal, x, y)
         cg, sg = math.cos(gamma[i]), math.sin(gamma[i])
         for q in range(3):
             vnew[q] = speed[i] * (cg * x[q] + sg * y[q])
-        best, b_t1, b_pen, b_bits, b_rp, rel_new, asl_new = tpc_sweep(
-            rsi, vsi, ts[i], te[i], rfi, vnew, vti, si, normal, prm, w, buf[S_TPC:S_TPC + 6], b, final[i], t1[i])
-        o[O_REL] = rel_new
-        o[O_ASL] = asl_new
+        tpc_sweep(rsi, vsi, ts[i], te[i], rfi, vnew, vti, si, normal, prm, buf[S_W:S_W + 18], best, final[i], t1[i])
         o[O_REPAIRED] = 0.0
-        if not math.isfinite(best):
+        if not math.isfinite(best[K_COST]):
+            for j in range(N_CON):
+                o[O_CON + j] = best[K_CON + j]
             o[O_STATUS] = LEG_FAILED
             o[O_PEN] = BIG
             o[O_BITS] = V_FAILED
@@ -534,14 +559,6 @@ def leg_to_flyby(rs, vs, ts, te, rf, vt, sun, gamma, speed, final, t1, normal, p
                 o[O_GENES + q] = math.nan
             continue
         t2r = te[i] - (prm[P_FINAL] if math.isnan(final[i]) else final[i])
-        o[O_STATUS] = LEG_OK
-        o[O_T1] = b_t1
-        o[O_T2] = t2r
-        for q in range(3):
-            o[O_DV1 + q] = b[q]
-            o[O_DV2 + q] = b[3 + q]
-            o[O_VFLY + q] = vnew[q]
-        o[O_RP] = b_rp
-        o[O_PEN] = b_pen
-        o[O_BITS] = b_bits
-        _encode(rsi, vsi, ts[i], te[i], b_t1, t2r, b, normal, prm, r1, v1, x, y, o)
+        _take_sweep(o, best, vnew, t2r)
+        _encode(rsi, vsi, ts[i], te[i], best[K_T1], t2r, best[K_DV1:K_DV2 + 3], normal, prm, buf[S_R1:S_R1 + 3],
+                buf[S_V1:S_V1 + 3], x, y, o)

@@ -17,7 +17,7 @@ import numpy as np
 from msfi_core.astro import dynamics, j2
 from msfi_core.astro.crossings import plane_crossings
 from msfi_core.astro.sun import sun_direction
-from msfi_core.model import layout, legs, repair, rocket
+from msfi_core.model import constraints, layout, legs, repair, rocket
 from msfi_core.model.scenario import Scenario
 from msfi_core.model.settings import setting
 
@@ -39,14 +39,16 @@ class LegDetails:
     v_servicer: np.ndarray   # (P, n, 3) km/s
     v_target: np.ndarray
     sun: np.ndarray
-    rel: np.ndarray          # km/s
-    asl: np.ndarray          # rad
-    rp: np.ndarray           # km, lowest perigee of the leg's arcs after each impulse
+    con: np.ndarray          # (P, n, N_CON) constraint values, model/constraints.py BOUNDED order, kernel units
     rp_first: np.ndarray     # km, perigee of the arc before the first impulse
     pen: np.ndarray
     bits: np.ndarray
     status: np.ndarray
     repaired: np.ndarray
+
+    def value(self, name: str) -> np.ndarray:
+        """The (P, n) kernel values of bounded constraint `name` (kernel units)."""
+        return self.con[:, :, constraints.column(name)]
 
 
 _VECTORS = ("dv1", "dv2", "r_flyby", "v_servicer", "v_target", "sun")
@@ -57,6 +59,8 @@ def _detail_array(name: str, p: int, n: int) -> np.ndarray:
     """An empty LegDetails array: (p, n, 3) NaN for vectors, (p, n) zeros for ints and flags, else NaN."""
     if name in _VECTORS:
         return np.full((p, n, 3), np.nan)
+    if name == "con":
+        return np.full((p, n, constraints.N_CON), np.nan)
     if name in _INTS:
         return np.zeros((p, n), dtype=np.int64)
     if name == "repaired":
@@ -253,9 +257,7 @@ class Problem:
                 det.v_servicer[:, k] = col["VFLY"]
                 det.v_target[:, k] = vt
                 det.sun[:, k] = sun
-                det.rel[:, k] = col["REL"]
-                det.asl[:, k] = col["ASL"]
-                det.rp[:, k] = col["RP"]
+                det.con[:, k] = col["CON"]
                 det.rp_first[:, k] = col["RP_FIRST"]
                 det.pen[:, k] = np.where(ok, col["PEN"], legs.BIG)
                 det.bits[:, k] = np.where(ok, col["BITS"].astype(np.int64), legs.V_FAILED)

@@ -66,7 +66,8 @@ def constrained_leg(y0, lg, pole, w, constraints, x0, deadline: float | None = N
     the objective (without it a leg's cheapest fix can hand the next leg kilometres per second).
     Returns (x, status): status "ok" when a point holding every row was found (x is the cheapest
     such), else why not (x is then x0)."""
-    from msfi_core.plans.correct import ACTIVE, _fly, _newton, sun_angle_deg
+    from msfi_core.model.constraints import sun_angle_deg
+    from msfi_core.plans.correct import ACTIVE, _fly, _newton
 
     y0 = np.ascontiguousarray(y0, dtype=float)
     asl_b, rel_b = limit("asl", constraints), limit("relative_velocity", constraints)
@@ -190,7 +191,8 @@ def held_leg(y0, lg, pole, w, constraints, x0, names, iterations: int = 20):
     Newton on the impulses (3 + len(names) equations, 6 unknowns), forward differences. The fallback
     of constrained_leg where the state-mode inner solve cannot follow the flyby velocity. Returns
     (x, converged)."""
-    from msfi_core.plans.correct import ACTIVE, EPS_KM_S, POS_TOL_KM, TRUST_KM_S, _fly, sun_angle_deg
+    from msfi_core.model.constraints import sun_angle_deg
+    from msfi_core.plans.correct import ACTIVE, EPS_KM_S, POS_TOL_KM, TRUST_KM_S, _fly
     y0 = np.ascontiguousarray(y0, dtype=float)
     held = []
     for name in names:

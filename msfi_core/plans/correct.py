@@ -49,12 +49,10 @@ import numpy as np
 
 from msfi_core.astro import dynamics, j2
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
-from msfi_core.astro.kepler import perigee_radius_one
 from msfi_core.astro.sun import sun_direction
-from msfi_core.model.constraints import BY_NAME, holds, limit
+from msfi_core.model.constraints import BOUNDED, BY_NAME, FlownLeg, holds, limit, measured
 from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
-from msfi_core.plans.plan import leg_values
 
 POS_TOL_KM = 1e-5          #: a corrected flyby is within 1 cm of its target (in the compiled propagation)
 VEL_TOL_KM_S = 1e-8        #: state mode: and within 0.01 mm/s of the planned flyby velocity
@@ -223,9 +221,9 @@ class _Leg:
 
 
 #: an active constraint of the chain is held at its bound moved inside by this much (plan units),
-#: and weighted so that one unit of it counts as much as this many km of miss
-ACTIVE = {"perigee": (1.0, 1.0), "relative_velocity": (1e-3, 1000.0), "asl": (1e-2, 10.0),
-          "impulse_1": (0.1, 1.0), "impulse_2": (0.1, 1.0)}
+#: and weighted so that one unit of it counts as much as this many km of miss (model/constraints.py
+#: ``active``)
+ACTIVE = {c.name: c.active for c in BOUNDED if c.active is not None}
 
 
 def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, active=(), constraints=None,
@@ -358,20 +356,10 @@ def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, activ
     return unpack(z)[0], ok and lam == 1.0, total, z
 
 
-def sun_angle_deg(d, sun) -> float:
-    """The sun exclusion angle (deg) of the relative velocity d: its angle to the sun direction."""
-    rel = max(float(np.linalg.norm(d)), 1e-12)
-    return math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(sun, d)) / rel))))
-
-
 def _measure(lg: _Leg, x, end, after) -> dict:
     """The constraint values (model/constraints.py names, plan units) of a corrected leg: end its
     state at the flyby, after (2, 6) its states just after each impulse (osculating perigees)."""
-    d = end[3:] - lg.v_t
-    rel = float(np.linalg.norm(d))
-    asl = sun_angle_deg(d, lg.sun)
-    rp = min(perigee_radius_one(a[:3], a[3:], MU_EARTH) for a in after) - R_EARTH
-    return leg_values(x[:3] * 1000.0, x[3:] * 1000.0, rel, asl, rp)
+    return measured(FlownLeg(x[:3] * 1000.0, x[3:] * 1000.0, end[3:] - lg.v_t, lg.sun, tuple(after)))
 
 
 def _fly_plan(y_init, legs, pole, w, c, solver):

@@ -20,6 +20,7 @@ from msfi_core.astro.timescales import MissionClock
 from msfi_core.model import legs
 from msfi_core.model.constraints import bit as constraint_bit
 from msfi_core.model.constraints import limit as constraint_limit
+from msfi_core.model.constraints import plan_values
 from msfi_core.model.problem import Problem
 from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.settings import show
@@ -31,13 +32,6 @@ class PlanError(ValueError):
 
 def _vec(a, scale=1.0):
     return [float(x) * scale for x in np.asarray(a, dtype=float)]
-
-
-def leg_values(dv1_m_s, dv2_m_s, rel_km_s: float, asl_deg: float, perigee_alt_km: float) -> dict:
-    """The plan's value of each bounded constraint of model/constraints.py for one leg, in the
-    constraint's units (its name -> value)."""
-    return {"impulse_1": float(np.linalg.norm(dv1_m_s)), "impulse_2": float(np.linalg.norm(dv2_m_s)),
-            "relative_velocity": rel_km_s, "asl": asl_deg, "perigee": perigee_alt_km}
 
 
 def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, stats: dict) -> dict:
@@ -58,9 +52,8 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
         t_s, t_e = float(d.t_start[0, k]), float(d.t_flyby[0, k])
         t1, t2 = float(d.t1[0, k]), float(d.t2[0, k])
         dv1, dv2 = d.dv1[0, k] * 1000.0, d.dv2[0, k] * 1000.0
-        rel = float(d.rel[0, k])
-        asl = math.degrees(float(d.asl[0, k]))
-        rp_alt = min(float(d.rp[0, k]), float(d.rp_first[0, k])) - R_EARTH
+        measured = plan_values(d.con[0, k])
+        rp_alt = min(float(d.value("perigee")[0, k]), float(d.rp_first[0, k])) - R_EARTH
         out_legs.append({
             "target": tid,
             "t_start_s": t_s,
@@ -68,13 +61,12 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
             "flyby_utc": clock.iso(t_e),
             "impulses": [{"t_s": t1, "utc": clock.iso(t1), "dv_m_s": _vec(dv1)},
                          {"t_s": t2, "utc": clock.iso(t2), "dv_m_s": _vec(dv2)}],
-            "flyby": {"asl_deg": asl, "rel_vel_km_s": rel, "r_km": _vec(d.r_flyby[0, k]),
-                      "v_servicer_km_s": _vec(d.v_servicer[0, k]), "v_target_km_s": _vec(d.v_target[0, k])},
+            "flyby": {"asl_deg": measured["asl"], "rel_vel_km_s": measured["relative_velocity"],
+                      "r_km": _vec(d.r_flyby[0, k]), "v_servicer_km_s": _vec(d.v_servicer[0, k]), "v_target_km_s": _vec(d.v_target[0, k])},
             "perigee_alt_min_km": rp_alt,
             "repaired": bool(d.repaired[0, k]),
         })
         bits = int(d.bits[0, k])
-        measured = leg_values(dv1, dv2, rel, asl, float(d.rp[0, k]) - R_EARTH)
         for name, value in measured.items():
             if bits & constraint_bit(name):
                 violations.append({"leg": k + 1, "constraint": name, "value": value,

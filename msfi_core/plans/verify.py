@@ -29,21 +29,20 @@ into the plan's ``verification`` section by ``msfi plan``.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro import dynamics
 from msfi_core.astro.sun import in_shadow, sun_direction
 from msfi_core.astro.targets import J2Target, KeplerTarget
 from msfi_core.astro.timescales import MissionClock
-from msfi_core.model.constraints import BY_NAME, holds, limit
+from msfi_core.model.constraints import BY_NAME, FlownLeg, holds, limit, measured
 from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
 
-TOL = {"asl_deg": 1e-6, "rel_km_s": 1e-6, "dv_m_s": 1e-6, "perigee_km": 1e-3, "time_s": 1e-3,
+# the tolerances of the constraints' bounds are their rows' verify_tol (model/constraints.py)
+TOL = {"time_s": 1e-3,
        "report_asl_deg": 1e-2, "report_rel_km_s": 1e-4, "report_v_km_s": 1e-6, "total_m_s": 1e-6,
        "fuel_kg": 1e-6}
 METHOD = "scipy DOP853 re-propagation, rtol 1e-12, atol 1e-12"
@@ -59,13 +58,6 @@ def _coast(y, t_from, t_to, rhs=_rhs):
     if not sol.success:
         raise RuntimeError(f"DOP853 failed from {t_from} to {t_to}: {sol.message}")
     return sol.y[:, -1]
-
-
-def _perigee(y):
-    r, v = y[:3], y[3:]
-    h = np.cross(r, v)
-    e = np.linalg.norm(np.cross(v, h) / MU_EARTH - r / np.linalg.norm(r))
-    return float(np.dot(h, h) / MU_EARTH / (1 + e))
 
 
 class _TargetStates:
@@ -103,11 +95,12 @@ class _Failures:
     def __call__(self, leg, what):
         self.lines.append(f"leg {leg}: {what}" if leg else what)
 
-    def check(self, leg, name, value, tol, where=""):
-        """A constraint of model/constraints.py on a re-propagated value (its units)."""
-        if not holds(name, value, self.c, tol):
-            con = BY_NAME[name]
-            self(leg, f"{name}{where} is {value:.6g} {con.unit} ({'>' if con.sense == 'max' else '<'} "
+    def check(self, leg, name, value):
+        """A constraint of model/constraints.py on a re-propagated value (its units), within its
+        row's verify_tol."""
+        con = BY_NAME[name]
+        if not holds(name, value, self.c, con.verify_tol):
+            self(leg, f"{name} is {value:.6g} {con.unit} ({'>' if con.sense == 'max' else '<'} "
                       f"{limit(name, self.c):g} {con.unit}: {con.doc})")
 
 
@@ -152,12 +145,12 @@ def _leg_times_ok(k, leg, t, c, fail) -> bool:
     return True
 
 
-def _fly_leg(k, leg, y, y_open, t, total, rhs, fail, row):
-    """The leg re-propagated from state y at t (and the open-loop chain's y_open): each impulse
-    checked against the cap, the perigee after each. Returns (y, y_open at the flyby, perigees
-    after impulse 1 and 2 [km radius], total dv so far with this leg's impulses added [m/s])."""
+def _fly_leg(leg, y, y_open, t, total, rhs, row):
+    """The leg re-propagated from state y at t (and the open-loop chain's y_open), each impulse
+    added at its time. Returns (y, y_open at the flyby, the states just after each impulse, total dv
+    so far with this leg's impulses added [m/s])."""
     t1, t2, t_e = float(leg["impulses"][0]["t_s"]), float(leg["impulses"][1]["t_s"]), float(leg["flyby_s"])
-    perigees = []
+    after = []
     y, y_open = _coast(y, t, t1, rhs), _coast(y_open, t, t1, rhs)
     for q, (imp, tq) in enumerate(zip(leg["impulses"], (t1, t2)), start=1):
         if q == 2:
@@ -166,26 +159,23 @@ def _fly_leg(k, leg, y, y_open, t, total, rhs, fail, row):
         mag = float(np.linalg.norm(dv))
         total += mag
         row[f"dv{q}_m_s"] = mag
-        fail.check(k, f"impulse_{q}", mag, TOL["dv_m_s"])
         y = y.copy()
         y[3:] += dv / 1000.0
         y_open = y_open.copy()
         y_open[3:] += dv / 1000.0
-        perigees.append(_perigee(y))
-    return _coast(y, t2, t_e, rhs), _coast(y_open, t2, t_e, rhs), perigees, total
+        after.append(y.copy())
+    return _coast(y, t2, t_e, rhs), _coast(y_open, t2, t_e, rhs), tuple(after), total
 
 
-def _check_flyby(k, leg, y, r_t, v_t, s, perigees, miss_km, fail, row):
-    """The flyby's bounds on the re-propagated state y (ASL, relative speed, perigees, lighting)
-    and what the plan reports of it."""
-    d = y[3:] - v_t
-    rel = float(np.linalg.norm(d))
-    asl = math.degrees(math.acos(max(-1.0, min(1.0, float(np.dot(s, d) / rel)))))
-    row.update(rel_vel_km_s=rel, asl_deg=asl, perigee_alt_min_km=min(perigees) - R_EARTH)
-    fail.check(k, "asl", asl, TOL["asl_deg"])
-    fail.check(k, "relative_velocity", rel, TOL["rel_km_s"])
-    for q, rp in enumerate(perigees, start=1):
-        fail.check(k, "perigee", rp - R_EARTH, TOL["perigee_km"], f" after impulse {q}")
+def _check_flyby(k, leg, y, r_t, v_t, s, after, miss_km, fail, row):
+    """Every constraint of the table on the re-propagated leg (its impulses, the states after
+    them, the flyby state y), the lighting, and what the plan reports of the flyby."""
+    flown = FlownLeg(*(np.asarray(i["dv_m_s"], dtype=float) for i in leg["impulses"]), y[3:] - v_t, s, after)
+    values = measured(flown)
+    for name, value in values.items():
+        fail.check(k, name, value)
+    rel, asl = values["relative_velocity"], values["asl"]
+    row.update(rel_vel_km_s=rel, asl_deg=asl, perigee_alt_min_km=values["perigee"])
     lit = not bool(in_shadow(r_t, s))
     row["lit"] = lit
     if not lit:
@@ -241,7 +231,7 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         row = {"leg": k, "target": leg["target"], "t_start_s": float(leg["t_start_s"]), "flyby_s": t_e}
         if not _leg_times_ok(k, leg, t, c, fail):
             break
-        y, y_open, perigees, total = _fly_leg(k, leg, y, y_open, t, total, rhs, fail, row)
+        y, y_open, after, total = _fly_leg(leg, y, y_open, t, total, rhs, row)
         t = t_e
         r_t, v_t = targets.at(leg["target"], t_e)
         miss = float(np.linalg.norm(y[:3] - r_t))
@@ -251,7 +241,7 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         if miss > miss_km:
             fail(k, f"misses the target by {miss:.3f} km (> {miss_km} km)")
         s = sun_at(np.array([t_e]))[0] if sun_at is not None else sun_direction(*clock.tt(t_e))
-        _check_flyby(k, leg, y, r_t, v_t, s, perigees, miss_km, fail, row)
+        _check_flyby(k, leg, y, r_t, v_t, s, after, miss_km, fail, row)
         rows.append(row)
         # the next leg starts from this leg's verified flyby state
         y = np.concatenate([r_t, np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])

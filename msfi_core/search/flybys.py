@@ -7,7 +7,7 @@ flyby point) and speed (km/s). The cheapest transfer to that flyby state is the 
 given is turned into a chromosome (perm, genes) of model/problem.py whose non-repaired scheme flies
 the same legs, so that every optimiser's result is evaluated, planned and verified the one way.
 
-The constraints used here are the scenario's tightened by small margins (:data:`MARGINS`), so a
+The constraints used here are the scenario's tightened by small margins (each constraint's ``search_margin``, model/constraints.py), so a
 mission found here still holds them when the chromosome is flown again (to rounding).
 """
 from __future__ import annotations
@@ -21,22 +21,15 @@ from msfi_core.astro.frames import flight_direction_angle
 from msfi_core.model import layout, legs, repair
 from msfi_core.model.problem import G_N, N_GENES, Problem
 
-#: how much the search's bounds are tightened: relative speed (km/s), ASL (rad), impulse (km/s),
-#: perigee radius (km)
-MARGINS = {"rel": 1e-6, "asl": 1e-7, "dv": 1e-9, "rp": 1e-6}
 N_ANGLES = 3               # flight-direction angles sampled per candidate (3 speeds each)
 
 
 def search_params(problem: Problem, t1_samples: int | None = None) -> np.ndarray:
-    """The problem's kernel parameters with the bounds tightened by MARGINS (and, if given, fewer
-    first-impulse times in the TPC sweep)."""
-    prm = problem.prm.copy()
+    """The problem's kernel parameters with the bounds tightened by each constraint's search margin
+    (model/layout.py search_bounds; and, if given, fewer first-impulse times in the TPC sweep)."""
+    prm = layout.search_bounds(problem.prm)
     if t1_samples is not None:
         prm[layout.P_NT1] = min(prm[layout.P_NT1], t1_samples)
-    prm[layout.P_RELMAX] = prm[layout.P_RELMAX] - MARGINS["rel"]
-    prm[layout.P_ASLMIN] = prm[layout.P_ASLMIN] + MARGINS["asl"]
-    prm[layout.P_DVMAX] = prm[layout.P_DVMAX] - MARGINS["dv"]
-    prm[layout.P_RPMIN] = prm[layout.P_RPMIN] + MARGINS["rp"]
     return prm
 
 

@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from msfi_core.model import layout, legs
+from msfi_core.model import constraints, layout, legs
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario
 from msfi_core.plans.plan import build_plan, load_plan, write_plan
@@ -127,11 +127,14 @@ def _known_feasible_scheme(pb, k_grid=6, t_e=6 * 3600.0, dv1=(0.010, 0.040, 0.0)
 
 
 def _sweep(pb, t_e, rf, vnew, vt, sun):
+    """The sweep's kept transfer as (cost, t1, penalty, bits, perigee radius, rel, asl), its dv1, dv2."""
     w = np.empty(18)
-    scratch = np.empty(7)
-    best_dv = np.empty(6)
-    out = legs.tpc_sweep(pb.r0, pb.v0, 0.0, t_e, rf, vnew, vt, sun, pb.normal, pb.prm, w, scratch, best_dv)
-    return out, best_dv
+    best = np.empty(layout.N_SWEEP)
+    legs.tpc_sweep(pb.r0, pb.v0, 0.0, t_e, rf, vnew, vt, sun, pb.normal, pb.prm, w, best)
+    con = best[layout.K_CON:layout.K_CON + constraints.N_CON]
+    out = (best[layout.K_COST], best[layout.K_T1], best[layout.K_PEN], int(best[layout.K_BITS]),
+           con[layout.C_RP], con[layout.C_REL], con[layout.C_ASL])
+    return out, best[layout.K_DV1:layout.K_DV2 + 3]
 
 
 def test_tpc_sweep_finds_a_feasible_scheme_where_its_grid_holds_one(problems):
