@@ -25,6 +25,7 @@ warnings.filterwarnings("ignore", message=".*dubious year.*")
 from msfi_core.model.problem import Problem  # noqa: E402
 from msfi_core.model.scenario import builtin_scenario  # noqa: E402
 from msfi_core.pipeline import optimize  # noqa: E402
+from msfi_core.search.runs import Runs  # noqa: E402
 
 PAPER_DV = 2668.60
 
@@ -60,7 +61,7 @@ def budget(sc, seed):
                   f"{'feasible' if info.best_feasible else 'infeasible'} share {info.feasible_fraction:.2f}", flush=True)
         return True
 
-    plan, best, _ = optimize(s, method="repair", seed=seed, callback=progress)
+    plan, best, _ = optimize(s, method="repair", seed=seed, runs=Runs(callback=progress))
     wall = time.perf_counter() - t0
     print(f"  sequence {','.join(plan['sequence'])}, first feasible generation "
           f"{plan['stats']['first_feasible_generation']}, verified {plan['verification']['ok']}")
@@ -71,7 +72,7 @@ def budget(sc, seed):
 def quality(sc, seed):
     s = sc.with_overrides(optimizer=dict(population=600, generations=100000))
     t0 = time.perf_counter()
-    plan, best, results = optimize(s, method="repair", seed=seed, runs=2, workers=2, time_limit_s=290.0)
+    plan, best, results = optimize(s, method="repair", seed=seed, runs=Runs(2, workers=2), time_limit_s=290.0)
     wall = time.perf_counter() - t0
     for rs, r in results:
         print(f"  run seed {rs}: {r.generations} generations, dv {r.dv_m_s:.2f} m/s, feasible {r.feasible}")

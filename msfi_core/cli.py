@@ -138,6 +138,7 @@ def cmd_plan(args) -> int:
     from msfi_core.plans.plan import write_plan
     from msfi_core.plans.verify import format_report
     from msfi_core.pipeline import optimize
+    from msfi_core.search.runs import Runs
 
     sc = _scenario(args.scenario)
     ids = [i.strip() for i in args.targets.split(",")] if args.targets else None
@@ -152,7 +153,7 @@ def cmd_plan(args) -> int:
     print(f"msfi plan: {sc.name}, {len(sc.targets)} targets, algorithm {sc.optimizer.algorithm}, method {method}, population "
           f"{sc.optimizer.population}, generations {sc.optimizer.generations}, runs {args.runs}",
           file=sys.stderr)
-    plan, best, _ = optimize(sc, runs=args.runs, workers=args.workers, callback=progress)
+    plan, best, _ = optimize(sc, runs=Runs(args.runs, workers=args.workers, callback=progress))
     import numba
     plan["kernels"] = {"numba_cpu_name": numba.config.CPU_NAME or "host"}      # as the node's run log says
     write_plan(plan, out)

@@ -1,5 +1,5 @@
 """The plan pipeline, above the optimisers (search/) and the plans (plans/): a scenario in, the
-answer out. ``optimize(scenario, runs=R, ...)``:
+answer out. ``optimize(scenario, runs=Runs(R, ...), ...)``:
 
 1. the pre-check (model/precheck.py): targets no plan can visit are named at once (or left out,
    optimizer.skip_impossible);
@@ -14,7 +14,6 @@ The time limit is the whole answer: search, correction of the candidates and ver
 """
 from __future__ import annotations
 
-import concurrent.futures as cf
 import math
 import time
 
@@ -28,7 +27,7 @@ from msfi_core.plans.correct import correct_plan
 from msfi_core.plans.plan import build_plan
 from msfi_core.plans.verify import verify_plan
 from msfi_core.search.base import Result, optimizer
-from msfi_core.search.runs import RunSummary, best_of, resolve_seed, run_all
+from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_all
 
 
 #: the share of a time limit kept for what follows the search (correction of the candidates and the
@@ -77,19 +76,19 @@ def _cheapest_corrected(scenario, problem, plan, best: Result, method, seed, sta
     return out
 
 
-def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, seed: int | None = None,
-             workers: int | None = None, executor: cf.Executor | None = None, callback=None,
-             time_limit_s: float | None = None, verify: bool = True, sun_at=None, inline: bool = False,
-             interrupt=None, algorithm: str | None = None):
+def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int = 1, seed: int | None = None,
+             time_limit_s: float | None = None, verify: bool = True, sun_at=None, algorithm: str | None = None):
     """Returns (plan, best Result, [(seed, Result) per run]). See the module docstring.
-    sun_at: a picklable sun model (default: the analytic ephemeris). runs, workers, executor,
-    inline, callback, interrupt: how the runs are made and watched (search/runs.py run_all)."""
+    sun_at: a picklable sun model (default: the analytic ephemeris). runs: how many runs, and how
+    they are made and watched (search/runs.py Runs; an int: that many, the defaults)."""
+    how = runs if isinstance(runs, Runs) else Runs(count=int(runs))
+    interrupt = how.interrupt
     t0 = time.perf_counter()
     method = method or scenario.optimizer.method
     algorithm = algorithm or scenario.optimizer.algorithm
     optimizer(algorithm)                      # an unknown name is refused before any work
     base_seed = resolve_seed(seed if seed is not None else scenario.optimizer.seed)
-    seeds = [base_seed + k for k in range(runs)]
+    seeds = [base_seed + k for k in range(how.count)]
     # the whole answer within the limit: the search gets its share, the candidates' correction and the
     # verification the rest (search_limit)
     whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
@@ -107,8 +106,7 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: int = 1, se
         problem = Problem(scenario, method=method, sun_at=sun_at)
     if whole:
         time_limit_s = max(0.01, search_limit(whole, problem.n, problem.dynamics) - (time.perf_counter() - t0))
-    results = run_all(problem, scenario, algorithm, method, seeds, time_limit_s=time_limit_s, callback=callback,
-                      interrupt=interrupt, workers=workers, executor=executor, inline=inline, sun_at=sun_at)
+    results = run_all(problem, scenario, algorithm, method, seeds, time_limit_s=time_limit_s, how=how, sun_at=sun_at)
     best_seed, best = best_of(results)
     stats = {"evaluations": int(sum(r.evaluations for _, r in results)), "generations": best.generations,
              "wall_s": time.perf_counter() - t0, "first_feasible_generation": best.first_feasible_generation,

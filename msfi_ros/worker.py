@@ -45,6 +45,7 @@ def run_job(job: Job, progress, cancel, result) -> None:
         from msfi_core.astro.sun import AnchoredSun
         from msfi_core.model.scenario import ScenarioError, scenario_from_dict
         from msfi_core.pipeline import optimize
+        from msfi_core.search.runs import Runs
 
         try:
             sc = scenario_from_dict(job.scenario)
@@ -62,8 +63,8 @@ def run_job(job: Job, progress, cancel, result) -> None:
         def interrupt():
             return cancel.is_set() or os.getppid() != parent
 
-        plan, best, _ = optimize(sc, runs=job.runs, workers=job.workers, callback=callback, sun_at=sun,
-                                 inline=job.workers <= 1, interrupt=interrupt)
+        plan, best, _ = optimize(sc, runs=Runs(job.runs, workers=job.workers, callback=callback,
+                                                 inline=job.workers <= 1, interrupt=interrupt), sun_at=sun)
         result.put(Outcome(plan=plan, stopped=best.stopped))
     except Exception as exc:        # noqa: BLE001 - reported to the caller as INTERNAL_ERROR
         result.put(Outcome(error="internal", message=f"{type(exc).__name__}: {exc}", details=traceback.format_exc()))

@@ -323,11 +323,12 @@ def _solve_all(r1, r2, tof, nrm, mu, max_revs, v1, v2, status):
 
 
 @nb.njit(**JIT_FAST)
-def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, out_v1, out_v2, x_warm=None,
+def best_one(r1, r2, tof, nrm, vref1, vref2, mu, rev_lo, rev_hi, w, out_v1, out_v2, x_warm=None,
              rp_floor=0.0, dv_cap=math.inf):
     """The least-cost branch of one problem (3-arrays in, out_v1/out_v2 written), compiled.
 
-    Cost: |v1 - vref1|, plus |vref2 - v2| when use_ref2 (both impulses of a rendezvous-like arc).
+    Cost: |v1 - vref1|, plus |vref2 - v2| unless vref2 is None (both impulses of a rendezvous-like
+    arc; None: the first impulse alone).
     Only revolution counts in [rev_lo, rev_hi] are tried. Returns (status, branch, cost);
     w is a scratch array of 18 floats. x_warm (optional; 2 K floats, NaN: none; K >= 2 rev_hi + 1)
     carries the roots of the two previous problems of a smooth sweep (x_warm[b]: the last,
@@ -371,7 +372,7 @@ def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, ou
         d2 = u1[2] - vref1[2]
         n1 = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         n2 = 0.0
-        if use_ref2:
+        if vref2 is not None:
             e0 = vref2[0] - u2[0]
             e1 = vref2[1] - u2[1]
             e2 = vref2[2] - u2[2]
@@ -392,12 +393,15 @@ def best_one(r1, r2, tof, nrm, vref1, vref2, use_ref2, mu, rev_lo, rev_hi, w, ou
 
 
 @nb.njit(**JIT_FAST)
-def _solve_best(r1, r2, tof, nrm, vref, vref2, use_ref2, mu, rev_lo, rev_hi, v1, v2, status, branch, rp_floor,
-                dv_cap):
+def _solve_best(r1, r2, tof, nrm, vref, vref2, mu, rev_lo, rev_hi, v1, v2, status, branch, rp_floor, dv_cap):
     w = np.empty(18)
     for i in range(r1.shape[0]):
-        st, br, _ = best_one(r1[i], r2[i], tof[i], nrm[i], vref[i], vref2[i], use_ref2, mu,
-                             rev_lo[i], rev_hi[i], w, v1[i], v2[i], None, rp_floor, dv_cap)
+        if vref2 is None:
+            st, br, _ = best_one(r1[i], r2[i], tof[i], nrm[i], vref[i], None, mu,
+                                 rev_lo[i], rev_hi[i], w, v1[i], v2[i], None, rp_floor, dv_cap)
+        else:
+            st, br, _ = best_one(r1[i], r2[i], tof[i], nrm[i], vref[i], vref2[i], mu,
+                                 rev_lo[i], rev_hi[i], w, v1[i], v2[i], None, rp_floor, dv_cap)
         status[i] = st
         branch[i] = br
 
@@ -429,8 +433,8 @@ def solve(r1, r2, tof, normal=(0.0, 0.0, 1.0), max_revs: int = 0, mu: float = MU
     return v1.reshape(shape + (k, 3)), v2.reshape(shape + (k, 3)), status.reshape(shape + (k,))
 
 
-def solve_best(r1, r2, tof, normal, v_ref, max_revs: int = 0, min_revs=0, mu: float = MU_EARTH, v_ref2=None,
-               rp_floor: float = 0.0, dv_cap: float = math.inf):
+def solve_best(r1, r2, tof, normal, v_ref, max_revs: int = 0, min_revs=0, v_ref2=None, rp_floor: float = 0.0,
+               dv_cap: float = math.inf):
     """Per problem, the branch (revolutions in [min_revs, max_revs]) with the least |v1 - v_ref|
     (plus |v_ref2 - v2| when v_ref2 is given: the cost of both impulses); with rp_floor (km) or
     dv_cap (km/s, per impulse), the least among the branches that keep them, if there is one.
@@ -443,15 +447,13 @@ def solve_best(r1, r2, tof, normal, v_ref, max_revs: int = 0, min_revs=0, mu: fl
     vref = np.ascontiguousarray(np.broadcast_to(np.asarray(v_ref, dtype=float), shape + (3,)).reshape(n, 3))
     lo = np.ascontiguousarray(np.broadcast_to(np.asarray(min_revs, dtype=np.int64), shape).reshape(n))
     hi = np.ascontiguousarray(np.broadcast_to(np.asarray(max_revs, dtype=np.int64), shape).reshape(n))
-    use2 = v_ref2 is not None
-    vref2 = (np.ascontiguousarray(np.broadcast_to(np.asarray(v_ref2, dtype=float), shape + (3,)).reshape(n, 3))
-             if use2 else np.zeros((n, 3)))
+    vref2 = (None if v_ref2 is None else
+             np.ascontiguousarray(np.broadcast_to(np.asarray(v_ref2, dtype=float), shape + (3,)).reshape(n, 3)))
     v1 = np.full((n, 3), np.nan)
     v2 = np.full((n, 3), np.nan)
     status = np.empty(n, dtype=np.int8)
     branch = np.empty(n, dtype=np.int64)
-    _solve_best(a, b, t, nrm, vref, vref2, use2, float(mu), lo, hi, v1, v2, status, branch, float(rp_floor),
-                float(dv_cap))
+    _solve_best(a, b, t, nrm, vref, vref2, MU_EARTH, lo, hi, v1, v2, status, branch, float(rp_floor), float(dv_cap))
     return v1.reshape(shape + (3,)), v2.reshape(shape + (3,)), status.reshape(shape), branch.reshape(shape)
 
 

@@ -194,7 +194,7 @@ def _tpc_point(sw, wk, t1k, lo_m, hi_m):
     mu = prm[P_MU]
     r1, v1, vdep, varr, v2d = wk.r1, wk.v1, wk.vdep, wk.varr, sw.v2d
     kepler_one(sw.rs, sw.vs, t1k - sw.t_s, mu, r1, v1, 1e-13, 60, wk.chi_warm)
-    st, br, _ = best_one(r1, sw.r2d, sw.t2r - t1k, sw.normal, v1, v2d, True, mu, lo_m, hi_m, wk.w, vdep, varr,
+    st, br, _ = best_one(r1, sw.r2d, sw.t2r - t1k, sw.normal, v1, v2d, mu, lo_m, hi_m, wk.w, vdep, varr,
                          wk.x_warm, prm[P_RPMIN], prm[P_DVMAX])
     if st != LAMBERT_OK:
         return math.inf, 0.0, 0, -1
@@ -397,7 +397,7 @@ def _fly_genes(rsi, vsi, t_s, t_e, rfi, vti, si, g, normal, prm, buf, o):
     rp_after1 = perigee_radius_one(r1, v1, mu)
     kepler_one(r1, v1, t2 - t1, mu, r2, v2)
     lo_m, hi_m = _rev_window(t_e - t2, _period(r2, v2, mu), int(prm[P_REVWIN]) + 2, int(prm[P_REVCAP]))
-    st, br, _ = best_one(r2, rfi, t_e - t2, normal, v2, v2, False, mu, lo_m, hi_m, w, vdep, varr)
+    st, br, _ = best_one(r2, rfi, t_e - t2, normal, v2, None, mu, lo_m, hi_m, w, vdep, varr)
     vals = o[O_CON:O_CON + N_CON]
     vals[:] = math.nan
     if st != LAMBERT_OK:

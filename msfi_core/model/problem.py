@@ -185,6 +185,30 @@ class Problem:
         sv = self.scenario.servicer
         return rocket.propellant_kg(sv.mass_kg, rocket.exhaust_m_s(sv), np.asarray(dv_km_s) * 1000.0)
 
+    def _flybys(self, j, g, alive, ts):
+        """The flyby each row's leg decodes to (target j, genes g, leg start ts): (time, target
+        position, target velocity, sun, whether there is one), for the rows alive."""
+        p, n = j.shape[0], self.n
+        te = np.zeros(p)
+        rf = np.zeros((p, 3))
+        vt = np.zeros((p, 3))
+        sun = np.zeros((p, 3))
+        has = np.zeros(p, dtype=bool)
+        for tj in range(n):
+            sel = np.nonzero(alive & (j == tj))[0]
+            if sel.size == 0:
+                continue
+            ct = self.cand_t[tj, : self.cand_count[tj]]
+            ok, idx = self._decode(tj, ts[sel], g[sel, G_N])
+            sel_ok = sel[ok]
+            ix = idx[ok]
+            has[sel_ok] = True
+            te[sel_ok] = ct[ix]
+            rf[sel_ok] = self.cand_r[tj, ix]
+            vt[sel_ok] = self.cand_v[tj, ix]
+            sun[sel_ok] = self.cand_s[tj, ix]
+        return te, rf, vt, sun, has
+
     def evaluate(self, perm: np.ndarray, genes: np.ndarray, detail: bool = False) -> Evaluation:
         """Evaluate P chromosomes: perm (P, n) ints, genes (P, n, 5) in [0, 1]."""
         perm = np.ascontiguousarray(perm, dtype=np.int64)
@@ -208,24 +232,7 @@ class Problem:
         for k in range(n):
             j = perm[:, k]
             g = genes[rows, j]                                        # (p, 5)
-            te = np.zeros(p)
-            rf = np.zeros((p, 3))
-            vt = np.zeros((p, 3))
-            sun = np.zeros((p, 3))
-            has = np.zeros(p, dtype=bool)
-            for tj in range(n):
-                sel = np.nonzero(alive & (j == tj))[0]
-                if sel.size == 0:
-                    continue
-                ct = self.cand_t[tj, : self.cand_count[tj]]
-                ok, idx = self._decode(tj, ts[sel], g[sel, G_N])
-                sel_ok = sel[ok]
-                ix = idx[ok]
-                has[sel_ok] = True
-                te[sel_ok] = ct[ix]
-                rf[sel_ok] = self.cand_r[tj, ix]
-                vt[sel_ok] = self.cand_v[tj, ix]
-                sun[sel_ok] = self.cand_s[tj, ix]
+            te, rf, vt, sun, has = self._flybys(j, g, alive, ts)
             active = alive & has
             phys = g[:, 1:] * scale[1:]
             # inactive rows still need finite inputs

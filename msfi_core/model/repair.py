@@ -38,7 +38,6 @@ import math
 import numba as nb
 import numpy as np
 
-from msfi_core.astro.constants import MU_EARTH
 from msfi_core.jit import JIT
 from msfi_core.model.layout import (
     P_ASLMIN,
@@ -156,6 +155,38 @@ def gamma_interval(r, rp_min, gamma_min, gamma_max, e_max):
 
 
 @nb.njit(**JIT)
+def _and(cur_lo, cur_hi, nc, a_lo, a_hi, na, tmp_lo, tmp_hi):
+    """cur (nc intervals) intersected with a (na) in place (tmp: scratch); returns the count."""
+    nc = _intersect(cur_lo, cur_hi, nc, a_lo, a_hi, na, tmp_lo, tmp_hi)
+    cur_lo[:nc] = tmp_lo[:nc]
+    cur_hi[:nc] = tmp_hi[:nc]
+    return nc
+
+
+@nb.njit(**JIT)
+def _sun_angle_set(su, svt, uvt, vt2, asl_min, a_lo, a_hi, b_lo, b_hi, tmp_lo, tmp_hi):
+    """The speeds whose relative velocity keeps the sun exclusion angle (module docstring: q <= 0,
+    with Q <= 0 or Q >= 0 by the sign of cos(alpha_min)) into a_lo/a_hi; returns their count."""
+    ca = math.cos(asl_min)
+    k = ca * ca
+    a2 = su * su - k
+    b2 = -2.0 * (su * svt - k * uvt)
+    c2 = svt * svt - k * vt2
+    na = _linear_le(su, svt, a_lo, a_hi)                  # q <= 0
+    if ca > 0.0:
+        nbq = _quadratic_le(a2, b2, c2, b_lo, b_hi)        # Q <= 0
+        for i in range(nbq):
+            a_lo[na + i] = b_lo[i]
+            a_hi[na + i] = b_hi[i]
+        return _sort_merge(a_lo, a_hi, na + nbq)
+    nbq = _quadratic_le(-a2, -b2, -c2, b_lo, b_hi)         # Q >= 0
+    na = _intersect(a_lo, a_hi, na, b_lo, b_hi, nbq, tmp_lo, tmp_hi)
+    a_lo[:na] = tmp_lo[:na]
+    a_hi[:na] = tmp_hi[:na]
+    return na
+
+
+@nb.njit(**JIT)
 def speed_set(gamma, rvec, vt, s, n, prm, olo, ohi):
     """Feasible flyby speeds at flight-direction angle gamma (module docstring) into olo/ohi
     (arrays of MAX_IV); returns the number of disjoint closed intervals (0: empty). The bounds come
@@ -198,32 +229,12 @@ def speed_set(gamma, rvec, vt, s, n, prm, olo, ohi):
             return 0
         sq = math.sqrt(disc)
         a_lo[0], a_hi[0] = b - sq, b + sq
-        nc = _intersect(cur_lo, cur_hi, nc, a_lo, a_hi, 1, tmp_lo, tmp_hi)
-        cur_lo[:nc] = tmp_lo[:nc]
-        cur_hi[:nc] = tmp_hi[:nc]
+        nc = _and(cur_lo, cur_hi, nc, a_lo, a_hi, 1, tmp_lo, tmp_hi)
         if nc == 0:
             return 0
     # F: sun exclusion angle
-    ca = math.cos(asl_min)
-    k = ca * ca
-    a2 = su * su - k
-    b2 = -2.0 * (su * svt - k * uvt)
-    c2 = svt * svt - k * vt2
-    na = _linear_le(su, svt, a_lo, a_hi)                  # q <= 0
-    if ca > 0.0:
-        nbq = _quadratic_le(a2, b2, c2, b_lo, b_hi)        # Q <= 0
-        for i in range(nbq):
-            a_lo[na + i] = b_lo[i]
-            a_hi[na + i] = b_hi[i]
-        na = _sort_merge(a_lo, a_hi, na + nbq)
-    else:
-        nbq = _quadratic_le(-a2, -b2, -c2, b_lo, b_hi)     # Q >= 0
-        na = _intersect(a_lo, a_hi, na, b_lo, b_hi, nbq, tmp_lo, tmp_hi)
-        a_lo[:na] = tmp_lo[:na]
-        a_hi[:na] = tmp_hi[:na]
-    nc = _intersect(cur_lo, cur_hi, nc, a_lo, a_hi, na, tmp_lo, tmp_hi)
-    cur_lo[:nc] = tmp_lo[:nc]
-    cur_hi[:nc] = tmp_hi[:nc]
+    na = _sun_angle_set(su, svt, uvt, vt2, asl_min, a_lo, a_hi, b_lo, b_hi, tmp_lo, tmp_hi)
+    nc = _and(cur_lo, cur_hi, nc, a_lo, a_hi, na, tmp_lo, tmp_hi)
     if nc == 0:
         return 0
     # G: eccentricity
@@ -233,9 +244,7 @@ def speed_set(gamma, rvec, vt, s, n, prm, olo, ohi):
     root = math.sqrt(max(0.0, 1.0 - (1.0 - e_max * e_max) / ss))
     a_lo[0] = math.sqrt(max(0.0, mu / rr * (1.0 - root)))
     a_hi[0] = math.sqrt(mu / rr * (1.0 + root))
-    nc = _intersect(cur_lo, cur_hi, nc, a_lo, a_hi, 1, tmp_lo, tmp_hi)
-    cur_lo[:nc] = tmp_lo[:nc]
-    cur_hi[:nc] = tmp_hi[:nc]
+    nc = _and(cur_lo, cur_hi, nc, a_lo, a_hi, 1, tmp_lo, tmp_hi)
     if nc == 0:
         return 0
     # H: perigee
@@ -244,9 +253,7 @@ def speed_set(gamma, rvec, vt, s, n, prm, olo, ohi):
             return 0
         w_min = 2.0 * mu * rp_min * (rr - rp_min) / (rr * (rr * rr * ss - rp_min * rp_min))
         a_lo[0], a_hi[0] = math.sqrt(w_min), INF
-        nc = _intersect(cur_lo, cur_hi, nc, a_lo, a_hi, 1, tmp_lo, tmp_hi)
-        cur_lo[:nc] = tmp_lo[:nc]
-        cur_hi[:nc] = tmp_hi[:nc]
+        nc = _and(cur_lo, cur_hi, nc, a_lo, a_hi, 1, tmp_lo, tmp_hi)
     for i in range(nc):
         olo[i] = cur_lo[i]
         ohi[i] = cur_hi[i]
@@ -398,24 +405,23 @@ def clamp_to_set(v, lo, hi, n):
     return best
 
 
-def feasible_speeds(gamma, r, v_target, sun, normal, *, rel_max=10.5, asl_min=np.radians(50.0), e_max=0.7,
-                    rp_min=6578.137, v_min=0.0, v_max=11.2, mu=MU_EARTH):
-    """Python view of :func:`speed_set`: list of (lo, hi) km/s intervals (empty list: none)."""
+def feasible_speeds(gamma, r, v_target, sun, normal, **bounds):
+    """Python view of :func:`speed_set`: list of (lo, hi) km/s intervals (empty list: none).
+    bounds: the keywords of model/layout.py ic_vector (rel_max, asl_min, e_max, rp_min, v_min,
+    v_max, mu; its defaults)."""
     lo = np.empty(MAX_IV)
     hi = np.empty(MAX_IV)
-    prm = ic_vector(mu=mu, rel_max=rel_max, asl_min=asl_min, e_max=e_max, rp_min=rp_min, v_min=v_min, v_max=v_max)
     n = speed_set(float(gamma), np.asarray(r, float), np.asarray(v_target, float), np.asarray(sun, float),
-                  np.asarray(normal, float), prm, lo, hi)
+                  np.asarray(normal, float), ic_vector(**bounds), lo, hi)
     return [(float(lo[i]), float(hi[i])) for i in range(n)]
 
 
-def nearest_feasible(gamma, gamma_lo, gamma_hi, r, v_target, sun, normal, *, rel_max=10.5,
-                     asl_min=np.radians(50.0), e_max=0.7, rp_min=6578.137, v_min=0.0, v_max=11.2, mu=MU_EARTH):
-    """Python view of :func:`nearest_feasible_angle`: (angle or nan, [(lo, hi) km/s])."""
+def nearest_feasible(gamma, gamma_lo, gamma_hi, r, v_target, sun, normal, **bounds):
+    """Python view of :func:`nearest_feasible_angle`: (angle or nan, [(lo, hi) km/s]); bounds as
+    feasible_speeds'."""
     lo = np.empty(MAX_IV)
     hi = np.empty(MAX_IV)
-    prm = ic_vector(mu=mu, rel_max=rel_max, asl_min=asl_min, e_max=e_max, rp_min=rp_min, v_min=v_min, v_max=v_max)
     a, n = nearest_feasible_angle(float(gamma), float(gamma_lo), float(gamma_hi), np.asarray(r, float),
                                   np.asarray(v_target, float), np.asarray(sun, float), np.asarray(normal, float),
-                                  prm, lo, hi)
+                                  ic_vector(**bounds), lo, hi)
     return float(a), [(float(lo[i]), float(hi[i])) for i in range(n)]

@@ -30,7 +30,7 @@ from scipy.optimize import minimize
 
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.kepler import perigee_radius_one
-from msfi_core.model.constraints import limit
+from msfi_core.model.constraints import limit, sun_angle_deg
 
 MAX_ITER = 40
 FD_STEP_KM_S = 1e-5            #: forward-difference step of v_f for the rows through the inner solve
@@ -59,36 +59,43 @@ def project(d, sun, asl_min_deg: float | None, rel_max: float | None) -> np.ndar
     return d
 
 
-def constrained_leg(y0, lg, pole, w, constraints, x0, deadline: float | None = None, downstream: bool = True):
-    """The leg lg (correct._Leg) from the start state y0 with every bound held (module docstring),
-    starting from the impulses x0 (6, km/s). downstream: a leg follows, whose first impulse takes
-    back the change of this flyby velocity from the planned one, so |v_f - v_plan| is counted in
-    the objective (without it a leg's cheapest fix can hand the next leg kilometres per second).
-    Returns (x, status): status "ok" when a point holding every row was found (x is the cheapest
-    such), else why not (x is then x0)."""
-    from msfi_core.model.constraints import sun_angle_deg
-    from msfi_core.plans.correct import ACTIVE, _fly, _newton
+class _FlybyVelocity:
+    """The constrained problem of one leg over its flyby velocity v (constrained_leg): the inner
+    solve of the impulses for a v, the rows, the objective and the best point that holds every row."""
 
-    y0 = np.ascontiguousarray(y0, dtype=float)
-    asl_b, rel_b = limit("asl", constraints), limit("relative_velocity", constraints)
-    cap, rp_b = limit("impulse_1", constraints), limit("perigee", constraints)
-    asl_req = None if asl_b is None else asl_b + ACTIVE["asl"][0]
-    rel_req = None if rel_b is None else rel_b - ACTIVE["relative_velocity"][0]
-    cap_req = None if cap is None else cap - ACTIVE["impulse_1"][0]
-    rp_req = None if rp_b is None else rp_b + ACTIVE["perigee"][0]
-    state = {"x": np.asarray(x0, dtype=float).copy(), "best": None, "late": False}
-    memo: dict = {}
+    def __init__(self, y0, lg, pole, w, constraints, x0, deadline, downstream):
+        from msfi_core.plans.correct import ACTIVE
+        self.y0, self.lg, self.pole, self.w = y0, lg, pole, w
+        self.deadline, self.downstream = deadline, downstream
+        asl_b, rel_b = limit("asl", constraints), limit("relative_velocity", constraints)
+        cap, rp_b = limit("impulse_1", constraints), limit("perigee", constraints)
+        self.asl_req = None if asl_b is None else asl_b + ACTIVE["asl"][0]
+        self.rel_req = None if rel_b is None else rel_b - ACTIVE["relative_velocity"][0]
+        self.cap_req = None if cap is None else cap - ACTIVE["impulse_1"][0]
+        self.rp_req = None if rp_b is None else rp_b + ACTIVE["perigee"][0]
+        # a row counts as held within half its margin (SLSQP ends on its constraints to its own
+        # tolerance; the other half of the margin keeps the bound itself held)
+        self.tol_ex = np.array(([ACTIVE["asl"][0] / 2] if self.asl_req is not None else [])
+                               + ([ACTIVE["relative_velocity"][0] * 500.0] if self.rel_req is not None else []))
+        self.tol_in = np.array(([ACTIVE["impulse_1"][0] / 2] * 2 if self.cap_req is not None else [])
+                               + ([ACTIVE["perigee"][0] / 2] * 2 if self.rp_req is not None else []))
+        self.x = np.asarray(x0, dtype=float).copy()
+        self.v = None
+        self.best = None
+        self.late = False
+        self.memo: dict = {}
 
-    def walk(v):
+    def walk(self, v):
         """State-mode Newton to (target, v) from the last solution, walking v there from the last
         solved v in steps halved (down to 1/32) while Newton does not converge or lands on another
         branch (impulses moved by more than JUMP x the step of v, plus 20 m/s)."""
-        v_from, x = state["v"], state["x"]
+        from msfi_core.plans.correct import _newton
+        v_from, x = self.v, self.x
         frac, step = 0.0, 1.0
         while frac < 1.0:
             nxt = min(1.0, frac + step)
-            goal = np.concatenate([lg.r_t, v_from + nxt * (v - v_from)])
-            xn, ok, _ = _newton(y0, lg.times, x, goal, pole, 1.0, 6, w)
+            goal = np.concatenate([self.lg.r_t, v_from + nxt * (v - v_from)])
+            xn, ok, _ = _newton(self.y0, self.lg.times, x, goal, self.pole, 1.0, 6, self.w)
             ok = ok and np.linalg.norm(xn - x) <= JUMP * (nxt - frac) * np.linalg.norm(v - v_from) + 0.02
             if ok:
                 x, frac = xn, nxt
@@ -97,90 +104,99 @@ def constrained_leg(y0, lg, pole, w, constraints, x0, deadline: float | None = N
                 step /= 2.0
                 if step < 1.0 / 32.0:
                     return x, False
-        state["v"], state["x"] = np.array(v, dtype=float), x
+        self.v, self.x = np.array(v, dtype=float), x
         return x, True
 
-    def inner(v):
+    def inner(self, v):
         """(x, ok, rows through the inner solve: cap - |dv1|, cap - |dv2| [m/s], rp1 - b, rp2 - b [km])."""
+        from msfi_core.plans.correct import _fly
         key = v.tobytes()
-        if key in memo:
-            return memo[key]
-        x, ok = walk(v)
+        if key in self.memo:
+            return self.memo[key]
+        x, ok = self.walk(v)
         rows = []
         if ok:
-            _, mid = _fly(y0, *lg.times, x[None], pole, 1.0, w, after=True)
-            if cap_req is not None:
-                rows += [cap_req - np.linalg.norm(x[:3]) * 1000.0, cap_req - np.linalg.norm(x[3:]) * 1000.0]
-            if rp_req is not None:
-                rows += [perigee_radius_one(a[:3], a[3:], MU_EARTH) - R_EARTH - rp_req for a in mid[0]]
+            _, mid = _fly(self.y0, *self.lg.times, x[None], self.pole, 1.0, self.w, after=True)
+            if self.cap_req is not None:
+                rows += [self.cap_req - np.linalg.norm(x[:3]) * 1000.0, self.cap_req - np.linalg.norm(x[3:]) * 1000.0]
+            if self.rp_req is not None:
+                rows += [perigee_radius_one(a[:3], a[3:], MU_EARTH) - R_EARTH - self.rp_req for a in mid[0]]
         out = (x, ok, np.array(rows))
-        if len(memo) > 256:
-            memo.clear()
-        memo[key] = out
+        if len(self.memo) > 256:
+            self.memo.clear()
+        self.memo[key] = out
         return out
 
-    def explicit(v):
-        d = v - lg.v_t
+    def explicit(self, v):
+        """The rows explicit in v: ASL - its bound [deg], relative speed bound - speed [m/s]."""
+        d = v - self.lg.v_t
         rows = []
-        if asl_req is not None:
-            rows.append(sun_angle_deg(d, lg.sun) - asl_req)
-        if rel_req is not None:
-            rows.append((rel_req - float(np.linalg.norm(d))) * 1000.0)
+        if self.asl_req is not None:
+            rows.append(sun_angle_deg(d, self.lg.sun) - self.asl_req)
+        if self.rel_req is not None:
+            rows.append((self.rel_req - float(np.linalg.norm(d))) * 1000.0)
         return np.array(rows)
 
-    def price(v, x):
+    def price(self, v, x):
         own = float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:]))
-        return own + (float(np.linalg.norm(v - lg.v_plan)) if downstream else 0.0)
+        return own + (float(np.linalg.norm(v - self.lg.v_plan)) if self.downstream else 0.0)
 
-    # a row counts as held within half its margin (SLSQP ends on its constraints to its own tolerance;
-    # the other half of the margin keeps the bound itself held)
-    tol_ex = np.array(([ACTIVE["asl"][0] / 2] if asl_req is not None else [])
-                      + ([ACTIVE["relative_velocity"][0] * 500.0] if rel_req is not None else []))
-    tol_in = np.array(([ACTIVE["impulse_1"][0] / 2] * 2 if cap_req is not None else [])
-                      + ([ACTIVE["perigee"][0] / 2] * 2 if rp_req is not None else []))
+    def record(self, v, x, ok, rows_in):
+        if ok and np.all(rows_in >= -self.tol_in) and np.all(self.explicit(v) >= -self.tol_ex):
+            cost = self.price(v, x)
+            if self.best is None or cost < self.best[0]:
+                self.best = (cost, x.copy())
 
-    def record(v, x, ok, rows_in):
-        if ok and np.all(rows_in >= -tol_in) and np.all(explicit(v) >= -tol_ex):
-            cost = price(v, x)
-            if state["best"] is None or cost < state["best"][0]:
-                state["best"] = (cost, x.copy())
-
-    def objective(v):
-        if deadline is not None and time.perf_counter() > deadline:
-            state["late"] = True
+    def objective(self, v):
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            self.late = True
             raise StopIteration
-        x, ok, rows_in = inner(v)
-        record(v, x, ok, rows_in)
-        return price(v, x) if ok else BAD
+        x, ok, rows_in = self.inner(v)
+        self.record(v, x, ok, rows_in)
+        return self.price(v, x) if ok else BAD
 
-    def rows(v):
-        x, ok, rows_in = inner(v)
+    def rows(self, v):
+        x, ok, rows_in = self.inner(v)
         if not ok:
-            rows_in = -np.ones(2 * (cap_req is not None) + 2 * (rp_req is not None))
-        return np.concatenate([explicit(v), rows_in])
+            rows_in = -np.ones(2 * (self.cap_req is not None) + 2 * (self.rp_req is not None))
+        return np.concatenate([self.explicit(v), rows_in])
 
-    end = _fly(y0, *lg.times, state["x"][None], pole, 1.0, w)[0]
-    state["v"] = end[3:].copy()
-    v_start = lg.v_t + project(end[3:] - lg.v_t, lg.sun, asl_req, rel_req)
+    def why_not(self, v_end, x0, v_start):
+        """What breaks at v_start (the flyby velocity nearest the planned one that holds ASL and
+        speed), solved afresh from the corrected leg."""
+        self.memo.clear()
+        self.v, self.x = v_end.copy(), np.asarray(x0, dtype=float).copy()
+        x, ok, rows_in = self.inner(v_start)
+        if not ok:
+            return "the impulses for it were not found (Newton from the corrected leg)"
+        names = (["impulse_1", "impulse_2"] if self.cap_req is not None else []) + \
+            (["perigee after impulse 1", "perigee after impulse 2"] if self.rp_req is not None else [])
+        return ", ".join(f"{n} short by {-r:.3g}" for n, r in zip(names, rows_in) if r < 0) or "rows held"
+
+
+def constrained_leg(y0, lg, pole, w, constraints, x0, deadline: float | None = None, downstream: bool = True):
+    """The leg lg (correct._Leg) from the start state y0 with every bound held (module docstring),
+    starting from the impulses x0 (6, km/s). downstream: a leg follows, whose first impulse takes
+    back the change of this flyby velocity from the planned one, so |v_f - v_plan| is counted in
+    the objective (without it a leg's cheapest fix can hand the next leg kilometres per second).
+    Returns (x, status): status "ok" when a point holding every row was found (x is the cheapest
+    such), else why not (x is then x0)."""
+    from msfi_core.plans.correct import _fly
+    y0 = np.ascontiguousarray(y0, dtype=float)
+    pb = _FlybyVelocity(y0, lg, pole, w, constraints, x0, deadline, downstream)
+    end = _fly(y0, *lg.times, pb.x[None], pole, 1.0, w)[0]
+    pb.v = end[3:].copy()
+    v_start = lg.v_t + project(end[3:] - lg.v_t, lg.sun, pb.asl_req, pb.rel_req)
     try:
-        objective(v_start)
-        res = minimize(objective, v_start, method="SLSQP", constraints=[{"type": "ineq", "fun": rows}],
+        pb.objective(v_start)
+        res = minimize(pb.objective, v_start, method="SLSQP", constraints=[{"type": "ineq", "fun": pb.rows}],
                        options={"maxiter": MAX_ITER, "ftol": 1e-10, "eps": FD_STEP_KM_S})
         message = res.message
     except StopIteration:
         message = "stopped at the time limit"
-    if state["best"] is not None:
-        return state["best"][1], "ok"
-    # why not: what breaks at the flyby velocity nearest the planned one that holds ASL and speed
-    memo.clear()
-    state["v"], state["x"] = end[3:].copy(), np.asarray(x0, dtype=float).copy()
-    x, ok, rows_in = inner(v_start)
-    if not ok:
-        why = "the impulses for it were not found (Newton from the corrected leg)"
-    else:
-        names = (["impulse_1", "impulse_2"] if cap_req is not None else []) + \
-            (["perigee after impulse 1", "perigee after impulse 2"] if rp_req is not None else [])
-        why = ", ".join(f"{n} short by {-r:.3g}" for n, r in zip(names, rows_in) if r < 0) or "rows held"
+    if pb.best is not None:
+        return pb.best[1], "ok"
+    why = pb.why_not(end[3:], x0, v_start)
     return np.asarray(x0, dtype=float), f"no flyby velocity holds every bound ({message}; at the nearest " \
                                         f"one that holds ASL and speed: {why})"
 
@@ -191,7 +207,6 @@ def held_leg(y0, lg, pole, w, constraints, x0, names, iterations: int = 20):
     Newton on the impulses (3 + len(names) equations, 6 unknowns), forward differences. The fallback
     of constrained_leg where the state-mode inner solve cannot follow the flyby velocity. Returns
     (x, converged)."""
-    from msfi_core.model.constraints import sun_angle_deg
     from msfi_core.plans.correct import ACTIVE, EPS_KM_S, POS_TOL_KM, TRUST_KM_S, _fly
     y0 = np.ascontiguousarray(y0, dtype=float)
     held = []

@@ -226,94 +226,104 @@ class _Leg:
 ACTIVE = {c.name: c.active for c in BOUNDED if c.active is not None}
 
 
-def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, active=(), constraints=None,
-                  z0=None, continuation: bool = True):
-    """Every leg at once (multiple shooting): unknowns the impulses of every leg (6 each) and the
-    servicer's velocity at the start of every leg after the first (3 each); equations every flyby
-    position (3 each) and the continuity of the velocity from each flyby to the next leg (3 each).
-    Minimum-norm Newton steps (a start velocity counts 1/scale as much as an impulse), with the
-    same continuation from the search's model to J2 as the per-leg modes. active: (leg index,
-    constraint name) pairs held at their bound of constraints (moved inside, ACTIVE) by one
-    equation each. Returns (impulses (N, 6), converged, iterations, z: the unknowns, to start from)."""
-    n = len(legs)
-    nx, nu = 6 * n, 3 * (n - 1)
-    u0 = np.array([lg.v_plan for lg in legs[:-1]]).reshape(-1, 3)
-    weights = np.concatenate([np.ones(3 * n), V_WEIGHT_S * np.ones(nu)])
+class _Chain:
+    """The multiple-shooting problem of correct_chain: unknowns z = (every leg's impulses, 6 each;
+    the servicer's velocity at the start of every leg after the first, 3 each, scaled by scale),
+    residual the flyby positions, the velocity continuity and the active constraints' equations."""
 
-    def unpack(z):
-        return z[:nx].reshape(n, 6), u0 + scale * z[nx:].reshape(-1, 3)
+    def __init__(self, y_init, legs, pole, w, scale, active, constraints):
+        self.y_init, self.legs, self.pole, self.w, self.scale = y_init, legs, pole, w, scale
+        self.active, self.constraints = active, constraints
+        self.n = n = len(legs)
+        self.nx, self.nu = 6 * n, 3 * (n - 1)
+        self.u0 = np.array([lg.v_plan for lg in legs[:-1]]).reshape(-1, 3)
+        self.wts = np.concatenate([np.ones(3 * n), V_WEIGHT_S * np.ones(self.nu), np.ones(len(active))])
 
-    def start(k, u):
-        return y_init if k == 0 else np.concatenate([legs[k - 1].r_t, u[k - 1]])
+    def unpack(self, z):
+        return z[:self.nx].reshape(self.n, 6), self.u0 + self.scale * z[self.nx:].reshape(-1, 3)
 
-    def g_active(k, y0, xk, lam):
+    def start(self, k, u):
+        return self.y_init if k == 0 else np.concatenate([self.legs[k - 1].r_t, u[k - 1]])
+
+    def g_active(self, k, y0, xk, lam):
         """The active constraints of leg k: value - held value, weighted."""
-        end, mid = _fly(np.ascontiguousarray(y0), *legs[k].times, xk[None], pole, lam, w, after=True)
-        values = _measure(legs[k], xk, end[0], mid[0])
+        lg = self.legs[k]
+        end, mid = _fly(np.ascontiguousarray(y0), *lg.times, xk[None], self.pole, lam, self.w, after=True)
+        values = _measure(lg, xk, end[0], mid[0])
         out = []
-        for kk, name in active:
+        for kk, name in self.active:
             if kk != k:
                 continue
             margin, weight = ACTIVE[name]
             sense = 1.0 if BY_NAME[name].sense == "min" else -1.0
-            out.append((values[name] - (limit(name, constraints) + sense * margin)) * weight)
+            out.append((values[name] - (limit(name, self.constraints) + sense * margin)) * weight)
         return np.array(out)
 
-    n_act = len(active)
-
-    def residual(z, lam, jac=False):
-        x, u = unpack(z)
-        f = np.zeros(3 * n + nu + n_act)
-        jm = np.zeros((f.size, nx + nu)) if jac else None
-        row = 3 * n + nu
-        for k in sorted({kk for kk, _ in active}):
-            y0 = start(k, u)
-            g = g_active(k, y0, x[k], lam)
+    def _active_rows(self, x, u, lam, f, jm):
+        """The active constraints' rows of the residual f (and of its Jacobian jm, if given)."""
+        row = 3 * self.n + self.nu
+        for k in sorted({kk for kk, _ in self.active}):
+            y0 = self.start(k, u)
+            g = self.g_active(k, y0, x[k], lam)
             f[row:row + g.size] = g
-            if jac:
+            if jm is not None:
                 for q in range(6):
                     xp = x[k].copy()
                     xp[q] += EPS_KM_S
-                    jm[row:row + g.size, 6 * k + q] = (g_active(k, y0, xp, lam) - g) / EPS_KM_S
+                    jm[row:row + g.size, 6 * k + q] = (self.g_active(k, y0, xp, lam) - g) / EPS_KM_S
                 if k > 0:
                     for q in range(3):
                         yp = y0.copy()
                         yp[3 + q] += EPS_KM_S
-                        jm[row:row + g.size, nx + 3 * (k - 1) + q] = (g_active(k, yp, x[k], lam) - g) / EPS_KM_S * scale
+                        jm[row:row + g.size, self.nx + 3 * (k - 1) + q] = \
+                            (self.g_active(k, yp, x[k], lam) - g) / EPS_KM_S * self.scale
             row += g.size
-        for k, lg in enumerate(legs):
-            y0 = np.ascontiguousarray(start(k, u))
+
+    def _leg_jacobian(self, k, y0, xk, lam, jm):
+        """Leg k's flight with its forward-difference columns in jm; returns its flyby state."""
+        n, nx, scale, lg = self.n, self.nx, self.scale, self.legs[k]
+        xs = np.repeat(xk[None], 7, axis=0)
+        xs[1:] += np.eye(6) * EPS_KM_S
+        out = _fly(y0, *lg.times, xs, self.pole, lam, self.w)
+        end = out[0]
+        a = ((out[1:] - end) / EPS_KM_S).T
+        jm[3 * k:3 * k + 3, 6 * k:6 * k + 6] = a[:3]
+        if k < n - 1:
+            jm[3 * n + 3 * k:3 * n + 3 * k + 3, 6 * k:6 * k + 6] = a[3:]
+        if k > 0:
+            cols = slice(nx + 3 * (k - 1), nx + 3 * k)
+            b = np.empty((6, 3))
+            for q in range(3):
+                yp = y0.copy()
+                yp[3 + q] += EPS_KM_S
+                b[:, q] = (_fly(yp, *lg.times, xk[None], self.pole, lam, self.w)[0] - end) / EPS_KM_S * scale
+            jm[3 * k:3 * k + 3, cols] = b[:3]
+            if k < n - 1:
+                jm[3 * n + 3 * k:3 * n + 3 * k + 3, cols] = b[3:]
+            jm[3 * n + 3 * (k - 1):3 * n + 3 * k, cols] -= np.eye(3) * scale
+        return end
+
+    def residual(self, z, lam, jac=False):
+        n, nu = self.n, self.nu
+        x, u = self.unpack(z)
+        f = np.zeros(3 * n + nu + len(self.active))
+        jm = np.zeros((f.size, self.nx + nu)) if jac else None
+        self._active_rows(x, u, lam, f, jm)
+        for k, lg in enumerate(self.legs):
+            y0 = np.ascontiguousarray(self.start(k, u))
             if jac:
-                xs = np.repeat(x[k][None], 7, axis=0)
-                xs[1:] += np.eye(6) * EPS_KM_S
-                out = _fly(y0, *lg.times, xs, pole, lam, w)
-                end = out[0]
-                a = ((out[1:] - end) / EPS_KM_S).T
-                jm[3 * k:3 * k + 3, 6 * k:6 * k + 6] = a[:3]
-                if k < n - 1:
-                    jm[3 * n + 3 * k:3 * n + 3 * k + 3, 6 * k:6 * k + 6] = a[3:]
-                if k > 0:
-                    cols = slice(nx + 3 * (k - 1), nx + 3 * k)
-                    b = np.empty((6, 3))
-                    for q in range(3):
-                        yp = y0.copy()
-                        yp[3 + q] += EPS_KM_S
-                        b[:, q] = (_fly(yp, *lg.times, x[k][None], pole, lam, w)[0] - end) / EPS_KM_S * scale
-                    jm[3 * k:3 * k + 3, cols] = b[:3]
-                    if k < n - 1:
-                        jm[3 * n + 3 * k:3 * n + 3 * k + 3, cols] = b[3:]
-                    jm[3 * n + 3 * (k - 1):3 * n + 3 * k, cols] -= np.eye(3) * scale
+                end = self._leg_jacobian(k, y0, x[k], lam, jm)
             else:
-                end = _fly(y0, *lg.times, x[k][None], pole, lam, w)[0]
+                end = _fly(y0, *lg.times, x[k][None], self.pole, lam, self.w)[0]
             f[3 * k:3 * k + 3] = end[:3] - lg.r_t
             if k < n - 1:
                 f[3 * n + 3 * k:3 * n + 3 * k + 3] = end[3:] - u[k]
-        wts = np.concatenate([weights, np.ones(n_act)])
-        return (f * wts, jm * wts[:, None]) if jac else f * wts
+        return (f * self.wts, jm * self.wts[:, None]) if jac else f * self.wts
 
-    def solve(z, lam):
+    def solve(self, z, lam):
+        """Minimum-norm Newton steps in a trust region with a halving line search; (z, ok, iterations)."""
         for it in range(MAX_ITER + 1):
-            f, jm = residual(z, lam, jac=True)
+            f, jm = self.residual(z, lam, jac=True)
             if not (np.all(np.isfinite(f)) and np.all(np.isfinite(jm))):
                 return z, False, it
             if np.linalg.norm(f, np.inf) < CHAIN_TOL:
@@ -329,7 +339,7 @@ def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, activ
                 step *= CHAIN_TRUST / size
             a, f_norm = 1.0, float(np.linalg.norm(f))
             while a >= 1.0 / 64.0:
-                if np.linalg.norm(residual(z + a * step, lam)) < f_norm:
+                if np.linalg.norm(self.residual(z + a * step, lam)) < f_norm:
                     break
                 a /= 2.0
             else:
@@ -337,15 +347,26 @@ def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, activ
             z = z + a * step
         return z, False, MAX_ITER
 
+
+def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, active=(), constraints=None,
+                  z0=None, continuation: bool = True):
+    """Every leg at once (multiple shooting): unknowns the impulses of every leg (6 each) and the
+    servicer's velocity at the start of every leg after the first (3 each); equations every flyby
+    position (3 each) and the continuity of the velocity from each flyby to the next leg (3 each).
+    Minimum-norm Newton steps (a start velocity counts 1/scale as much as an impulse), with the
+    same continuation from the search's model to J2 as the per-leg modes. active: (leg index,
+    constraint name) pairs held at their bound of constraints (moved inside, ACTIVE) by one
+    equation each. Returns (impulses (N, 6), converged, iterations, z: the unknowns, to start from)."""
+    chain = _Chain(y_init, legs, pole, w, scale, active, constraints)
     if z0 is not None and not continuation:
-        z, ok, total = solve(np.array(z0, dtype=float), 1.0)
-        return unpack(z)[0], ok, total, z
-    z = np.concatenate([np.array([lg.dv for lg in legs]).reshape(-1), np.zeros(nu)])
-    z, ok, total = solve(z, 0.0)
+        z, ok, total = chain.solve(np.array(z0, dtype=float), 1.0)
+        return chain.unpack(z)[0], ok, total, z
+    z = np.concatenate([np.array([lg.dv for lg in legs]).reshape(-1), np.zeros(chain.nu)])
+    z, ok, total = chain.solve(z, 0.0)
     lam, dlam = 0.0, 0.25
     while ok and lam < 1.0:
         nxt = min(1.0, lam + dlam)
-        zn, ok_n, it = solve(z, nxt)
+        zn, ok_n, it = chain.solve(z, nxt)
         total += it
         if ok_n:
             z, lam = zn, nxt
@@ -353,7 +374,7 @@ def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, activ
         else:
             dlam /= 2.0
             ok = dlam >= MIN_DLAM and total <= MAX_TOTAL * 2
-    return unpack(z)[0], ok and lam == 1.0, total, z
+    return chain.unpack(z)[0], ok and lam == 1.0, total, z
 
 
 def _measure(lg: _Leg, x, end, after) -> dict:
@@ -434,6 +455,80 @@ def _broken(rows, c) -> int:
         sum(row[2] == "failed" for row in rows)
 
 
+def _legs_of(scenario: Scenario, plan: dict, sun_at) -> list:
+    """The plan's legs as _Leg records: times, the search's impulses, the target and the sun at the flyby."""
+    targets = {t.id: t for t in scenario.build_targets([leg["target"] for leg in plan["legs"]])}
+    legs = []
+    for leg in plan["legs"]:
+        i1, i2 = leg["impulses"]
+        te = float(leg["flyby_s"])
+        r_t, v_t = targets[leg["target"]].states(np.array([te]))
+        sun = sun_at(np.array([te]))[0] if sun_at is not None else sun_direction(*scenario.clock.tt(te))
+        legs.append(_Leg((float(leg["t_start_s"]), float(i1["t_s"]), float(i2["t_s"]), te),
+                         np.concatenate([i1["dv_m_s"], i2["dv_m_s"]]) / 1000.0, r_t[0], v_t[0],
+                         np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float), np.asarray(sun, dtype=float)))
+    return legs
+
+
+def _by_chain(y_init, legs, pole, w, c) -> list:
+    """Step 1 of correct_plan: every leg at once; then each leg's position closed from where the
+    verifier starts it; a constraint it breaks is held at its bound (one more equation) and the
+    chain solved again. Returns the rows of every round flown."""
+    tried = []
+    x_chain, ok, iters, z = correct_chain(y_init, legs, pole, w)
+    active: list = []
+    for _ in range(ACTIVE_ROUNDS + 1):
+        if not ok:
+            break
+
+        def from_chain(k, y, lg, holds_all, x_chain=x_chain, iters=iters):
+            goal = np.concatenate([lg.r_t, lg.v_plan])
+            x, done, it = _newton(np.ascontiguousarray(y), lg.times, x_chain[k], goal, pole, 1.0, 3, w)
+            return (x, "chain", iters + it) if done else (x, "failed", iters + it)
+
+        rows = _fly_plan(y_init, legs, pole, w, c, from_chain)
+        tried.append(rows)
+        new = [(k, name) for k, row in enumerate(rows) for name, v in row[4].items()
+               if name in ACTIVE and not holds(name, v, c) and (k, name) not in active]
+        if not new:
+            break
+        active += new
+        x_chain, ok, more, z = correct_chain(y_init, legs, pole, w, active=tuple(active), constraints=c,
+                                             z0=z, continuation=False)
+        iters += more
+    return tried
+
+
+def _write_leg(k, leg, lg, row, y_plan, pole, c, violations) -> float:
+    """A corrected row into the plan's leg k (the search's values kept under "two_body"), its
+    broken bounds into violations; returns the leg's miss of its target (km)."""
+    x, end, mode, iters, values = row
+    i1, i2 = leg["impulses"]
+    # the search's impulses flown under J2 from the planned start (the plan's previous flyby)
+    uncorrected = _fly(np.ascontiguousarray(y_plan), *lg.times, lg.dv[None], pole, 1.0)[0]
+    miss = float(np.linalg.norm(end[:3] - lg.r_t))
+    leg["two_body"] = {"dv_m_s": [[float(q) for q in i1["dv_m_s"]], [float(q) for q in i2["dv_m_s"]]],
+                       "v_servicer_km_s": [float(q) for q in lg.v_plan],
+                       "miss_under_j2_km": float(np.linalg.norm(uncorrected[:3] - lg.r_t)),
+                       "asl_deg": leg["flyby"]["asl_deg"], "rel_vel_km_s": leg["flyby"]["rel_vel_km_s"],
+                       "perigee_alt_min_km": leg.get("perigee_alt_min_km")}
+    i1["dv_m_s"] = [float(q) * 1000.0 for q in x[:3]]
+    i2["dv_m_s"] = [float(q) * 1000.0 for q in x[3:]]
+    leg["flyby"].update(asl_deg=values["asl"], rel_vel_km_s=values["relative_velocity"],
+                        r_km=[float(q) for q in end[:3]], v_servicer_km_s=[float(q) for q in end[3:]],
+                        v_target_km_s=[float(q) for q in lg.v_t])
+    leg["perigee_alt_min_km"] = values["perigee"]
+    leg["correction"] = {"mode": mode, "iterations": iters, "miss_km": miss}
+    for name, value in values.items():
+        if not holds(name, value, c):
+            violations.append({"leg": k, "constraint": name, "value": value, "limit": limit(name, c),
+                               "target": leg["target"], "after": "j2 correction"})
+    if mode == "failed":
+        violations.append({"leg": k, "constraint": "correction", "value": miss, "limit": POS_TOL_KM,
+                           "target": leg["target"], "after": "j2 correction"})
+    return miss
+
+
 def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | None = None) -> dict:
     """A copy of plan (GCRF, its legs made with two-body transfers) with every leg corrected under
     J2 (module docstring); constraints re-checked; plan["dynamics"] says what was done. deadline
@@ -444,41 +539,9 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | 
     pole = np.ascontiguousarray(scenario.pole())
     w = j2.PrecessingFrame.of_orbit(scenario.servicer.r0, scenario.servicer.v0, pole).w     # the search's frame
     y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
-    targets = {t.id: t for t in scenario.build_targets([leg["target"] for leg in plan["legs"]])}
-    legs = []
-    for leg in out["legs"]:
-        i1, i2 = leg["impulses"]
-        te = float(leg["flyby_s"])
-        r_t, v_t = targets[leg["target"]].states(np.array([te]))
-        sun = sun_at(np.array([te]))[0] if sun_at is not None else sun_direction(*scenario.clock.tt(te))
-        legs.append(_Leg((float(leg["t_start_s"]), float(i1["t_s"]), float(i2["t_s"]), te),
-                         np.concatenate([i1["dv_m_s"], i2["dv_m_s"]]) / 1000.0, r_t[0], v_t[0],
-                         np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float), np.asarray(sun, dtype=float)))
-    tried = []
-    # 1. every leg at once; then each leg's position closed from where the verifier starts it; a
-    #    constraint it breaks is held at its bound (one more equation) and the chain solved again
-    if legs:
-        x_chain, ok, iters, z = correct_chain(y_init, legs, pole, w)
-        active: list = []
-        for _ in range(ACTIVE_ROUNDS + 1):
-            if not ok:
-                break
-
-            def from_chain(k, y, lg, holds_all, x_chain=x_chain, iters=iters):
-                goal = np.concatenate([lg.r_t, lg.v_plan])
-                x, done, it = _newton(np.ascontiguousarray(y), lg.times, x_chain[k], goal, pole, 1.0, 3, w)
-                return (x, "chain", iters + it) if done else (x, "failed", iters + it)
-
-            rows = _fly_plan(y_init, legs, pole, w, c, from_chain)
-            tried.append(rows)
-            new = [(k, name) for k, row in enumerate(rows) for name, v in row[4].items()
-                   if name in ACTIVE and not holds(name, v, c) and (k, name) not in active]
-            if not new:
-                break
-            active += new
-            x_chain, ok, more, z = correct_chain(y_init, legs, pole, w, active=tuple(active), constraints=c,
-                                                 z0=z, continuation=False)
-            iters += more
+    legs = _legs_of(scenario, out, sun_at)
+    # 1. the chain (_by_chain)
+    tried = _by_chain(y_init, legs, pole, w, c) if legs else []
     # 2. leg by leg (state mode, else position mode), when the chain failed or broke a constraint
     if not tried or _broken(tried[0], c):
         def per_leg(k, y, lg, holds_all):
@@ -491,35 +554,11 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | 
     if _broken(rows, c) and not any(r[2] == "failed" for r in rows):
         rows, constrained = _constrained(y_init, legs, pole, w, c, rows, deadline)
     violations = [v for v in out.get("violations", []) if v.get("constraint") == "transfer"]
-    total = 0.0
-    misses = []
-    for k, (leg, lg, (x, end, mode, iters, values)) in enumerate(zip(out["legs"], legs, rows), start=1):
-        i1, i2 = leg["impulses"]
-        # the search's impulses flown under J2 from the planned start (the plan's previous flyby)
+    misses, total = [], 0.0
+    for k, (leg, lg, row) in enumerate(zip(out["legs"], legs, rows), start=1):
         y_plan = y_init if k == 1 else np.concatenate([legs[k - 2].r_t, legs[k - 2].v_plan])
-        uncorrected = _fly(np.ascontiguousarray(y_plan), *lg.times, lg.dv[None], pole, 1.0)[0]
-        miss = float(np.linalg.norm(end[:3] - lg.r_t))
-        misses.append(miss)
-        leg["two_body"] = {"dv_m_s": [[float(q) for q in i1["dv_m_s"]], [float(q) for q in i2["dv_m_s"]]],
-                           "v_servicer_km_s": [float(q) for q in lg.v_plan],
-                           "miss_under_j2_km": float(np.linalg.norm(uncorrected[:3] - lg.r_t)),
-                           "asl_deg": leg["flyby"]["asl_deg"], "rel_vel_km_s": leg["flyby"]["rel_vel_km_s"],
-                           "perigee_alt_min_km": leg.get("perigee_alt_min_km")}
-        i1["dv_m_s"] = [float(q) * 1000.0 for q in x[:3]]
-        i2["dv_m_s"] = [float(q) * 1000.0 for q in x[3:]]
-        leg["flyby"].update(asl_deg=values["asl"], rel_vel_km_s=values["relative_velocity"],
-                            r_km=[float(q) for q in end[:3]], v_servicer_km_s=[float(q) for q in end[3:]],
-                            v_target_km_s=[float(q) for q in lg.v_t])
-        leg["perigee_alt_min_km"] = values["perigee"]
-        leg["correction"] = {"mode": mode, "iterations": iters, "miss_km": miss}
-        total += float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:])) * 1000.0
-        for name, value in values.items():
-            if not holds(name, value, c):
-                violations.append({"leg": k, "constraint": name, "value": value, "limit": limit(name, c),
-                                   "target": leg["target"], "after": "j2 correction"})
-        if mode == "failed":
-            violations.append({"leg": k, "constraint": "correction", "value": miss, "limit": POS_TOL_KM,
-                               "target": leg["target"], "after": "j2 correction"})
+        misses.append(_write_leg(k, leg, lg, row, y_plan, pole, c, violations))
+        total += float(np.linalg.norm(row[0][:3]) + np.linalg.norm(row[0][3:])) * 1000.0
     sv = scenario.servicer
     modes = [r[2] for r in rows]
     out["total_dv_m_s"] = total

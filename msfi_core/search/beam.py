@@ -190,7 +190,8 @@ def search(problem: Problem, width: int, *, deadline: float | None = None, inter
                 stopped = "cancelled"
                 break
             s = slice(a, a + CHUNK)
-            leg = flybys.fly_legs(problem, prm, rs[par[s]], vs[par[s]], t_start[par[s]], tj[s], cj[s], g[s], v[s])
+            start = (rs[par[s]], vs[par[s]], t_start[par[s]])
+            leg = flybys.fly_legs(problem, prm, start, tj[s], cj[s], g[s], v[s])
             dv[s], pen[s], vfly[s], lgenes[s] = leg.dv, leg.pen, leg.vfly, leg.genes
             done = min(par.size, a + CHUNK)
         evaluations += done

@@ -7,8 +7,9 @@ flyby point) and speed (km/s). The cheapest transfer to that flyby state is the 
 given is turned into a chromosome (perm, genes) of model/problem.py whose non-repaired scheme flies
 the same legs, so that every optimiser's result is evaluated, planned and verified the one way.
 
-The constraints used here are the scenario's tightened by small margins (each constraint's ``search_margin``, model/constraints.py), so a
-mission found here still holds them when the chromosome is flown again (to rounding).
+The constraints used here are the scenario's tightened by small margins (each constraint's
+``search_margin``, model/constraints.py), so a mission found here still holds them when the
+chromosome is flown again (to rounding).
 """
 from __future__ import annotations
 
@@ -62,9 +63,11 @@ class Legs:
     final: np.ndarray       # coast from the second impulse to the flyby (s)
 
 
-def fly_legs(problem: Problem, prm, rs, vs, ts, j, c, gamma, speed, final=None, t1=None) -> Legs:
-    """leg_to_flyby for P rows: start states (rs, vs, ts), targets j, candidates c, flyby angle
-    and speed; final, t1 (NaN or None: the final arc of the scenario, t1 swept)."""
+def fly_legs(problem: Problem, prm, start, j, c, gamma, speed, final=None, t1=None) -> Legs:
+    """leg_to_flyby for P rows: start = the states (rs, vs, ts) the legs start from, targets j,
+    candidates c, flyby angle and speed; final, t1 (NaN or None: the final arc of the scenario, t1
+    swept)."""
+    rs, vs, ts = start
     p = len(ts)
     nan = np.full(p, np.nan)
     out = np.zeros((p, layout.N_OUT))
@@ -97,7 +100,7 @@ def fly_chains(problem: Problem, prm, perm, cand, gamma, speed, final=None, t1=N
     t1s = np.zeros((p, n))
     finals = np.zeros((p, n))
     for k in range(n):
-        leg = fly_legs(problem, prm, rs, vs, ts, perm[:, k], cand[:, k], gamma[:, k], speed[:, k],
+        leg = fly_legs(problem, prm, (rs, vs, ts), perm[:, k], cand[:, k], gamma[:, k], speed[:, k],
                        None if final is None else final[:, k], None if t1 is None else t1[:, k])
         dv += leg.dv
         pen += leg.pen
@@ -132,7 +135,7 @@ def chromosome(problem: Problem, perm, cand, gamma, speed, final=None, t1=None):
         pos = int(np.searchsorted(choices, c))
         if pos >= choices.size or choices[pos] != c:
             raise ValueError(f"candidate {c} of target {j} is not a choice of the leg starting at {t:.1f} s")
-        leg = fly_legs(problem, prm, r[None], v[None], np.array([t]), np.array([j]), np.array([c]),
+        leg = fly_legs(problem, prm, (r[None], v[None], np.array([t])), np.array([j]), np.array([c]),
                        np.asarray(gamma, dtype=float)[k:k + 1], np.asarray(speed, dtype=float)[k:k + 1],
                        one(final, k), one(t1, k))
         genes[j, G_N] = (pos + 0.5) / choices.size

@@ -12,12 +12,26 @@ import multiprocessing as mp
 import os
 import queue
 from dataclasses import dataclass, replace
+from typing import Callable
 
 import numpy as np
 
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
 from msfi_core.search.base import Progress, Result, optimizer
+
+
+@dataclass(frozen=True)
+class Runs:
+    """How the runs of one optimisation are made and watched (run_all): count runs (seeds seed,
+    seed + 1, ...); workers processes (default one per core) or a caller's executor, or inline (one
+    after another here); callback(Progress) -> False stops them, and so does interrupt() -> True."""
+    count: int = 1
+    workers: int | None = None
+    executor: cf.Executor | None = None
+    inline: bool = False
+    callback: Callable | None = None
+    interrupt: Callable | None = None
 
 
 @dataclass
@@ -102,19 +116,19 @@ def best_of(results: list[tuple[int, Result]]) -> tuple[int | None, Result | Non
 
 
 def run_all(problem: Problem, scenario: Scenario, algorithm: str, method: str, seeds: list[int], *,
-            time_limit_s=None, callback=None, interrupt=None, workers: int | None = None,
-            executor: cf.Executor | None = None, inline: bool = False, sun_at=None) -> list[tuple[int, Result]]:
-    """One run of `algorithm` per seed, as (seed, Result) sorted by seed. One run, or inline, or
-    one worker: here, one after another (each on every core); else `workers` processes (default
-    one per core) or `executor`. callback(Progress) sees every step of every run (with this
-    process's pool, not with a foreign executor) and one record per finished run; returning False
-    stops all runs, and so does interrupt() -> True, within a step."""
+            time_limit_s=None, how: Runs = Runs(), sun_at=None) -> list[tuple[int, Result]]:
+    """One run of `algorithm` per seed, as (seed, Result) sorted by seed. One run, or how.inline,
+    or one worker: here, one after another (each on every core); else how.workers processes
+    (default one per core) or how.executor. how.callback(Progress) sees every step of every run
+    (with this process's pool, not with a foreign executor) and one record per finished run;
+    returning False stops all runs, and so does how.interrupt() -> True, within a step."""
+    callback, interrupt, workers, executor = how.callback, how.interrupt, how.workers, how.executor
     run = optimizer(algorithm)
     runs = len(seeds)
     results: list[tuple[int, Result]] = []
     combined = _Combined(callback, runs)
     gens = scenario.optimizer.generations
-    if (runs == 1 or inline or (workers == 1 and executor is None)) and executor is None:
+    if (runs == 1 or how.inline or (workers == 1 and executor is None)) and executor is None:
         for k, s in enumerate(seeds, start=1):
             res = run(problem, scenario.optimizer, s, time_limit_s=time_limit_s, interrupt=interrupt,
                       callback=None if callback is None else (lambda info, k=k: combined(replace(info, run=k))))

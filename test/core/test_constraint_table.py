@@ -70,7 +70,7 @@ def test_the_kernel_penalty_is_the_papers_eq5_on_random_values():
 def feasible():
     """A feasible, verified two-body plan of three targets and its scenario."""
     sc = builtin_scenario("paper_example2").with_overrides(target_ids=["1", "2", "3"])
-    plan, best, _ = optimize(sc, algorithm="beam", seed=1, inline=True)
+    plan, best, _ = optimize(sc, algorithm="beam", seed=1)
     assert plan["feasible"] and plan["verification"]["ok"], plan["verification"]["failures"]
     return sc, plan, best
 

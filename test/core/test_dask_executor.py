@@ -13,6 +13,7 @@ from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario
 from msfi_core.search.hega import run as run_ga
 from msfi_core.pipeline import optimize
+from msfi_core.search.runs import Runs
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
@@ -22,7 +23,7 @@ def test_two_runs_on_a_local_dask_cluster_match_runs_in_this_process():
         target_ids=["1", "2", "3"], optimizer=dict(population=40, generations=12))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
-        plan, best, results = optimize(sc, method="repair", runs=2, seed=7, executor=client.get_executor())
+        plan, best, results = optimize(sc, method="repair", runs=Runs(2, executor=client.get_executor()), seed=7)
         workers_used = len(client.scheduler_info()["workers"])
     assert workers_used == 2
     assert [s for s, _ in results] == [7, 8]

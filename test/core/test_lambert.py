@@ -201,7 +201,7 @@ def test_sweep_with_warm_starts_equals_cold_starts(tof_periods):
     out = [np.empty(3) for _ in range(4)]
     seen_branches = set()
     for k in range(ts.size):
-        args = (r1s[k], r2, t_end - ts[k], h, v1s[k], v1s[k], False, MU_EARTH, 0, 10, w)
+        args = (r1s[k], r2, t_end - ts[k], h, v1s[k], None, MU_EARTH, 0, 10, w)
         st_c, br_c, cost_c = lambert.best_one(*args, out[0], out[1])
         st_w, br_w, cost_w = lambert.best_one(*args, out[2], out[3], x_warm)
         assert (st_c, br_c) == (st_w, br_w)

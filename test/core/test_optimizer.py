@@ -14,6 +14,7 @@ from msfi_core.model.scenario import builtin_scenario
 from msfi_core.plans.plan import build_plan, load_plan, write_plan
 from msfi_core.plans.verify import verify_plan
 from msfi_core.pipeline import optimize
+from msfi_core.search.runs import Runs
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 IDS = ["1", "2", "3"]
@@ -199,7 +200,7 @@ def test_seeded_run_finds_a_verified_plan_and_repeats_exactly(scenario, method, 
 def test_independent_runs_through_an_executor(scenario):
     sc = scenario.with_overrides(optimizer=dict(population=40, generations=5))
     with cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("spawn")) as ex:
-        plan, best, results = optimize(sc, runs=2, seed=100, executor=ex)
+        plan, best, results = optimize(sc, runs=Runs(2, executor=ex), seed=100)
     assert [s for s, _ in results] == [100, 101]
     assert plan["seed"] in (100, 101) and len(plan["runs"]) == 2
     best_run = min(plan["runs"], key=lambda r: (not r["feasible"], r["cost"]))
@@ -252,15 +253,16 @@ def test_runs_in_worker_processes_report_every_generation_and_stop_on_cancel():
     sc = builtin_scenario("paper_example2").with_overrides(
         target_ids=["1", "2", "3"], optimizer={"population": 40, "generations": 6, "seed": 3})
     seen = []
-    plan, best, results = optimize(sc, runs=2, workers=2, callback=lambda p: seen.append(p) or True, verify=False)
+    plan, best, results = optimize(sc, runs=Runs(2, workers=2, callback=lambda p: seen.append(p) or True), verify=False)
     assert {p.run for p in seen if not p.finished} == {1, 2}
     assert sorted(p.run for p in seen if p.finished) == [1, 2]
     assert all(p.runs == 2 for p in seen)
     steps = [p for p in seen if not p.finished]
     assert all(b.best_cost <= a.best_cost for a, b in zip(steps, steps[1:]))      # best over all runs so far
-    _, _, inline = optimize(sc, runs=2, inline=True, verify=False)
+    _, _, inline = optimize(sc, runs=Runs(2, inline=True), verify=False)
     assert [(s, r.cost) for s, r in results] == [(s, r.cost) for s, r in inline]
     stops = []
-    _, best, results = optimize(sc.with_overrides(optimizer={"generations": 400}), runs=2, workers=2,
-                                callback=lambda p: stops.append(p) or len(stops) < 4, verify=False)
+    _, best, results = optimize(sc.with_overrides(optimizer={"generations": 400}),
+                                runs=Runs(2, workers=2, callback=lambda p: stops.append(p) or len(stops) < 4),
+                                verify=False)
     assert all(r.stopped == "cancelled" and r.generations < 400 for _, r in results)

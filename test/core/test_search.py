@@ -12,6 +12,7 @@ from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import builtin_scenario
 from msfi_core.search import base, beam, flybys, memetic, polish
 from msfi_core.pipeline import optimize
+from msfi_core.search.runs import Runs
 
 
 def _scenario(ids, **optimizer):
@@ -100,16 +101,16 @@ def test_beam_reaches_the_exhaustive_optimum_of_two_targets():
         first = [(c, q) for c in pb.choices(a, 0.0) for q in range(s.count[a, c])]
         c1 = np.array([f[0] for f in first])
         q1 = np.array([f[1] for f in first])
-        leg1 = flybys.fly_legs(pb, prm, np.repeat(pb.r0[None], c1.size, 0), np.repeat(pb.v0[None], c1.size, 0),
-                               np.zeros(c1.size), np.full(c1.size, a), c1, s.gamma[a, c1, q1], s.speed[a, c1, q1])
+        leg1 = flybys.fly_legs(pb, prm, (np.repeat(pb.r0[None], c1.size, 0), np.repeat(pb.v0[None], c1.size, 0),
+                               np.zeros(c1.size)), np.full(c1.size, a), c1, s.gamma[a, c1, q1], s.speed[a, c1, q1])
         for i in np.nonzero(leg1.pen == 0)[0]:
             t = pb.cand_t[a, c1[i]]
             second = [(c, q) for c in pb.choices(b, t) for q in range(s.count[b, c])]
             c2 = np.array([f[0] for f in second])
             q2 = np.array([f[1] for f in second])
             m = c2.size
-            leg2 = flybys.fly_legs(pb, prm, np.repeat(pb.cand_r[a, c1[i]][None], m, 0),
-                                   np.repeat(leg1.vfly[i][None], m, 0), np.full(m, t), np.full(m, b), c2,
+            leg2 = flybys.fly_legs(pb, prm, (np.repeat(pb.cand_r[a, c1[i]][None], m, 0),
+                                   np.repeat(leg1.vfly[i][None], m, 0), np.full(m, t)), np.full(m, b), c2,
                                    s.gamma[b, c2, q2], s.speed[b, c2, q2])
             ok = leg2.pen == 0
             if ok.any():
@@ -146,7 +147,7 @@ def test_polish_never_makes_a_plan_worse(three):
 def test_memetic_is_seeded_repeatable_and_starts_from_the_decomposition():
     sc = _scenario(["1", "2", "3"], algorithm="memetic", population=40, generations=5, seed=4)
     seen = []
-    plan1, r1, _ = optimize(sc, callback=lambda p: seen.append(p) or True)
+    plan1, r1, _ = optimize(sc, runs=Runs(callback=lambda p: seen.append(p) or True))
     plan2, r2, _ = optimize(sc)
     assert plan1["sequence"] == plan2["sequence"] and plan1["total_dv_m_s"] == plan2["total_dv_m_s"]
     assert plan1["feasible"] and plan1["verification"]["ok"]
@@ -160,10 +161,10 @@ def test_memetic_is_seeded_repeatable_and_starts_from_the_decomposition():
 def test_cancel_and_interrupt_stop_within_a_step(algorithm):
     sc = _scenario(None, algorithm=algorithm, population=60, generations=50, seed=2)
     steps = []
-    plan, res, _ = optimize(sc, callback=lambda p: steps.append(p) or len(steps) < 2, verify=False)
+    plan, res, _ = optimize(sc, runs=Runs(callback=lambda p: steps.append(p) or len(steps) < 2), verify=False)
     assert res.stopped == "cancelled" and len(steps) == 2 and len(plan["sequence"]) == 9
     asked = []
-    plan, res, _ = optimize(sc, interrupt=lambda: asked.append(1) or len(asked) > 1, verify=False)
+    plan, res, _ = optimize(sc, runs=Runs(interrupt=lambda: asked.append(1) or len(asked) > 1), verify=False)
     assert res.stopped == "cancelled" and len(plan["sequence"]) == 9
 
 
@@ -190,9 +191,9 @@ class _WorkClock:
         self.t = 0.0
         fly = flybys.fly_legs
 
-        def counted(problem, prm, r, *args):
-            self.t += len(r)
-            return fly(problem, prm, r, *args)
+        def counted(problem, prm, start, *args):
+            self.t += len(start[2])
+            return fly(problem, prm, start, *args)
         monkeypatch.setattr(flybys, "fly_legs", counted)
 
     def __call__(self):

@@ -28,8 +28,8 @@ def _fly(first_legs, samples, refine, t1=None):
     p = len(j)
     prm = pb.prm.copy()
     prm[layout.P_NT1], prm[layout.P_T1REFINE] = samples, refine
-    legs = flybys.fly_legs(pb, prm, np.broadcast_to(pb.r0, (p, 3)).copy(), np.broadcast_to(pb.v0, (p, 3)).copy(),
-                           np.zeros(p), j, c, g, v, None, t1)
+    legs = flybys.fly_legs(pb, prm, (np.broadcast_to(pb.r0, (p, 3)).copy(), np.broadcast_to(pb.v0, (p, 3)).copy(),
+                           np.zeros(p)), j, c, g, v, None, t1)
     cost = pb.fuel(legs.dv) + legs.pen
     return cost, legs
 
