@@ -11,6 +11,8 @@ msfi_planner:
     initial_slide: 300.0  # Coast before the first impulse of a leg [s]
     end_slide: 300.0  # Coast after the second impulse of a leg [s]
     min_impulse_spacing: 300.0  # Minimum time between the two impulses of a leg [s]
+    standoff: 0.0  # Each flyby aims at a point this far from the target, radially on the sunlit side (0: at the target's centre, the paper's model) [m]
+    keep_out: 0.0  # Keep-out sphere about each target: the closest approach of every flyby is kept outside it (0: none; needs a standoff above it) [m]
     gamma_min: 1.3089969389957472  # IC repair: lowest flyby flight-direction angle [rad]
     gamma_max: 1.8325957145940461  # IC repair: highest flyby flight-direction angle [rad]
     flyby_speed_min: 0.0  # IC repair: lowest flyby speed [m/s]
@@ -35,6 +37,7 @@ msfi_planner:
     penalty_perigee: 100000.0  # Penalty factor of the perigee bound [per m]
     penalty_asl: 10000000.0  # Penalty factor of the sun exclusion angle [per rad]
     penalty_rel_vel: 10000.0  # Penalty factor of the relative speed bound [per m/s]
+    penalty_flyby_distance: 100000.0  # Penalty factor of the keep-out bound on a flyby's closest approach [per m]
     dynamics: ""  # Dynamics of the servicer and of element targets: two_body (the paper's) or j2 (two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its target under J2, and verified so); null (node: ""): j2 if a target is a TLE, else two_body. TLE targets always move by SGP4
     j2_margin_asl: 0.003490658503988659  # j2 model: the search holds the sun exclusion angle this far above its bound, since the J2 correction moves each flyby's ASL (issue 23 measured 0.15-0.17 deg lost on an SSO catalogue; docs/MODEL-DECISIONS.md); the corrected plan is checked against the bound itself [rad]
     j2_margin_relative_speed: 0.0  # j2 model: the search holds the relative speed this far below its bound; checked against the bound itself after correction (0: 0.05 km/s left example 2's targets 1, 2 without a feasible plan, their crossings sit at 10.38-10.50 km/s) [m/s]

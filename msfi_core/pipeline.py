@@ -25,6 +25,7 @@ from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
 from msfi_core.plans.correct import correct_plan
 from msfi_core.plans.plan import build_plan
+from msfi_core.plans.safety import add_keep_out
 from msfi_core.plans.verify import verify_plan
 from msfi_core.search.base import Result, optimizer
 from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_all
@@ -121,6 +122,7 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
                                    deadline=until)
     plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__
                     for s, r in results]
+    add_keep_out(scenario, plan)                  # the whole mission against the keep-out (plans/safety.py)
     for v in plan["violations"]:
         v.setdefault("after", "search")
     plan["impossible_targets"] = [x.as_dict() for x in impossible]

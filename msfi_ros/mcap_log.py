@@ -17,32 +17,41 @@ def message_class(type_name: str):
     return getattr(getattr(module, base), part)
 
 
-#: types that gained string fields at their end, and how many: a message recorded before has
-#: them missing, and reads as if they were empty (msg/PlannerSettings.msg: `algorithm`, then
-#: `dynamics`, the last fields of PlannerSettings, itself the last field of the plan request and
-#: of the action goal)
-APPENDED_STRINGS = {"msfi_msgs/srv/PlanInspection_Request": 2, "msfi_msgs/action/PlanInspection_Goal": 2,
-                    "msfi_msgs/msg/PlannerSettings": 2}
+#: the fields appended to the end of PlannerSettings (msg/PlannerSettings.msg), in order: `algorithm`
+#: and `dynamics` (strings), then `standoff` and `keep_out` (float64); PlannerSettings is the last
+#: field of the plan request and of the action goal, so the same fields end those too. A message
+#: recorded before some of them lacks them, and reads as if they held their empty values.
+APPENDED_FIELDS = ("string", "string", "float64", "float64")
+APPENDED = {"msfi_msgs/srv/PlanInspection_Request": APPENDED_FIELDS,
+            "msfi_msgs/action/PlanInspection_Goal": APPENDED_FIELDS,
+            "msfi_msgs/msg/PlannerSettings": APPENDED_FIELDS}
+
+
+def _completed(data: bytes, fields) -> bytes:
+    """data (CDR, after its 4-byte header) with the empty values of fields appended: a string as
+    length 1 and its NUL (4-byte aligned), a float64 as 8 zero bytes (8-byte aligned)."""
+    padded = bytearray(data)
+    for kind in fields:
+        align = 4 if kind == "string" else 8
+        padded += b"\x00" * ((-(len(padded) - 4)) % align)     # alignment counts after the header
+        padded += b"\x01\x00\x00\x00\x00" if kind == "string" else b"\x00" * 8
+    return bytes(padded)
 
 
 def _decode(data: bytes, cls, type_name: str):
-    """deserialize_message; for a type of APPENDED_STRINGS recorded before some of its new fields,
-    the bytes completed with as many empty strings as it lacks (CDR: 4-byte aligned length 1 and
-    the terminating NUL), fewest first."""
+    """deserialize_message; for a type of APPENDED recorded before some of its new fields, the
+    bytes completed with the empty values of as many as it lacks (fewest first)."""
     try:
         return deserialize_message(data, cls)
     except Exception:                       # noqa: BLE001 - rclpy raises its RMWError
-        missing = APPENDED_STRINGS.get(type_name)
-        if not missing:
+        fields = APPENDED.get(type_name)
+        if not fields:
             raise
-        padded = bytearray(data)
-        for k in range(1, missing + 1):
-            padded += b"\x00" * ((-(len(padded) - 4)) % 4)      # alignment counts after the 4-byte header
-            padded += b"\x01\x00\x00\x00\x00"
+        for k in range(1, len(fields) + 1):
             try:
-                return deserialize_message(bytes(padded), cls)
+                return deserialize_message(_completed(data, fields[len(fields) - k:]), cls)
             except Exception:               # noqa: BLE001
-                if k == missing:
+                if k == len(fields):
                     raise
 
 

@@ -30,6 +30,7 @@ class FlownLeg(NamedTuple):
     dv1_m_s: np.ndarray          # (3,) first impulse
     dv2_m_s: np.ndarray          # (3,) second impulse
     v_rel_km_s: np.ndarray       # (3,) servicer minus target velocity at the flyby
+    r_rel_km: np.ndarray         # (3,) servicer minus target position at the flyby
     sun: np.ndarray              # (3,) unit vector, Earth to Sun, at the flyby
     after: tuple                 # the servicer's states (6,) just after each impulse (km, km/s)
 
@@ -40,6 +41,16 @@ def perigee_radius_km(y) -> float:
     h = np.cross(r, v)
     e = np.linalg.norm(np.cross(v, h) / MU_EARTH - r / np.linalg.norm(r))
     return float(np.dot(h, h) / MU_EARTH / (1.0 + e))
+
+
+def straight_line_distance_km(r_rel, v_rel) -> float:
+    """The closest approach (km) of the straight-line relative motion through (r_rel, v_rel)."""
+    r = np.asarray(r_rel, dtype=float)
+    d = np.asarray(v_rel, dtype=float)
+    dd = float(np.dot(d, d))
+    if dd == 0.0:
+        return float(np.linalg.norm(r))
+    return float(np.linalg.norm(r - (np.dot(r, d) / dd) * d))
 
 
 def sun_angle_deg(d, sun) -> float:
@@ -92,6 +103,11 @@ CONSTRAINTS: tuple[Constraint, ...] = (
                "factor x (bound - r_p) [m]", "km", "perigee altitude of every coast arc after an impulse",
                "RPMIN", "PEN_RP", 1000.0, lambda v: v - R_EARTH, 1e-6, (1.0, 1.0),
                lambda f: min(perigee_radius_km(a) for a in f.after) - R_EARTH, 1e-3),
+    Constraint("flyby_distance", 64, "safety.keep_out_km", "min", "optimizer.penalties.flyby_distance",
+               "factor x (keep-out - d_ca) [m]", "km", "closest approach to the target at its flyby (straight line "
+               "through the flyby state) outside the keep-out sphere",
+               "FDMIN", "PEN_FD", 1000.0, lambda v: v, 1e-6, (0.01, 1.0),
+               lambda f: straight_line_distance_km(f.r_rel_km, f.v_rel_km_s), 1e-6),
     Constraint("transfer", 32, None, None, None,
                "1e12 for the leg and every later one", "", "the leg has a transfer at all (Lambert solved)"),
 )

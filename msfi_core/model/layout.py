@@ -80,11 +80,23 @@ PARAMS = (
     ("WARM", "warm-started TPC sweep (WARM_START)", lambda pb: WARM_START),
     ("ANGLE", "1: IC repair searches the angle", lambda pb: 1.0 if pb.scenario.repair.angle_search else 0.0),
     ("T1REFINE", "TPC repair: parabolic-step evaluations per local minimum of the t1 sweep", _r("t1_refine")),
+    ("STANDOFF", "the flyby's aim point from its target [km] (model/standoff.py)",
+     lambda pb: pb.scenario.flyby.standoff_km),
+    ("FDMIN", "the flyby's closest approach bound [km]: the keep-out", lambda pb: flyby_distance_min_km(pb.scenario)),
+    ("PEN_FD", "penalty factor of the flyby distance bound [per m]", _pen("flyby_distance")),
 )
 N_PARAMS = len(PARAMS)
 (P_MU, P_IST, P_EST, P_MSTI, P_DVMAX, P_RELMAX, P_ASLMIN, P_RPMIN, P_GMIN, P_GMAX, P_VMIN, P_VMAX,
  P_EMAX, P_NT1, P_FINAL, P_REVWIN, P_PEN_DV, P_PEN_REL, P_PEN_ASL, P_PEN_RP, P_M0, P_VEXH, P_REPAIR,
- P_REVCAP, P_WARM, P_ANGLE, P_T1REFINE) = range(N_PARAMS)
+ P_REVCAP, P_WARM, P_ANGLE, P_T1REFINE, P_STANDOFF, P_FDMIN, P_PEN_FD) = range(N_PARAMS)
+
+
+def flyby_distance_min_km(scenario) -> float:
+    """The search's bound on a flyby's closest approach (km): the keep-out (0: none). Holding it at
+    0.9 x the standoff instead (each flyby at the standoff to 10 %) cost 60-92 % more dv on a
+    near-coplanar catalogue (bench/safety.py part (b), docs/MODEL-DECISIONS.md)."""
+    return scenario.constraints.keep_out_km
+
 
 #: in the j2 model the search keeps the two-body perigee at least this far above the bound: the
 #: osculating perigee of a J2 orbit, which the correction and the verifier check, swings by 13-32 km
@@ -114,11 +126,13 @@ def j2_perigee_margin_km(pb) -> float:
 
 def search_bounds(prm: np.ndarray) -> np.ndarray:
     """prm with every bound tightened by its constraint's search margin (model/constraints.py
-    ``search_margin``; a parameter shared by two rows, as the impulse cap, once)."""
+    ``search_margin``; a parameter shared by two rows, as the impulse cap, once; a floor of 0 stays)."""
     out = prm.copy()
     done = set()
     for j, c in enumerate(constraints.BOUNDED):
         k = int(CON_BOUND[j])
+        if c.sense == "min" and out[k] == 0.0:
+            continue                      # a floor of 0 on a distance or an angle: nothing is below it
         if k not in done:
             out[k] -= CON_SENSE[j] * c.search_margin
             done.add(k)
@@ -131,11 +145,12 @@ def pack(problem) -> np.ndarray:
 
 
 def ic_vector(*, mu=MU_EARTH, rel_max=10.5, asl_min=math.radians(50.0), e_max=0.7, rp_min=R_EARTH + 200.0,
-              v_min=0.0, v_max=11.2) -> np.ndarray:
+              v_min=0.0, v_max=11.2, standoff=0.0, fd_min=0.0) -> np.ndarray:
     """A parameter vector holding only the IC repair bounds (for calling the repair sets directly)."""
     prm = np.zeros(N_PARAMS)
     prm[P_MU], prm[P_RELMAX], prm[P_ASLMIN], prm[P_EMAX] = mu, rel_max, asl_min, e_max
     prm[P_RPMIN], prm[P_VMIN], prm[P_VMAX] = rp_min, v_min, v_max
+    prm[P_STANDOFF], prm[P_FDMIN] = standoff, fd_min
     return prm
 
 
@@ -167,8 +182,9 @@ _O, N_OUT = _offsets(OUTPUTS)
 (O_DV1, O_DV2, O_T1, O_T2, O_VFLY, O_CON, O_RP_FIRST, O_PEN, O_BITS, O_STATUS, O_REPAIRED,
  O_GENES) = (_O[name] for name, _, _ in OUTPUTS)
 #: the value columns of the bounded constraints, as offsets from O_CON
-C_DV1, C_DV2, C_REL, C_ASL, C_RP = (constraints.column(n) for n in ("impulse_1", "impulse_2", "relative_velocity",
-                                                                     "asl", "perigee"))
+C_DV1, C_DV2, C_REL, C_ASL, C_RP, C_FD = (constraints.column(n) for n in ("impulse_1", "impulse_2",
+                                                                           "relative_velocity", "asl", "perigee",
+                                                                           "flyby_distance"))
 
 #: the constraint table as the kernel's constant arrays (model/legs.py ``_penalty`` loops over them):
 #: per value column, the parameter of its bound and of its penalty factor, its sense (+1: value <=

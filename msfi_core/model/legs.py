@@ -26,6 +26,7 @@ from msfi_core.model.layout import (
     C_ASL,
     C_DV1,
     C_DV2,
+    C_FD,
     C_REL,
     C_RP,
     CON_BIT,
@@ -59,6 +60,7 @@ from msfi_core.model.layout import (
     P_DVMAX,
     P_EMAX,
     P_EST,
+    P_FDMIN,
     P_FINAL,
     P_GMAX,
     P_GMIN,
@@ -72,6 +74,7 @@ from msfi_core.model.layout import (
     P_REVCAP,
     P_REVWIN,
     P_RPMIN,
+    P_STANDOFF,
     P_T1REFINE,
     P_VEXH,
     P_WARM,
@@ -148,11 +151,21 @@ def _rev_window_between(tof, period_a, period_b, margin, cap):
 
 
 @nb.njit(**JIT)
-def _ic_values(vfly, vt, s):
+def _flyby_values(rf, vfly, vt, s, prm, vals):
+    """The flyby's constraint values into vals: relative speed, ASL and the closest approach of the
+    straight-line relative motion to the target (the aim point rf is the standoff from the target
+    radially, model/standoff.py: standoff x sqrt(1 - (r_hat . d_hat)^2); 0 without a standoff)."""
     d0, d1, d2 = vfly[0] - vt[0], vfly[1] - vt[1], vfly[2] - vt[2]
     rel = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     c = (s[0] * d0 + s[1] * d1 + s[2] * d2) / rel
-    return rel, math.acos(min(1.0, max(-1.0, c)))
+    vals[C_REL] = rel
+    vals[C_ASL] = math.acos(min(1.0, max(-1.0, c)))
+    standoff = prm[P_STANDOFF]
+    if standoff == 0.0:
+        vals[C_FD] = 0.0
+    else:
+        cr = (rf[0] * d0 + rf[1] * d1 + rf[2] * d2) / (_norm(rf) * rel)
+        vals[C_FD] = standoff * math.sqrt(max(0.0, 1.0 - cr * cr))
 
 
 @nb.njit(**JIT)
@@ -247,7 +260,7 @@ def tpc_sweep(rs, vs, t_s, t_e, rf, vnew, vt, s, normal, prm, w, best, final=mat
     v2d = np.empty(3)
     kepler_one(rf, vnew, -final, mu, r2d, v2d)
     vals = np.full(N_CON, math.nan)
-    vals[C_REL], vals[C_ASL] = _ic_values(vnew, vt, s)
+    _flyby_values(rf, vnew, vt, s, prm, vals)
     best[:] = math.nan
     best[K_COST], best[K_PEN], best[K_BITS] = math.inf, 0.0, 0.0
     for j in range(N_CON):
@@ -409,7 +422,7 @@ def _fly_genes(rsi, vsi, t_s, t_e, rfi, vti, si, g, normal, prm, buf, o):
     rp_flyby_orbit = perigee_radius_one(r2, vdep, mu)
     vals[C_DV1] = dv1m
     vals[C_DV2] = math.sqrt(d2x * d2x + d2y * d2y + d2z * d2z)
-    vals[C_REL], vals[C_ASL] = _ic_values(varr, vti, si)
+    _flyby_values(rfi, varr, vti, si, prm, vals)
     vals[C_RP] = min(rp_after1, rp_flyby_orbit)
     pen, bits = _penalty(vals, prm)
     o[O_DV1], o[O_DV1 + 1], o[O_DV1 + 2] = d1x, d1y, d1z
@@ -505,7 +518,8 @@ def evaluate_leg(active, rs, vs, ts, te, rf, vt, sun, genes, normal, prm, out):
         # itself (the arc after the second impulse, which TPC repair keeps) is below the perigee
         # bound: no t1 could mend that, while the IC speed set includes the perigee bound
         vals = o[O_CON:O_CON + N_CON]
-        ic_bad = failed or vals[C_REL] > prm[P_RELMAX] or vals[C_ASL] < prm[P_ASLMIN] or rp_flyby_orbit < prm[P_RPMIN]
+        ic_bad = (failed or vals[C_REL] > prm[P_RELMAX] or vals[C_ASL] < prm[P_ASLMIN]
+                  or vals[C_FD] < prm[P_FDMIN] or rp_flyby_orbit < prm[P_RPMIN])
         vnew = buf[S_VNEW:S_VNEW + 3]
         if ic_bad:
             if not _ic_velocity(failed, genes[i, 1], rfi, vti, si, buf[S_VARR:S_VARR + 3], normal, prm,

@@ -20,6 +20,7 @@ from msfi_core.astro.sun import sun_direction
 from msfi_core.model import constraints, layout, legs, repair, rocket
 from msfi_core.model.scenario import Scenario
 from msfi_core.model.settings import setting
+from msfi_core.model.standoff import aim_point
 
 N_GENES = 5
 G_N, G_DV, G_TH, G_TAU1, G_TAU2 = range(N_GENES)
@@ -35,7 +36,8 @@ class LegDetails:
     t2: np.ndarray
     dv1: np.ndarray          # (P, n, 3) km/s
     dv2: np.ndarray
-    r_flyby: np.ndarray      # (P, n, 3) km
+    r_flyby: np.ndarray      # (P, n, 3) km, the servicer's flyby point (the aim point, model/standoff.py)
+    r_target: np.ndarray     # (P, n, 3) km, the target there
     v_servicer: np.ndarray   # (P, n, 3) km/s
     v_target: np.ndarray
     sun: np.ndarray
@@ -51,7 +53,7 @@ class LegDetails:
         return self.con[:, :, constraints.column(name)]
 
 
-_VECTORS = ("dv1", "dv2", "r_flyby", "v_servicer", "v_target", "sun")
+_VECTORS = ("dv1", "dv2", "r_flyby", "r_target", "v_servicer", "v_target", "sun")
 _INTS = ("target", "bits", "status")
 
 
@@ -135,6 +137,10 @@ class Problem:
                     tl = cr.t[lit]
                     self.cand_r[j, :k], self.cand_v[j, :k] = self.frame.into(tl, cr.r[lit], cr.v[lit])
                     self.cand_s[j, :k] = self.frame.into(tl, self.cand_s[j, :k])
+        # each flyby aims at a point the standoff from its target (model/standoff.py): the search's
+        # flyby points are those aim points; the targets' own positions are kept beside them
+        self.cand_rt = self.cand_r
+        self.cand_r = aim_point(self.cand_rt, self.cand_s, scenario.flyby.standoff_km)
         self.prm = self._params()
         # the candidates N decodes over: all lit crossings, or, with the angle-searching repair, those
         # whose flyby IC repair can make feasible (when a leg's window has any)
@@ -186,13 +192,14 @@ class Problem:
         return rocket.propellant_kg(sv.mass_kg, rocket.exhaust_m_s(sv), np.asarray(dv_km_s) * 1000.0)
 
     def _flybys(self, j, g, alive, ts):
-        """The flyby each row's leg decodes to (target j, genes g, leg start ts): (time, target
-        position, target velocity, sun, whether there is one), for the rows alive."""
+        """The flyby each row's leg decodes to (target j, genes g, leg start ts): (time, aim point,
+        target velocity, sun, whether there is one, target position), for the rows alive."""
         p, n = j.shape[0], self.n
         te = np.zeros(p)
         rf = np.zeros((p, 3))
         vt = np.zeros((p, 3))
         sun = np.zeros((p, 3))
+        rt = np.zeros((p, 3))
         has = np.zeros(p, dtype=bool)
         for tj in range(n):
             sel = np.nonzero(alive & (j == tj))[0]
@@ -207,7 +214,8 @@ class Problem:
             rf[sel_ok] = self.cand_r[tj, ix]
             vt[sel_ok] = self.cand_v[tj, ix]
             sun[sel_ok] = self.cand_s[tj, ix]
-        return te, rf, vt, sun, has
+            rt[sel_ok] = self.cand_rt[tj, ix]
+        return te, rf, vt, sun, has, rt
 
     def evaluate(self, perm: np.ndarray, genes: np.ndarray, detail: bool = False) -> Evaluation:
         """Evaluate P chromosomes: perm (P, n) ints, genes (P, n, 5) in [0, 1]."""
@@ -232,7 +240,7 @@ class Problem:
         for k in range(n):
             j = perm[:, k]
             g = genes[rows, j]                                        # (p, 5)
-            te, rf, vt, sun, has = self._flybys(j, g, alive, ts)
+            te, rf, vt, sun, has, rt = self._flybys(j, g, alive, ts)
             active = alive & has
             phys = g[:, 1:] * scale[1:]
             # inactive rows still need finite inputs
@@ -261,6 +269,7 @@ class Problem:
                 det.dv1[:, k] = col["DV1"]
                 det.dv2[:, k] = col["DV2"]
                 det.r_flyby[:, k] = rf
+                det.r_target[:, k] = rt
                 det.v_servicer[:, k] = col["VFLY"]
                 det.v_target[:, k] = vt
                 det.sun[:, k] = sun

@@ -42,11 +42,13 @@ from msfi_core.jit import JIT
 from msfi_core.model.layout import (
     P_ASLMIN,
     P_EMAX,
+    P_FDMIN,
     P_GMAX,
     P_GMIN,
     P_MU,
     P_RELMAX,
     P_RPMIN,
+    P_STANDOFF,
     P_VMAX,
     P_VMIN,
     ic_vector,
@@ -187,6 +189,18 @@ def _sun_angle_set(su, svt, uvt, vt2, asl_min, a_lo, a_hi, b_lo, b_hi, tmp_lo, t
 
 
 @nb.njit(**JIT)
+def _flyby_distance_set(cg, xvt, uvt, vt2, standoff, fd_min, a_lo, a_hi):
+    """The speeds whose flyby passes the target at least fd_min away (the aim point the standoff
+    above or below it): standoff^2 (1 - (x.d)^2 / |d|^2) >= fd_min^2 with d = v u - v_t and x.u =
+    cos(gamma), i.e. (v cos(gamma) - x.v_t)^2 <= k |d|^2, k = 1 - (fd_min / standoff)^2, a quadratic
+    in v, into a_lo/a_hi; returns their count."""
+    if fd_min >= standoff:
+        return 0
+    kk = 1.0 - (fd_min / standoff) ** 2
+    return _quadratic_le(cg * cg - kk, -2.0 * cg * xvt + 2.0 * kk * uvt, xvt * xvt - kk * vt2, a_lo, a_hi)
+
+
+@nb.njit(**JIT)
 def speed_set(gamma, rvec, vt, s, n, prm, olo, ohi):
     """Feasible flyby speeds at flight-direction angle gamma (module docstring) into olo/ohi
     (arrays of MAX_IV); returns the number of disjoint closed intervals (0: empty). The bounds come
@@ -254,6 +268,13 @@ def speed_set(gamma, rvec, vt, s, n, prm, olo, ohi):
         w_min = 2.0 * mu * rp_min * (rr - rp_min) / (rr * (rr * rr * ss - rp_min * rp_min))
         a_lo[0], a_hi[0] = math.sqrt(w_min), INF
         nc = _and(cur_lo, cur_hi, nc, a_lo, a_hi, 1, tmp_lo, tmp_hi)
+        if nc == 0:
+            return 0
+    # I: the flyby's closest approach (model/standoff.py)
+    if prm[P_STANDOFF] > 0.0 and prm[P_FDMIN] > 0.0:
+        xvt = x0 * vt[0] + x1 * vt[1] + x2 * vt[2]
+        nq = _flyby_distance_set(cg, xvt, uvt, vt2, prm[P_STANDOFF], prm[P_FDMIN], a_lo, a_hi)
+        nc = _and(cur_lo, cur_hi, nc, a_lo, a_hi, nq, tmp_lo, tmp_hi)
     for i in range(nc):
         olo[i] = cur_lo[i]
         ohi[i] = cur_hi[i]

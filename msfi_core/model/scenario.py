@@ -45,6 +45,8 @@ class Constraints:
     initial_slide_s: float = _d("constraints.initial_slide_s")
     end_slide_s: float = _d("constraints.end_slide_s")
     min_impulse_spacing_s: float = _d("constraints.min_impulse_spacing_s")
+    # the safety section's bound (scenario key safety.keep_out_km): a bound like the others
+    keep_out_km: float = _d("safety.keep_out_km")
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,7 @@ class Penalties:
     perigee: float = _d("optimizer.penalties.perigee")
     asl: float = _d("optimizer.penalties.asl")
     rel_vel: float = _d("optimizer.penalties.rel_vel")
+    flyby_distance: float = _d("optimizer.penalties.flyby_distance")
 
 
 @dataclass(frozen=True)
@@ -86,6 +89,12 @@ class OptimizerSettings:
     algorithm: str = _d("optimizer.algorithm")           # the optimiser (search/base.py ALGORITHMS)
     beam_width: int = _d("optimizer.beam_width")         # decomposition search (search/beam.py)
     skip_impossible: bool = _d("optimizer.skip_impossible")   # plan without the targets the pre-check rules out
+
+
+@dataclass(frozen=True)
+class FlybySettings:
+    standoff_km: float = _d("flyby.standoff_km")          # the aim point's distance from the target (model/standoff.py)
+
 
 
 @dataclass(frozen=True)
@@ -123,6 +132,12 @@ class Scenario:
     repair: RepairSettings = field(default_factory=RepairSettings)
     optimizer: OptimizerSettings = field(default_factory=OptimizerSettings)
     dynamics: DynamicsSettings = field(default_factory=DynamicsSettings)
+    flyby: FlybySettings = field(default_factory=FlybySettings)
+
+    @property
+    def safety(self):
+        """The safety section's settings (keep_out_km), held with the other bounds in constraints."""
+        return self.constraints
 
     @property
     def clock(self) -> MissionClock:
@@ -164,10 +179,17 @@ class Scenario:
 
     def with_overrides(self, constraints: dict | None = None, optimizer: dict | None = None,
                        target_ids: list[str] | None = None, repair: dict | None = None,
-                       dynamics: dict | None = None) -> "Scenario":
-        """A copy with some constraint/optimizer/repair/dynamics values replaced and/or a subset of
-        targets."""
+                       dynamics: dict | None = None, flyby: dict | None = None,
+                       safety: dict | None = None) -> "Scenario":
+        """A copy with some constraint/optimizer/repair/dynamics/flyby/safety values replaced and/or
+        a subset of targets."""
         sc = self
+        if flyby:
+            sc = replace(sc, flyby=replace(sc.flyby, **_checked("flyby", flyby)))
+        if safety:
+            sc = replace(sc, constraints=replace(sc.constraints, **_checked("safety", safety)))
+        if flyby or safety:
+            _check_keep_out(sc.flyby, sc.constraints)
         if dynamics:
             sc = replace(sc, dynamics=replace(sc.dynamics, **_checked("dynamics", dynamics)))
         if repair:
@@ -352,8 +374,15 @@ def _targets(raw: dict) -> tuple[TargetSpec, ...]:
     return tuple(out)
 
 
+def _check_keep_out(flyby: FlybySettings, c: Constraints) -> None:
+    """A keep-out sphere the flybys can stay out of: below the standoff (both may be 0)."""
+    if c.keep_out_km > 0.0 and c.keep_out_km >= flyby.standoff_km:
+        raise ScenarioError(f"scenario key 'safety.keep_out_km': {c.keep_out_km:g} km leaves no flyby outside it: "
+                            f"it must stay below flyby.standoff_km = {flyby.standoff_km:g} km")
+
+
 def _constraints(raw: dict) -> Constraints:
-    out = Constraints(**_read_section(raw, "constraints"))
+    out = Constraints(**_read_section(raw, "constraints"), **_read_section(raw, "safety"))
     if out.leg_time_max_h <= out.leg_time_min_h:
         raise ScenarioError("scenario key 'constraints.leg_time_max_h': must exceed leg_time_min_h")
     slack = out.initial_slide_s + out.end_slide_s + out.min_impulse_spacing_s
@@ -400,8 +429,10 @@ def scenario_from_dict(raw: Any) -> Scenario:
     if rp < R_EARTH + constraints.perigee_alt_min_km:
         raise ScenarioError(f"scenario key 'servicer': initial perigee altitude {rp - R_EARTH:.1f} km is below "
                             f"constraints.perigee_alt_min_km = {constraints.perigee_alt_min_km}")
+    flyby = FlybySettings(**_read_section(raw, "flyby"))
+    _check_keep_out(flyby, constraints)
     return Scenario(name, epoch, servicer, _targets(raw), constraints, _repair(raw), _optimizer(raw),
-                    DynamicsSettings(**_read_section(raw, "dynamics")))
+                    DynamicsSettings(**_read_section(raw, "dynamics")), flyby)
 
 
 def load_scenario(source) -> Scenario:

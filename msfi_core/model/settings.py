@@ -39,7 +39,7 @@ UNITS = {
 @dataclass(frozen=True)
 class Setting:
     section: str                    # scenario section: constraints, repair, optimizer, optimizer.penalties,
-                                    # servicer, dynamics
+                                    # servicer, dynamics, flyby, safety
     key: str                        # key in that section (file units)
     default: object                 # file units; None: not set
     doc: str
@@ -127,6 +127,7 @@ def show(value, limit: int = 60) -> str:
 
 
 _C, _R, _O, _P, _S, _D = "constraints", "repair", "optimizer", "optimizer.penalties", "servicer", "dynamics"
+_F, _K = "flyby", "safety"
 
 #: the dynamics models (astro/j2.py; docs/spec/MODEL.md)
 DYNAMICS = dynamics.NAMES
@@ -152,6 +153,13 @@ SETTINGS: tuple[Setting, ...] = (
             param="end_slide"),
     Setting(_C, "min_impulse_spacing_s", 300.0, "Minimum time between the two impulses of a leg", "s", lo=0.0,
             hi=1e6, param="min_impulse_spacing"),
+    # ---- the flyby's geometry and its safety (issue 20; docs/MODEL-DECISIONS.md) ----
+    Setting(_F, "standoff_km", 0.0, "Each flyby aims at a point this far from the target, radially on the sunlit "
+            "side (0: at the target's centre, the paper's model)", "km", lo=0.0, hi=100.0, param="standoff",
+            request=True, cli="--standoff"),
+    Setting(_K, "keep_out_km", 0.0, "Keep-out sphere about each target: the closest approach of every flyby is "
+            "kept outside it (0: none; needs a standoff above it)", "km", lo=0.0, hi=100.0, param="keep_out",
+            request=True, cli="--keep-out"),
     # ---- repair ----
     Setting(_R, "gamma_min_deg", 75.0, "IC repair: lowest flyby flight-direction angle", "deg", lo=0.0, hi=180.0,
             param="gamma_min"),
@@ -206,6 +214,8 @@ SETTINGS: tuple[Setting, ...] = (
             param="penalty_asl"),
     Setting(_P, "rel_vel", 1e4, "Penalty factor of the relative speed bound [per m/s]", lo=0.0, hi=1e15,
             param="penalty_rel_vel"),
+    Setting(_P, "flyby_distance", 1e5, "Penalty factor of the keep-out bound on a flyby's closest approach [per m]",
+            lo=0.0, hi=1e15, param="penalty_flyby_distance"),
     # ---- dynamics ----
     Setting(_D, "model", None, "Dynamics of the servicer and of element targets: two_body (the paper's) or j2 "
             "(two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its "

@@ -53,6 +53,8 @@ from msfi_core.astro.sun import sun_direction
 from msfi_core.model.constraints import BOUNDED, BY_NAME, FlownLeg, holds, limit, measured
 from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
+from msfi_core.model.standoff import aim_point
+from msfi_core.plans.plan import add_approaches
 
 POS_TOL_KM = 1e-5          #: a corrected flyby is within 1 cm of its target (in the compiled propagation)
 VEL_TOL_KM_S = 1e-8        #: state mode: and within 0.01 mm/s of the planned flyby velocity
@@ -214,10 +216,11 @@ def correct_leg(y0, t0: float, t1: float, t2: float, te: float, dv, goal, pole, 
 class _Leg:
     times: tuple                # t0, t1, t2, te
     dv: np.ndarray              # (6,) the search's impulses, km/s
-    r_t: np.ndarray             # the target at the flyby
-    v_t: np.ndarray
+    r_t: np.ndarray             # the flyby's aim point (the target itself without a standoff)
+    v_t: np.ndarray             # the target's velocity at the flyby
     v_plan: np.ndarray          # the search's flyby velocity
     sun: np.ndarray
+    r_target: np.ndarray        # the target's position at the flyby
 
 
 #: an active constraint of the chain is held at its bound moved inside by this much (plan units),
@@ -380,7 +383,8 @@ def correct_chain(y_init, legs: list, pole, w, scale: float = CHAIN_SCALE, activ
 def _measure(lg: _Leg, x, end, after) -> dict:
     """The constraint values (model/constraints.py names, plan units) of a corrected leg: end its
     state at the flyby, after (2, 6) its states just after each impulse (osculating perigees)."""
-    return measured(FlownLeg(x[:3] * 1000.0, x[3:] * 1000.0, end[3:] - lg.v_t, lg.sun, tuple(after)))
+    return measured(FlownLeg(x[:3] * 1000.0, x[3:] * 1000.0, end[3:] - lg.v_t, end[:3] - lg.r_target, lg.sun,
+                             tuple(after)))
 
 
 def _fly_plan(y_init, legs, pole, w, c, solver):
@@ -455,8 +459,9 @@ def _broken(rows, c) -> int:
         sum(row[2] == "failed" for row in rows)
 
 
-def _legs_of(scenario: Scenario, plan: dict, sun_at) -> list:
-    """The plan's legs as _Leg records: times, the search's impulses, the target and the sun at the flyby."""
+def _legs_of(scenario: Scenario, plan: dict, sun_at):
+    """The plan's legs as _Leg records (times, the search's impulses, the aim point, the target and
+    the sun at the flyby), and the targets by id."""
     targets = {t.id: t for t in scenario.build_targets([leg["target"] for leg in plan["legs"]])}
     legs = []
     for leg in plan["legs"]:
@@ -464,10 +469,12 @@ def _legs_of(scenario: Scenario, plan: dict, sun_at) -> list:
         te = float(leg["flyby_s"])
         r_t, v_t = targets[leg["target"]].states(np.array([te]))
         sun = sun_at(np.array([te]))[0] if sun_at is not None else sun_direction(*scenario.clock.tt(te))
+        sun = np.asarray(sun, dtype=float)
         legs.append(_Leg((float(leg["t_start_s"]), float(i1["t_s"]), float(i2["t_s"]), te),
-                         np.concatenate([i1["dv_m_s"], i2["dv_m_s"]]) / 1000.0, r_t[0], v_t[0],
-                         np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float), np.asarray(sun, dtype=float)))
-    return legs
+                         np.concatenate([i1["dv_m_s"], i2["dv_m_s"]]) / 1000.0,
+                         aim_point(r_t[0], sun, scenario.flyby.standoff_km), v_t[0],
+                         np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float), sun, r_t[0]))
+    return legs, targets
 
 
 def _by_chain(y_init, legs, pole, w, c) -> list:
@@ -516,7 +523,8 @@ def _write_leg(k, leg, lg, row, y_plan, pole, c, violations) -> float:
     i2["dv_m_s"] = [float(q) * 1000.0 for q in x[3:]]
     leg["flyby"].update(asl_deg=values["asl"], rel_vel_km_s=values["relative_velocity"],
                         r_km=[float(q) for q in end[:3]], v_servicer_km_s=[float(q) for q in end[3:]],
-                        v_target_km_s=[float(q) for q in lg.v_t])
+                        v_target_km_s=[float(q) for q in lg.v_t], r_target_km=[float(q) for q in lg.r_target],
+                        distance_km=values["flyby_distance"])
     leg["perigee_alt_min_km"] = values["perigee"]
     leg["correction"] = {"mode": mode, "iterations": iters, "miss_km": miss}
     for name, value in values.items():
@@ -539,7 +547,7 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | 
     pole = np.ascontiguousarray(scenario.pole())
     w = j2.PrecessingFrame.of_orbit(scenario.servicer.r0, scenario.servicer.v0, pole).w     # the search's frame
     y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
-    legs = _legs_of(scenario, out, sun_at)
+    legs, targets = _legs_of(scenario, out, sun_at)
     # 1. the chain (_by_chain)
     tried = _by_chain(y_init, legs, pole, w, c) if legs else []
     # 2. leg by leg (state mode, else position mode), when the chain failed or broke a constraint
@@ -559,6 +567,7 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | 
         y_plan = y_init if k == 1 else np.concatenate([legs[k - 2].r_t, legs[k - 2].v_plan])
         misses.append(_write_leg(k, leg, lg, row, y_plan, pole, c, violations))
         total += float(np.linalg.norm(row[0][:3]) + np.linalg.norm(row[0][3:])) * 1000.0
+    add_approaches(scenario, out["legs"], targets, dynamics.J2.propagate, pole)
     sv = scenario.servicer
     modes = [r[2] for r in rows]
     out["total_dv_m_s"] = total

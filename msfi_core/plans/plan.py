@@ -24,6 +24,8 @@ from msfi_core.model.constraints import plan_values
 from msfi_core.model.problem import Problem
 from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.settings import show
+from msfi_core.model.standoff import phase_angle_deg
+from msfi_core.plans.approach import flyby_approach
 
 
 class PlanError(ValueError):
@@ -63,7 +65,8 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
                          {"t_s": t2, "utc": clock.iso(t2), "dv_m_s": _vec(dv2)}],
             "flyby": {"asl_deg": measured["asl"], "rel_vel_km_s": measured["relative_velocity"],
                       "r_km": _vec(d.r_flyby[0, k]), "v_servicer_km_s": _vec(d.v_servicer[0, k]),
-                      "v_target_km_s": _vec(d.v_target[0, k])},
+                      "v_target_km_s": _vec(d.v_target[0, k]), "r_target_km": _vec(d.r_target[0, k]),
+                      "distance_km": measured["flyby_distance"]},
             "perigee_alt_min_km": rp_alt,
             "repaired": bool(d.repaired[0, k]),
         })
@@ -74,6 +77,9 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
                                    "limit": constraint_limit(name, c), "target": tid})
     if problem.frame is not None:
         _to_gcrf(problem.frame, out_legs)
+    else:                             # two-body: the plan as made is the plan flown
+        add_approaches(problem.scenario, out_legs, {t.id: t for t in problem.targets},
+                       dynamics.TWO_BODY.propagate, None)
     total = sum(float(np.linalg.norm(i["dv_m_s"])) for leg in out_legs for i in leg["impulses"])
     sv = problem.scenario.servicer
     fuel = float(propellant_kg(sv.mass_kg, exhaust_m_s(sv), total))
@@ -110,8 +116,38 @@ def _to_gcrf(frame, out_legs) -> None:
         fb = leg["flyby"]
         t = leg["flyby_s"]
         r, v = frame.out_of(t, fb["r_km"], fb["v_servicer_km_s"])
-        _, vt = frame.out_of(t, fb["r_km"], fb["v_target_km_s"])
-        fb["r_km"], fb["v_servicer_km_s"], fb["v_target_km_s"] = _vec(r), _vec(v), _vec(vt)
+        rt, vt = frame.out_of(t, fb["r_target_km"], fb["v_target_km_s"])
+        fb["r_km"], fb["v_servicer_km_s"] = _vec(r), _vec(v)
+        fb["r_target_km"], fb["v_target_km_s"] = _vec(rt), _vec(vt)
+
+
+def add_approaches(scenario, out_legs, targets: dict, propagate, pole) -> None:
+    """Each leg's closest approach to its target, in the plan's dynamics (propagate(r, v, dt, pole),
+    the dynamics registry's), from the flyby state over the coast about it: from the second impulse
+    to the next leg's first (or the initial slide after the last flyby). Sets leg["approach"]:
+    time, distance, relative speed and the phase angle there (model/standoff.py)."""
+    c = scenario.constraints
+    for k, leg in enumerate(out_legs):
+        fb = leg["flyby"]
+        t_e = float(leg["flyby_s"])
+        t_hi = float(out_legs[k + 1]["impulses"][0]["t_s"]) if k + 1 < len(out_legs) else t_e + c.initial_slide_s
+        window = (float(leg["impulses"][1]["t_s"]), min(t_hi, t_e + APPROACH_SPAN_S))
+        window = (max(window[0], t_e - APPROACH_SPAN_S), window[1])
+        a = flyby_approach(fb["r_km"], fb["v_servicer_km_s"], t_e, targets[leg["target"]].states, window,
+                           lambda r, v, dt: propagate(r, v, dt, pole))
+        sun = np.asarray(fb.get("sun") or _sun(scenario, a.t_s), dtype=float)
+        phase = phase_angle_deg(a.r_rel_km, sun)
+        leg["approach"] = dict(a.as_dict(), utc=scenario.clock.iso(a.t_s),
+                               phase_deg=phase if math.isfinite(phase) else None)
+
+
+#: a flyby's closest approach is looked for this far (s) on either side of it, within its coast
+APPROACH_SPAN_S = 300.0
+
+
+def _sun(scenario, t):
+    from msfi_core.astro.sun import sun_direction
+    return sun_direction(*scenario.clock.tt(t))
 
 
 def _jsonable(obj):

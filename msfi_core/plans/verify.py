@@ -15,7 +15,11 @@ integrator's 1e-12 rounding reaches kilometres after several multi-revolution le
 exact plan. The open-loop miss of the whole chain is reported per leg as ``open_loop_miss_km``,
 for information; it is not part of the verdict.) At each flyby it checks:
 
-- miss: the servicer within 1 km of the target (two_body), 0.1 km (j2: the corrected plan's goal);
+- miss: the servicer within 1 km of the flyby's aim point (two_body), 0.1 km (j2: the corrected
+  plan's goal); the aim point is the target, or the standoff from it (model/standoff.py);
+- the closest approach to the target about the flyby, by root-finding on the range rate of this
+  re-propagation (plans/approach.py), outside the keep-out (the table's flyby_distance row) and
+  as the plan reports it;
 - the reported flyby velocities and angles agree with the re-propagated ones;
 - ASL >= asl_min and relative speed <= rel_vel_max (from the re-propagated velocities);
 - every impulse <= dv_max; the osculating perigee of every coast arc >= R_E + perigee_alt_min;
@@ -29,6 +33,7 @@ into the plan's ``verification`` section by ``msfi plan``.
 """
 from __future__ import annotations
 
+import math
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -40,11 +45,14 @@ from msfi_core.astro.timescales import MissionClock
 from msfi_core.model.constraints import BY_NAME, FlownLeg, holds, limit, measured
 from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
+from msfi_core.model.standoff import aim_point, phase_angle_deg
+from msfi_core.plans.approach import FLYBY_STEP_S, closest
+from msfi_core.plans.plan import APPROACH_SPAN_S
 
 # the tolerances of the constraints' bounds are their rows' verify_tol (model/constraints.py)
 TOL = {"time_s": 1e-3,
        "report_asl_deg": 1e-2, "report_rel_km_s": 1e-4, "report_v_km_s": 1e-6, "total_m_s": 1e-6,
-       "fuel_kg": 1e-6}
+       "fuel_kg": 1e-6, "report_approach_km": 0.05}
 METHOD = "scipy DOP853 re-propagation, rtol 1e-12, atol 1e-12"
 
 
@@ -74,6 +82,56 @@ class _TargetStates:
             return y[:3], y[3:]
         r, v = target.states(np.array([t]))
         return r[0], v[0]
+
+    def over(self, tid: str, t_lo: float, t_hi: float):
+        """The target's states over [t_lo, t_hi] as a function of a time array -> (r, v): SGP4, or
+        DOP853's dense output from its state at t_lo."""
+        target = self.by_id[tid]
+        if not isinstance(target, (KeplerTarget, J2Target)):
+            return target.states
+        return _dense(np.concatenate(self.at(tid, t_lo)), t_lo, t_hi, self.rhs)
+
+
+def _finite(x):
+    return x if math.isfinite(x) else None
+
+
+def _dense(y, t_from, t_to, rhs):
+    """DOP853 from state y at t_from over [t_from, t_to] (either way): a function of a time array
+    -> (r (n, 3), v (n, 3))."""
+    sol = solve_ivp(rhs, (t_from, t_to), y, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+    if not sol.success:
+        raise RuntimeError(f"DOP853 failed from {t_from} to {t_to}: {sol.message}")
+
+    def states(ts):
+        out = sol.sol(np.asarray(ts, dtype=float)).T
+        return out[:, :3], out[:, 3:]
+    return states
+
+
+def _approach(k, plan, y, t_e, targets, rhs, scenario):
+    """The closest approach to leg k's target about its flyby (root-finding on the range rate of
+    this re-propagation: the servicer from its re-propagated flyby state y, both ways over the coast
+    about it, as plans/plan.py add_approaches' window)."""
+    legs = plan["legs"]
+    leg = legs[k - 1]
+    t_hi = float(legs[k]["impulses"][0]["t_s"]) if k < len(legs) else t_e + scenario.constraints.initial_slide_s
+    lo = max(float(leg["impulses"][1]["t_s"]), t_e - APPROACH_SPAN_S)
+    hi = min(t_hi, t_e + APPROACH_SPAN_S)
+    before, after = _dense(y, t_e, lo, rhs), _dense(y, t_e, hi, rhs)
+    target = targets.over(leg["target"], lo, hi)
+
+    def relative(ts):
+        ts = np.asarray(ts, dtype=float)
+        rs, vs = np.empty((ts.size, 3)), np.empty((ts.size, 3))
+        early = ts < t_e
+        if early.any():
+            rs[early], vs[early] = before(ts[early])
+        if (~early).any():
+            rs[~early], vs[~early] = after(ts[~early])
+        rt, vt = target(ts)
+        return rs - rt, vs - vt
+    return closest(relative, lo, hi, FLYBY_STEP_S)
 
 
 def _epoch_gap_s(text, clock) -> float | None:
@@ -167,11 +225,20 @@ def _fly_leg(leg, y, y_open, t, total, rhs, row):
     return _coast(y, t2, t_e, rhs), _coast(y_open, t2, t_e, rhs), tuple(after), total
 
 
-def _check_flyby(k, leg, y, r_t, v_t, s, after, miss_km, fail, row):
+def _check_flyby(k, leg, y, target, s, after, miss_km, fail, row, approach):
     """Every constraint of the table on the re-propagated leg (its impulses, the states after
-    them, the flyby state y), the lighting, and what the plan reports of the flyby."""
-    flown = FlownLeg(*(np.asarray(i["dv_m_s"], dtype=float) for i in leg["impulses"]), y[3:] - v_t, s, after)
+    them, the flyby state y; the flyby distance is the closest approach found on this
+    re-propagation), the lighting, and what the plan reports of the flyby. target: its (r, v)."""
+    r_t, v_t = target
+    flown = FlownLeg(*(np.asarray(i["dv_m_s"], dtype=float) for i in leg["impulses"]), y[3:] - v_t, y[:3] - r_t,
+                     s, after)
     values = measured(flown)
+    values["flyby_distance"] = approach.distance_km
+    row.update(approach_km=approach.distance_km, approach_t_s=approach.t_s, approach_rel_speed_km_s=approach.speed_km_s,
+               phase_deg=_finite(phase_angle_deg(approach.r_rel_km, s)))
+    reported = (leg.get("approach") or {}).get("distance_km")
+    if reported is not None and abs(reported - approach.distance_km) > TOL["report_approach_km"]:
+        fail(k, f"reported closest approach {reported:.4f} km, re-propagated {approach.distance_km:.4f} km")
     for name, value in values.items():
         fail.check(k, name, value)
     rel, asl = values["relative_velocity"], values["asl"]
@@ -234,17 +301,20 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         y, y_open, after, total = _fly_leg(leg, y, y_open, t, total, rhs, row)
         t = t_e
         r_t, v_t = targets.at(leg["target"], t_e)
-        miss = float(np.linalg.norm(y[:3] - r_t))
-        row["open_loop_miss_km"] = float(np.linalg.norm(y_open[:3] - r_t))
+        s = sun_at(np.array([t_e]))[0] if sun_at is not None else sun_direction(*clock.tt(t_e))
+        aim = aim_point(r_t, s, scenario.flyby.standoff_km)      # the target itself without a standoff
+        miss = float(np.linalg.norm(y[:3] - aim))
+        row["open_loop_miss_km"] = float(np.linalg.norm(y_open[:3] - aim))
         max_miss = max(max_miss, miss)
         row["miss_km"] = miss
         if miss > miss_km:
-            fail(k, f"misses the target by {miss:.3f} km (> {miss_km} km)")
-        s = sun_at(np.array([t_e]))[0] if sun_at is not None else sun_direction(*clock.tt(t_e))
-        _check_flyby(k, leg, y, r_t, v_t, s, after, miss_km, fail, row)
+            what = "the target's aim point" if scenario.flyby.standoff_km else "the target"
+            fail(k, f"misses {what} by {miss:.3f} km (> {miss_km} km)")
+        approach = _approach(k, plan, y, t_e, targets, rhs, scenario)
+        _check_flyby(k, leg, y, (r_t, v_t), s, after, miss_km, fail, row, approach)
         rows.append(row)
         # the next leg starts from this leg's verified flyby state
-        y = np.concatenate([r_t, np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])
+        y = np.concatenate([aim, np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])
     fuel = _check_totals(plan, total, sv, fail)
     return {"ok": not fail.lines, "method": method, "model": model, "max_miss_km": max_miss, "total_dv_m_s": total,
             "fuel_kg": fuel, "legs": rows, "failures": fail.lines}

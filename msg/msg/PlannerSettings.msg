@@ -11,3 +11,5 @@ float64 delta_v_max            # m/s, per impulse
 float64 perigee_altitude_min   # m
 string algorithm               # added: optimiser, "hega" (msfi_core/search/base.py ALGORITHMS)
 string dynamics                # added: "two_body" or "j2" (docs/spec/MODEL.md); "": the node parameter
+float64 standoff               # added: m, the flyby's aim point from its target (docs/spec/MODEL.md)
+float64 keep_out               # added: m, keep-out sphere about each target

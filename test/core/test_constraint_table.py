@@ -35,11 +35,15 @@ def _eq5(vals, prm):
     if vals[4] < prm[layout.P_RPMIN]:
         pen += prm[layout.P_PEN_RP] * (prm[layout.P_RPMIN] - vals[4]) * 1000.0
         bits |= BY_NAME["perigee"].bit
+    if vals[5] < prm[layout.P_FDMIN]:
+        pen += prm[layout.P_PEN_FD] * (prm[layout.P_FDMIN] - vals[5]) * 1000.0
+        bits |= BY_NAME["flyby_distance"].bit
     return pen, bits
 
 
 def test_the_table_is_the_kernels_value_block():
-    assert [c.name for c in BOUNDED] == ["impulse_1", "impulse_2", "relative_velocity", "asl", "perigee"]
+    assert [c.name for c in BOUNDED] == ["impulse_1", "impulse_2", "relative_velocity", "asl", "perigee",
+                                         "flyby_distance"]
     assert {n: w for n, w, _ in layout.OUTPUTS}["CON"] == N_CON
     for j, c in enumerate(BOUNDED):
         assert column(c.name) == j and layout.CON_BIT[j] == c.bit
@@ -52,9 +56,10 @@ def test_the_kernel_penalty_is_the_papers_eq5_on_random_values():
     pb = Problem(builtin_scenario("paper_example2"), method="nonrepair")
     prm = pb.prm.copy()
     prm[layout.P_RELMAX] = 4.0                          # a finite bound, so its row can be broken
+    prm[layout.P_FDMIN] = 1.5                           # a keep-out, so its row can be broken
     rng = np.random.default_rng(11)
-    lo = np.array([0.0, 0.0, 0.0, 0.0, R_EARTH])
-    hi = np.array([2.0, 2.0, 9.0, math.pi, R_EARTH + 800.0])
+    lo = np.array([0.0, 0.0, 0.0, 0.0, R_EARTH, 0.0])
+    hi = np.array([2.0, 2.0, 9.0, math.pi, R_EARTH + 800.0, 3.0])
     broken = np.zeros(N_CON, dtype=bool)
     for _ in range(400):
         vals = lo + (hi - lo) * rng.random(N_CON)
@@ -68,8 +73,8 @@ def test_the_kernel_penalty_is_the_papers_eq5_on_random_values():
 
 @pytest.fixture(scope="module")
 def feasible():
-    """A feasible, verified two-body plan of three targets and its scenario."""
-    sc = builtin_scenario("paper_example2").with_overrides(target_ids=["1", "2", "3"])
+    """A feasible, verified two-body plan of three targets with a 2 km standoff, and its scenario."""
+    sc = builtin_scenario("paper_example2").with_overrides(target_ids=["1", "2", "3"], flyby={"standoff_km": 2.0})
     plan, best, _ = optimize(sc, algorithm="beam", seed=1)
     assert plan["feasible"] and plan["verification"]["ok"], plan["verification"]["failures"]
     return sc, plan, best
@@ -87,11 +92,15 @@ def _tightened(sc, plan, c):
             values.append(leg["flyby"]["asl_deg"])
         elif c.name == "perigee":
             values.append(leg["perigee_alt_min_km"])
+        elif c.name == "flyby_distance":
+            values.append(leg["flyby"]["distance_km"])
         else:
             raise AssertionError(f"a new bounded row {c.name}: say here how a plan reports its value")
     worst = max(values) if c.sense == "max" else min(values)
     bound = worst * 0.98 if c.sense == "max" else worst + 1.0 if c.unit == "km" else worst * 1.02
     section, key = c.bound.split(".", 1)
+    if section == "safety":           # a keep-out above the flybys: the loader refuses it, on purpose
+        return dataclasses.replace(sc, constraints=dataclasses.replace(sc.constraints, **{key: bound})), bound
     return sc.with_overrides(**{section: {key: bound}}), bound
 
 

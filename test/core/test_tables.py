@@ -14,6 +14,7 @@ from msfi_core.model.constraints import CONSTRAINTS, VIOLATION_NAMES, holds, lim
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import (
     Constraints,
+    FlybySettings,
     OptimizerSettings,
     Penalties,
     RepairSettings,
@@ -26,7 +27,7 @@ from msfi_core.search.base import ALGORITHMS
 
 EXAMPLE = json.loads((ROOT / "msfi_core" / "data" / "paper_example2.json").read_text())
 SECTIONS = {"constraints": Constraints, "repair": RepairSettings, "optimizer": OptimizerSettings,
-            "optimizer.penalties": Penalties}
+            "optimizer.penalties": Penalties, "flyby": FlybySettings}
 
 
 def _with(path, value):
@@ -39,9 +40,13 @@ def _with(path, value):
     return raw
 
 
+#: sections whose rows a dataclass of another section holds (the keep-out is a bound like the others)
+HELD_BY = {"safety": "constraints"}
+
+
 def test_every_dataclass_field_is_a_row_and_takes_its_default():
     for name, cls in SECTIONS.items():
-        rows = {s.key: s for s in SETTINGS if s.section == name}
+        rows = {s.key: s for s in SETTINGS if s.section == name or HELD_BY.get(s.section) == name}
         fields = {f for f in cls.__dataclass_fields__ if f != "penalties"}
         assert fields == set(rows), name
         obj = cls()

@@ -1,0 +1,49 @@
+"""The flyby's aim point (issue 20): the servicer flies past each target at a point offset from it by
+the standoff, not through its centre.
+
+The offset is radial, on the sunlit side: standoff x r/|r| of the target when the sun is above the
+target's local horizontal (s . r >= 0), else standoff x -r/|r|. Why (docs/MODEL-DECISIONS.md):
+
+- the aim point stays on the line from the Earth's centre through the target, which at a flyby
+  candidate lies in the servicer's orbit plane (the target is crossing it): the search's geometry,
+  its flight-direction angles and the IC repair's closed-form sets are the same as at the target;
+- both orbits are near-circular and the flyby's flight direction is within the repair's 75-105
+  degrees of the local vertical, so the offset is nearly perpendicular to the relative velocity:
+  the straight-line closest approach is standoff x sqrt(1 - (r_hat . d_hat)^2), the standoff to a
+  few per cent (the constraint table's ``flyby_distance`` holds it outside the keep-out);
+- on the sun's side of the local horizontal the servicer looks at the target's lit face (the phase
+  angle at closest approach, between target->sun and target->servicer, is at most 90 degrees).
+
+Standoff 0 gives the target's own position (the paper's model), bit for bit.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def aim_offset(r_target, sun, standoff_km: float) -> np.ndarray:
+    """The aim point minus the target's position (km), for positions r_target (..., 3) and
+    Earth-to-Sun unit vectors sun (..., 3)."""
+    r = np.asarray(r_target, dtype=float)
+    if standoff_km == 0.0:
+        return np.zeros_like(r)
+    n = np.linalg.norm(r, axis=-1, keepdims=True)
+    up = np.divide(r, n, out=np.zeros_like(r), where=n > 0.0)           # (padding rows of zeros stay 0)
+    side = np.where(np.sum(np.asarray(sun, dtype=float) * up, axis=-1, keepdims=True) >= 0.0, 1.0, -1.0)
+    return standoff_km * side * up
+
+
+def aim_point(r_target, sun, standoff_km: float) -> np.ndarray:
+    """Where the servicer flies by the target (km): r_target + aim_offset (r_target itself at 0)."""
+    r = np.asarray(r_target, dtype=float)
+    return r if standoff_km == 0.0 else r + aim_offset(r, sun, standoff_km)
+
+
+def phase_angle_deg(offset, sun) -> float:
+    """The angle (deg) between target->sun and target->servicer at a flyby (offset: servicer minus
+    target); NaN at the target's centre."""
+    d = np.asarray(offset, dtype=float)
+    n = float(np.linalg.norm(d))
+    if n == 0.0:
+        return float("nan")
+    return float(np.degrees(np.arccos(np.clip(np.dot(d / n, sun), -1.0, 1.0))))
