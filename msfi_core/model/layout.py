@@ -82,20 +82,15 @@ PARAMS = (
     ("T1REFINE", "TPC repair: parabolic-step evaluations per local minimum of the t1 sweep", _r("t1_refine")),
     ("STANDOFF", "the flyby's aim point from its target [km] (model/standoff.py)",
      lambda pb: pb.scenario.flyby.standoff_km),
-    ("FDMIN", "the flyby's closest approach bound [km]: the keep-out", lambda pb: flyby_distance_min_km(pb.scenario)),
+    # the keep-out alone: holding it at 0.9 x the standoff instead (each flyby at the standoff to 10 %)
+    # cost 60-92 % more dv on a near-coplanar catalogue (bench/safety.py part (b), docs/MODEL-DECISIONS.md)
+    ("FDMIN", "the flyby's closest approach bound [km]: the keep-out", _c("keep_out_km")),
     ("PEN_FD", "penalty factor of the flyby distance bound [per m]", _pen("flyby_distance")),
 )
 N_PARAMS = len(PARAMS)
 (P_MU, P_IST, P_EST, P_MSTI, P_DVMAX, P_RELMAX, P_ASLMIN, P_RPMIN, P_GMIN, P_GMAX, P_VMIN, P_VMAX,
  P_EMAX, P_NT1, P_FINAL, P_REVWIN, P_PEN_DV, P_PEN_REL, P_PEN_ASL, P_PEN_RP, P_M0, P_VEXH, P_REPAIR,
  P_REVCAP, P_WARM, P_ANGLE, P_T1REFINE, P_STANDOFF, P_FDMIN, P_PEN_FD) = range(N_PARAMS)
-
-
-def flyby_distance_min_km(scenario) -> float:
-    """The search's bound on a flyby's closest approach (km): the keep-out (0: none). Holding it at
-    0.9 x the standoff instead (each flyby at the standoff to 10 %) cost 60-92 % more dv on a
-    near-coplanar catalogue (bench/safety.py part (b), docs/MODEL-DECISIONS.md)."""
-    return scenario.constraints.keep_out_km
 
 
 #: in the j2 model the search keeps the two-body perigee at least this far above the bound: the

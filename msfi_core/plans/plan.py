@@ -16,6 +16,7 @@ import numpy as np
 
 from msfi_core.astro import dynamics
 from msfi_core.astro.constants import R_EARTH
+from msfi_core.astro.sun import sun_direction
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.model import legs
 from msfi_core.model.constraints import bit as constraint_bit
@@ -135,8 +136,7 @@ def add_approaches(scenario, out_legs, targets: dict, propagate, pole) -> None:
         window = (max(window[0], t_e - APPROACH_SPAN_S), window[1])
         a = flyby_approach(fb["r_km"], fb["v_servicer_km_s"], t_e, targets[leg["target"]].states, window,
                            lambda r, v, dt: propagate(r, v, dt, pole))
-        sun = np.asarray(fb.get("sun") or _sun(scenario, a.t_s), dtype=float)
-        phase = phase_angle_deg(a.r_rel_km, sun)
+        phase = phase_angle_deg(a.r_rel_km, sun_direction(*scenario.clock.tt(a.t_s)))
         leg["approach"] = dict(a.as_dict(), utc=scenario.clock.iso(a.t_s),
                                phase_deg=phase if math.isfinite(phase) else None)
 
@@ -144,10 +144,6 @@ def add_approaches(scenario, out_legs, targets: dict, propagate, pole) -> None:
 #: a flyby's closest approach is looked for this far (s) on either side of it, within its coast
 APPROACH_SPAN_S = 300.0
 
-
-def _sun(scenario, t):
-    from msfi_core.astro.sun import sun_direction
-    return sun_direction(*scenario.clock.tt(t))
 
 
 def _jsonable(obj):
