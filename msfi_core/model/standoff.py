@@ -15,6 +15,13 @@ target's local horizontal (s . r >= 0), else standoff x -r/|r|. Why (docs/MODEL-
   angle at closest approach, between target->sun and target->servicer, is at most 90 degrees).
 
 Standoff 0 gives the target's own position (the paper's model), bit for bit.
+
+Where the flyby velocity is known (the J2 correction starts from the search's plan), the offset is
+turned across the relative velocity (:func:`across_offset`): the sunlit radial direction less its
+component along the relative velocity, scaled to the standoff. The straight-line closest approach is
+then the standoff itself, not standoff x sqrt(1 - (r_hat . d_hat)^2), which on near-coplanar shells
+fell to 0.69 of it (bench/safety.py part (b)). The turned point leaves the servicer's plane by at most
+the standoff: the correction's goal moves by that much, a few km against the tens of km J2 moves it.
 """
 from __future__ import annotations
 
@@ -37,6 +44,28 @@ def aim_point(r_target, sun, standoff_km: float) -> np.ndarray:
     """Where the servicer flies by the target (km): r_target + aim_offset (r_target itself at 0)."""
     r = np.asarray(r_target, dtype=float)
     return r if standoff_km == 0.0 else r + aim_offset(r, sun, standoff_km)
+
+
+#: below this sine of the angle between the radial direction and the relative velocity the across
+#: offset is not turned (a near-radial pass: the radial offset is kept, and its pass is shorter)
+ACROSS_MIN_SINE = 0.2
+
+
+def across_offset(r_target, sun, standoff_km: float, v_rel) -> np.ndarray:
+    """The aim point minus the target's position (km) for a flyby of relative velocity v_rel (km/s,
+    servicer minus target): aim_offset's sunlit radial direction less its component along v_rel,
+    of length standoff_km; aim_offset itself at standoff 0, at v_rel 0 or within asin(ACROSS_MIN_SINE)
+    of the radial direction."""
+    radial = aim_offset(r_target, sun, standoff_km)
+    w = np.asarray(v_rel, dtype=float)
+    wn = float(np.linalg.norm(w))
+    if standoff_km == 0.0 or wn == 0.0:
+        return radial
+    d = w / wn
+    u = radial / standoff_km
+    across = u - float(np.dot(u, d)) * d
+    size = float(np.linalg.norm(across))
+    return radial if size < ACROSS_MIN_SINE else standoff_km * across / size
 
 
 def phase_angle_deg(offset, sun) -> float:

@@ -53,7 +53,7 @@ from msfi_core.astro.sun import sun_direction
 from msfi_core.model.constraints import BOUNDED, BY_NAME, FlownLeg, holds, limit, measured
 from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
-from msfi_core.model.standoff import aim_point
+from msfi_core.model.standoff import across_offset
 from msfi_core.plans.plan import add_approaches
 
 POS_TOL_KM = 1e-5          #: a corrected flyby is within 1 cm of its target (in the compiled propagation)
@@ -470,10 +470,11 @@ def _legs_of(scenario: Scenario, plan: dict, sun_at):
         r_t, v_t = targets[leg["target"]].states(np.array([te]))
         sun = sun_at(np.array([te]))[0] if sun_at is not None else sun_direction(*scenario.clock.tt(te))
         sun = np.asarray(sun, dtype=float)
+        v_plan = np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)
+        # the aim turned across the search's relative velocity: the pass at the standoff (model/standoff.py)
+        aim = r_t[0] + across_offset(r_t[0], sun, scenario.flyby.standoff_km, v_plan - v_t[0])
         legs.append(_Leg((float(leg["t_start_s"]), float(i1["t_s"]), float(i2["t_s"]), te),
-                         np.concatenate([i1["dv_m_s"], i2["dv_m_s"]]) / 1000.0,
-                         aim_point(r_t[0], sun, scenario.flyby.standoff_km), v_t[0],
-                         np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float), sun, r_t[0]))
+                         np.concatenate([i1["dv_m_s"], i2["dv_m_s"]]) / 1000.0, aim, v_t[0], v_plan, sun, r_t[0]))
     return legs, targets
 
 
@@ -524,7 +525,7 @@ def _write_leg(k, leg, lg, row, y_plan, pole, c, violations) -> float:
     leg["flyby"].update(asl_deg=values["asl"], rel_vel_km_s=values["relative_velocity"],
                         r_km=[float(q) for q in end[:3]], v_servicer_km_s=[float(q) for q in end[3:]],
                         v_target_km_s=[float(q) for q in lg.v_t], r_target_km=[float(q) for q in lg.r_target],
-                        distance_km=values["flyby_distance"])
+                        aim_km=[float(q) for q in lg.r_t], distance_km=values["flyby_distance"])
     leg["perigee_alt_min_km"] = values["perigee"]
     leg["correction"] = {"mode": mode, "iterations": iters, "miss_km": miss}
     for name, value in values.items():

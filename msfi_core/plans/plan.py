@@ -78,6 +78,8 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
                                    "limit": constraint_limit(name, c), "target": tid})
     if problem.frame is not None:
         _to_gcrf(problem.frame, out_legs)
+    for leg in out_legs:              # the search flies to its aim point (the J2 correction may turn it)
+        leg["flyby"]["aim_km"] = list(leg["flyby"]["r_km"])
     else:                             # two-body: the plan as made is the plan flown
         add_approaches(problem.scenario, out_legs, {t.id: t for t in problem.targets},
                        dynamics.TWO_BODY.propagate, None)

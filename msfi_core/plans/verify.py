@@ -16,7 +16,10 @@ exact plan. The open-loop miss of the whole chain is reported per leg as ``open_
 for information; it is not part of the verdict.) At each flyby it checks:
 
 - miss: the servicer within 1 km of the flyby's aim point (two_body), 0.1 km (j2: the corrected
-  plan's goal); the aim point is the target, or the standoff from it (model/standoff.py);
+  plan's goal); the aim point is the target, or the standoff from it (model/standoff.py): the
+  plan's ``flyby.aim_km`` once checked here to be the standoff from the re-derived target (to 10 m)
+  on its sunlit side (radial, or turned across the relative velocity by the J2 correction), else
+  the radial point of model/standoff.py (plans written before aim_km);
 - the closest approach to the target about the flyby, by root-finding on the range rate of this
   re-propagation (plans/approach.py), outside the keep-out (the table's flyby_distance row) and
   as the plan reports it;
@@ -45,14 +48,14 @@ from msfi_core.astro.timescales import MissionClock
 from msfi_core.model.constraints import BY_NAME, FlownLeg, holds, limit, measured
 from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
-from msfi_core.model.standoff import aim_point, phase_angle_deg
+from msfi_core.model.standoff import ACROSS_MIN_SINE, aim_offset, aim_point, phase_angle_deg
 from msfi_core.plans.approach import FLYBY_STEP_S, closest
 from msfi_core.plans.plan import APPROACH_SPAN_S
 
 # the tolerances of the constraints' bounds are their rows' verify_tol (model/constraints.py)
 TOL = {"time_s": 1e-3,
        "report_asl_deg": 1e-2, "report_rel_km_s": 1e-4, "report_v_km_s": 1e-6, "total_m_s": 1e-6,
-       "fuel_kg": 1e-6, "report_approach_km": 0.05}
+       "fuel_kg": 1e-6, "report_approach_km": 0.05, "aim_km": 0.01}
 METHOD = "scipy DOP853 re-propagation, rtol 1e-12, atol 1e-12"
 
 
@@ -272,6 +275,25 @@ def _check_totals(plan, total, sv, fail) -> float:
     return fuel
 
 
+def _aim(k, leg, r_t, sun, standoff_km: float, fail) -> np.ndarray:
+    """The flyby's aim point: the plan's aim_km if it is the standoff from the target r_t (as
+    re-derived here) on the sunlit side (module docstring), else (with a failure) the radial one."""
+    radial = aim_point(r_t, sun, standoff_km)          # the target itself without a standoff
+    given = leg["flyby"].get("aim_km")
+    if given is None:
+        return radial
+    aim = np.asarray(given, dtype=float)
+    off = aim - r_t
+    size = float(np.linalg.norm(off))
+    up = aim_offset(r_t, sun, 1.0)                     # the sunlit radial direction
+    side_ok = standoff_km == 0.0 or float(np.dot(off, up)) >= ACROSS_MIN_SINE * standoff_km - TOL["aim_km"]
+    if abs(size - standoff_km) > TOL["aim_km"] or not side_ok:
+        fail(k, f"the plan's aim point is {size:.4f} km from the target, "
+                f"{'on' if side_ok else 'not on'} its sunlit side (the standoff is {standoff_km:g} km)")
+        return radial
+    return aim
+
+
 def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     """Check plan against scenario (module docstring), in the scenario's dynamics model. sun_at(t)
     -> Earth-to-Sun unit vectors: the sun model the plan was made with (default: the analytic
@@ -302,7 +324,7 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         t = t_e
         r_t, v_t = targets.at(leg["target"], t_e)
         s = sun_at(np.array([t_e]))[0] if sun_at is not None else sun_direction(*clock.tt(t_e))
-        aim = aim_point(r_t, s, scenario.flyby.standoff_km)      # the target itself without a standoff
+        aim = _aim(k, leg, r_t, s, scenario.flyby.standoff_km, fail)
         miss = float(np.linalg.norm(y[:3] - aim))
         row["open_loop_miss_km"] = float(np.linalg.norm(y_open[:3] - aim))
         max_miss = max(max_miss, miss)

@@ -16,7 +16,11 @@ def test_the_same_seed_gives_the_recorded_plan(case):
     assert got["sequence"] == want["sequence"]
     assert got["perm"] == want["perm"]
     assert got["feasible"] == want["feasible"]
-    assert got["total_dv_m_s"] == pytest.approx(want["total_dv_m_s"], rel=1e-12)
+    # the plan's dv is the final evaluation's (tolerance-ended Lambert and t1 refinement on candidate
+    # points numpy computes with the CPU's own SIMD sin/cos): across CPUs it moves by ~1e-10 (an AMD
+    # EPYC gives example1-repair 6922.416369603659 against 6922.416368933299 recorded, genes and cost
+    # identical); a change of the model moves it by far more
+    assert got["total_dv_m_s"] == pytest.approx(want["total_dv_m_s"], rel=1e-9)
     assert got["cost"] == pytest.approx(want["cost"], rel=1e-12)
     np.testing.assert_allclose(got["genes"], want["genes"], rtol=0, atol=1e-11)
 

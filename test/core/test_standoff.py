@@ -157,3 +157,39 @@ def test_a_target_met_inside_the_keep_out_away_from_its_flyby_is_flagged():
     assert not flagged["feasible"]
     v = [v for v in flagged["violations"] if v["constraint"] == "keep_out"]
     assert v and v[0]["leg"] == 1 and v[0]["target"] == "92001" and v[0]["limit"] == 1.0
+
+
+def test_corrected_flybys_pass_at_the_standoff_on_a_near_coplanar_shell():
+    """The J2 correction turns each aim point across the flyby's relative velocity
+    (model/standoff.py across_offset): every pass is at the standoff to 2 %. On this 53 deg shell the
+    radial aim alone passed one target at 0.74 of the standoff. The verifier takes the plan's aim
+    point only if it is the standoff from the target on its sunlit side."""
+    import sys
+
+    from conftest import ROOT
+    sys.path.insert(0, str(ROOT / "bench"))
+    from catalogue_gen import catalogue
+
+    from msfi_core.model.scenario import scenario_from_dict
+
+    sc = scenario_from_dict(catalogue(3)).with_overrides(
+        optimizer={"algorithm": "beam", "beam_width": 16, "seed": 1},
+        flyby={"standoff_km": 2.0}, safety={"keep_out_km": 1.0})
+    plan, _, _ = optimize(sc)
+    assert plan["dynamics"]["corrected"] and plan["feasible"] and plan["verification"]["ok"], \
+        plan["verification"]["failures"]
+    for leg, row in zip(plan["legs"], plan["verification"]["legs"]):
+        assert abs(leg["approach"]["distance_km"] / 2.0 - 1.0) < 0.02, leg["approach"]
+        assert abs(row["approach_km"] / 2.0 - 1.0) < 0.02
+        off = np.asarray(leg["flyby"]["aim_km"]) - np.asarray(leg["flyby"]["r_target_km"])
+        assert abs(np.linalg.norm(off) - 2.0) < 1e-9
+        assert float(np.dot(off, aim_offset(leg["flyby"]["r_target_km"], _sun(sc, leg), 1.0))) > 0.0
+    moved = json.loads(json.dumps(plan))
+    moved["legs"][1]["flyby"]["aim_km"][0] += 0.5
+    report = verify_plan(sc, moved)
+    assert not report["ok"] and any("leg 2" in f and "aim point" in f for f in report["failures"])
+
+
+def _sun(sc, leg):
+    from msfi_core.astro.sun import sun_direction
+    return sun_direction(*sc.clock.tt(float(leg["flyby_s"])))
