@@ -15,7 +15,9 @@ Part (b), the cost of safety (``--part b``): the TLE demo, example 2 and two gen
 standoff (the paper's model) and with a standoff and keep-out (``--standoff``, ``--keep-out``; the
 TLE defaults, docs/MODEL-DECISIONS.md): dv of both, feasible and verified, and over every leg the
 closest approach to its target as a fraction of the standoff (goal within 10 %) and against the
-keep-out. Missed-burn drift is not built yet.
+keep-out, and the missed-burn drift (24 h after every impulse, the plan's check and the verifier's
+own: "held" when neither finds a target inside the keep-out; "n/a" for element targets, which the
+drift is not checked against).
 """
 from __future__ import annotations
 
@@ -95,7 +97,7 @@ def cost_of_safety(seeds, standoff, keep_out, limit_s) -> None:
     """Part (b): the table of the module docstring."""
     print(f"part (b): {limit_s:g} s per plan, standoff {standoff:g} km, keep-out {keep_out:g} km against none")
     print(f"{'case':<28} {'seed':>4} {'dv none':>9} {'ok':>3} {'dv safe':>9} {'ok':>3} {'+%':>6} "
-          f"{'approach/standoff':>17} {'keep-out':>8} {'s':>5}")
+          f"{'approach/standoff':>17} {'keep-out':>8} {'drift':>6} {'s':>5}")
     extra = []
     for label, make in SAFETY_CASES:
         for seed in seeds:
@@ -114,10 +116,13 @@ def cost_of_safety(seeds, standoff, keep_out, limit_s) -> None:
             ko = all(d > keep_out for d in dist) and all(
                 r["approach_km"] > keep_out for r in p1["verification"]["legs"])
             plus = 100.0 * (p1["total_dv_m_s"] / p0["total_dv_m_s"] - 1.0) if ok0 and ok1 else math.nan
+            mine, theirs = (p1.get("safety") or {}).get("missed_burn"), p1["verification"].get("missed_burn")
+            drift = "n/a" if mine is None else (
+                "held" if theirs is not None and not mine["approaches"] and not theirs["approaches"] else "BROKEN")
             extra.append(plus)
             print(f"{label:<28} {seed:>4} {p0['total_dv_m_s']:>9.2f} {'yes' if ok0 else 'NO':>3} "
                   f"{p1['total_dv_m_s']:>9.2f} {'yes' if ok1 else 'NO':>3} {plus:>6.1f} "
-                  f"{frac[0]:>8.3f}-{frac[1]:<8.3f} {'held' if ko else 'BROKEN':>8} {wall:>5.1f}", flush=True)
+                  f"{frac[0]:>8.3f}-{frac[1]:<8.3f} {'held' if ko else 'BROKEN':>8} {drift:>6} {wall:>5.1f}", flush=True)
     finite = [x for x in extra if math.isfinite(x)]
     if finite:
         print(f"dv with safety: median {statistics.median(finite):+.1f} % (range {min(finite):+.1f} to "

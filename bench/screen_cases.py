@@ -73,6 +73,11 @@ def fit_tle(r_gcrf, v_gcrf, epoch_iso: str, satnum: int, name: str = "PLANTED", 
 def plant(plan, r0, v0, t_c: float, offset_km: float, angle_deg: float, satnum: int):
     """A TLE that passes offset_km from the servicer at mission time t_c (about: the fit's rounding)."""
     r, v = _servicer_at(plan, r0, v0, t_c)
+    return plant_at(plan["epoch"], r, v, t_c, offset_km, angle_deg, satnum)
+
+
+def plant_at(epoch_iso: str, r, v, t_c: float, offset_km: float, angle_deg: float, satnum: int):
+    """plant() about the state (r, v) at mission time t_c of a mission starting at epoch_iso."""
     rhat = r / np.linalg.norm(r)
     a = math.radians(angle_deg)
     # the servicer's velocity turned about the radius: same speed, another plane
@@ -80,7 +85,7 @@ def plant(plan, r0, v0, t_c: float, offset_km: float, angle_deg: float, satnum: 
     rel = v_obj - v
     across = np.cross(rel, rhat)
     across /= np.linalg.norm(across)
-    clock = MissionClock.from_iso(plan["epoch"])
+    clock = MissionClock.from_iso(epoch_iso)
     # the epoch on a whole millisecond (the TLE holds it to ~1 ms): the object set back to it
     epoch = clock.iso(t_c)
     t_e = clock.seconds_of_iso(epoch)

@@ -3,6 +3,7 @@
     msfi plan SCENARIO.json -o PLAN.json [--algorithm hega] [--method repair|nonrepair]
               [--population N] [--generations N] [--seed S] [--time-limit SEC] [--asl-min DEG]
               [--rel-vel-max KM_S|inf] [--angle-search] [--runs R] [--workers W] [--targets ID,...]
+              [--standoff KM] [--keep-out KM] [--screen-km KM] [--screen CATALOGUE.tle]
 
 The setting flags (from --algorithm to --angle-search) override the scenario's keys; they are
 made from the rows of model/settings.py that name a flag.
@@ -149,11 +150,12 @@ def cmd_plan(args) -> int:
     out = Path(args.output)
     if out.exists() and out.is_dir():
         raise UsageError(f"-o {out}: is a directory")
+    objects = _screen_objects(args.screen) if args.screen else None
     progress = _Progress()
     print(f"msfi plan: {sc.name}, {len(sc.targets)} targets, algorithm {sc.optimizer.algorithm}, method {method}, population "
           f"{sc.optimizer.population}, generations {sc.optimizer.generations}, runs {args.runs}",
           file=sys.stderr)
-    plan, best, _ = optimize(sc, runs=Runs(args.runs, workers=args.workers, callback=progress))
+    plan, best, _ = optimize(sc, runs=Runs(args.runs, workers=args.workers, callback=progress), screen=objects)
     import numba
     plan["kernels"] = {"numba_cpu_name": numba.config.CPU_NAME or "host"}      # as the node's run log says
     write_plan(plan, out)
@@ -172,6 +174,23 @@ def cmd_plan(args) -> int:
           f"mission {plan['mission_time_h']:.2f} h, sequence {','.join(plan['sequence'])}, "
           f"verified {'yes' if rep['ok'] else 'no'}, seed {plan['seed']}, {plan['stats']['wall_s']:.1f} s")
     return 0
+
+
+def _screen_objects(path: str):
+    """The objects of a TLE/3LE file for --screen ([(id, name, Tle)]); each bad set said, not fatal."""
+    from msfi_core.plans.screen import read_catalogue
+    try:
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise UsageError(f"--screen {path}: {exc.strerror or exc}") from None
+    objects, bad = read_catalogue(text)
+    for line in bad[:10]:
+        print(f"msfi plan: --screen {path}: skipped {line}", file=sys.stderr)
+    if len(bad) > 10:
+        print(f"msfi plan: --screen {path}: {len(bad) - 10} more skipped", file=sys.stderr)
+    if not objects:
+        raise UsageError(f"--screen {path}: no valid TLE in the file")
+    return objects
 
 
 def cmd_verify(args) -> int:
@@ -255,6 +274,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=_positive_int, default=1, help="independent runs, the best is kept")
     p.add_argument("--workers", type=_positive_int, help="processes for --runs (default: one per core)")
     p.add_argument("--targets", metavar="ID,ID,...", help="plan for these targets only")
+    p.add_argument("--screen", metavar="FILE", help="screen the plan against this TLE/3LE catalogue (approaches "
+                   "under safety.screen_km listed, inside the keep-out violations)")
     p.add_argument("--host-kernels", action="store_true",
                    help="compile the kernels for this CPU (FMA; a few %% faster) instead of a generic one, as the "
                         "node's portable_kernels false: a seed's plan may then differ from the node's")

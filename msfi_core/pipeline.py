@@ -9,7 +9,9 @@ answer out. ``optimize(scenario, runs=Runs(R, ...), ...)``:
 3. the plan of the best (plans/plan.py);
 4. in the j2 model the correction of its legs under J2 (plans/correct.py), and of the optimiser's
    alternatives while they fit: the cheapest corrected plan without violations is kept;
-5. the independent verification (plans/verify.py).
+5. the safety screens (plans/safety.py): the keep-out about every target over the whole mission, and
+   the conjunction screen against the catalogue given (``screen``: the node's every TLE);
+6. the independent verification (plans/verify.py).
 The time limit is the whole answer: search, correction of the candidates and verification.
 """
 from __future__ import annotations
@@ -25,7 +27,7 @@ from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
 from msfi_core.plans.correct import correct_plan
 from msfi_core.plans.plan import build_plan
-from msfi_core.plans.safety import add_keep_out
+from msfi_core.plans.safety import add_drift, add_keep_out, add_screen, drift_checked
 from msfi_core.plans.verify import verify_plan
 from msfi_core.search.base import Result, optimizer
 from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_all
@@ -36,36 +38,53 @@ from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_a
 #: per leg each (30 legs about 7 s each, #11's note) and the DOP853 verification about 0.1 s per leg
 RESERVE_MIN_SHARE, RESERVE_MAX_SHARE = 0.05, 0.4
 VERIFY_S_PER_LEG = 0.1
+#: and, when the missed-burn drift is checked (plans/safety.py, plans/drift.py), its cost per leg: two
+#: drifts of a day against each TLE target, by the planner (~0.08 s each on the TLE demo) for every
+#: candidate corrected and by the verifier (~0.14 s each)
+DRIFT_S_PER_LEG = 0.6
 
 
-def search_limit(time_limit_s: float | None, n_targets: int, model: str = dynamics.J2.name) -> float | None:
-    """The search's share of a whole-answer time limit (None: no limit)."""
+def search_limit(time_limit_s: float | None, n_targets: int, model: str = dynamics.J2.name,
+                 drift: bool = False) -> float | None:
+    """The search's share of a whole-answer time limit (None: no limit); drift: the missed-burn
+    drift is checked (DRIFT_S_PER_LEG more kept per leg)."""
     if not time_limit_s:
         return None
-    per_leg = dynamics.model(model).reserve_s_per_leg
+    per_leg = dynamics.model(model).reserve_s_per_leg + (DRIFT_S_PER_LEG if drift else 0.0)
     reserve = min(RESERVE_MAX_SHARE, max(RESERVE_MIN_SHARE, per_leg * n_targets / time_limit_s))
     return time_limit_s * (1.0 - reserve)
 
 
-def _cheapest_corrected(scenario, problem, plan, best: Result, method, seed, stats, sun_at, interrupt,
-                        deadline=None) -> dict:
-    """The search's plan and its alternatives (Result.alternatives) each corrected under J2; the
-    cheapest corrected plan without violations is kept (else the search's own). Its
-    dynamics.candidates lists them all: source, search-model dv, corrected dv, feasible, chosen.
-    deadline (time.perf_counter()): an alternative is corrected only if the time its predecessor
-    took still fits before it (the search's plan always is)."""
+def _checked(scenario, plan: dict, screen) -> dict:
+    """The plan with the mission-level checks of model/constraints.py MISSION added (plans/safety.py):
+    the keep-out about every target over the whole mission, the missed-burn drift, the conjunction
+    screen against the objects given."""
+    add_keep_out(scenario, plan)
+    add_drift(scenario, plan)
+    add_screen(scenario, plan, screen)
+    return plan
+
+
+def _cheapest_corrected(scenario, plan, best: Result, make, sun_at, interrupt, deadline=None, screen=None) -> dict:
+    """The search's plan and its alternatives (Result.alternatives, made into plans by make(perm,
+    genes)) each corrected under J2 and checked (_checked); the cheapest corrected plan without
+    violations is kept (else the search's own): the mission-level checks act as constraints on the
+    choice. Its dynamics.candidates lists them all: source, search-model dv, corrected dv, feasible,
+    chosen. deadline (time.perf_counter()): an alternative is corrected only if the time its
+    predecessor took still fits before it (the search's plan always is)."""
     t0 = time.perf_counter()
-    plans = [("search", correct_plan(scenario, plan, sun_at=sun_at, deadline=deadline))]
+    plans = [("search", _checked(scenario, correct_plan(scenario, plan, sun_at=sun_at, deadline=deadline), screen))]
     took = time.perf_counter() - t0
     for k, (perm, genes) in enumerate(best.alternatives, start=1):
         if interrupt is not None and interrupt():
             break
         if deadline is not None and time.perf_counter() + took > deadline:
             break
-        alt = build_plan(problem, perm, genes, method=method, seed=seed, stats=stats)
+        alt = make(perm, genes)
         if alt["legs"]:
             t1 = time.perf_counter()
-            plans.append((f"alternative {k}", correct_plan(scenario, alt, sun_at=sun_at, deadline=deadline)))
+            plans.append((f"alternative {k}",
+                          _checked(scenario, correct_plan(scenario, alt, sun_at=sun_at, deadline=deadline), screen)))
             took = time.perf_counter() - t1
     ok = [i for i, (_, p) in enumerate(plans) if p["feasible"]]
     chosen = min(ok, key=lambda i: plans[i][1]["total_dv_m_s"]) if ok else 0
@@ -78,10 +97,12 @@ def _cheapest_corrected(scenario, problem, plan, best: Result, method, seed, sta
 
 
 def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int = 1, seed: int | None = None,
-             time_limit_s: float | None = None, verify: bool = True, sun_at=None, algorithm: str | None = None):
+             time_limit_s: float | None = None, verify: bool = True, sun_at=None, algorithm: str | None = None,
+             screen=None):
     """Returns (plan, best Result, [(seed, Result) per run]). See the module docstring.
     sun_at: a picklable sun model (default: the analytic ephemeris). runs: how many runs, and how
-    they are made and watched (search/runs.py Runs; an int: that many, the defaults)."""
+    they are made and watched (search/runs.py Runs; an int: that many, the defaults). screen: the
+    objects to screen the plan against ([(id, name, Tle)], plans/screen.py read_catalogue), or None."""
     how = runs if isinstance(runs, Runs) else Runs(count=int(runs))
     interrupt = how.interrupt
     t0 = time.perf_counter()
@@ -106,7 +127,8 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
         scenario = scenario.with_overrides(target_ids=keep)
         problem = Problem(scenario, method=method, sun_at=sun_at)
     if whole:
-        time_limit_s = max(0.01, search_limit(whole, problem.n, problem.dynamics) - (time.perf_counter() - t0))
+        limit = search_limit(whole, problem.n, problem.dynamics, drift=drift_checked(scenario))
+        time_limit_s = max(0.01, limit - (time.perf_counter() - t0))
     results = run_all(problem, scenario, algorithm, method, seeds, time_limit_s=time_limit_s, how=how, sun_at=sun_at)
     best_seed, best = best_of(results)
     stats = {"evaluations": int(sum(r.evaluations for _, r in results)), "generations": best.generations,
@@ -117,12 +139,16 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
     plan = build_plan(problem, best.perm, best.genes, method=method, seed=best_seed, stats=stats)
     if problem.model.corrected and plan["legs"]:
         # the correction of the candidates ends where the verification's share begins
-        until = None if deadline is None else deadline - VERIFY_S_PER_LEG * problem.n
-        plan = _cheapest_corrected(scenario, problem, plan, best, method, best_seed, stats, sun_at, interrupt,
-                                   deadline=until)
+        per_leg = VERIFY_S_PER_LEG + (DRIFT_S_PER_LEG / 2.0 if drift_checked(scenario) else 0.0)
+        until = None if deadline is None else deadline - per_leg * problem.n
+        plan = _cheapest_corrected(
+            scenario, plan, best, lambda perm, genes: build_plan(problem, perm, genes, method=method, seed=best_seed,
+                                                                 stats=stats),
+            sun_at, interrupt, deadline=until, screen=screen)
+    else:
+        _checked(scenario, plan, screen)
     plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__
                     for s, r in results]
-    add_keep_out(scenario, plan)                  # the whole mission against the keep-out (plans/safety.py)
     for v in plan["violations"]:
         v.setdefault("after", "search")
     plan["impossible_targets"] = [x.as_dict() for x in impossible]

@@ -272,7 +272,9 @@ class PlannerNode(Node):
         log.request(request)
         job_sun, sun_note, sun_used = _sun_model(request, sun, scenario)
         log.write("sun_vector", sun_used, STREAM)
-        job = Job(scenario=sc_dict, runs=runs, workers=_workers(params["workers"], runs), sun=job_sun)
+        held = {**catalogue, **{t.id: t for t in request.extra_targets}}     # every TLE known to this request
+        job = Job(scenario=sc_dict, runs=runs, workers=_workers(params["workers"], runs), sun=job_sun,
+                  screen=[(t.id, t.name, t.line1, t.line2) for t in held.values()])
         outcome, deadline_hit = self._run_worker(job, log, feedback, cancelled, t_start, deadline_s)
         if outcome.error is not None:
             if outcome.error == "internal":
@@ -373,7 +375,7 @@ class PlannerNode(Node):
         verified = "verified" if plan["verification"]["ok"] else "NOT verified"
         message = (f"{what}: total dv {plan['total_dv_m_s']:.2f} m/s, {plan['fuel_kg']:.2f} kg, "
                    f"{plan['mission_time_h']:.2f} h, sequence {','.join(plan['sequence'])}, {verified}, "
-                   f"seed {plan['seed']}; {sun_note}")
+                   f"seed {plan['seed']}; {sun_note}{_screen_note(plan)}")
         self.get_logger().info(message + f"; log {path}")
         return _response(code, message, path, schedule, trajectory)
 
@@ -422,6 +424,16 @@ def _response(code, message, record_path, schedule=None, trajectory=None) -> dic
     return {"error_code": code, "message": message,
             "schedule": schedule if schedule is not None else ImpulseSchedule(),
             "trajectory": trajectory if trajectory is not None else Path(), "record_path": str(record_path)}
+
+
+def _screen_note(plan: dict) -> str:
+    """What the conjunction screen of the held catalogue found (plans/safety.py), for the message."""
+    sc = (plan.get("safety") or {}).get("screen")
+    if sc is None:
+        return ""
+    n = len(sc["approaches"])
+    return (f"; screened {sc['screened']} other catalogue objects: {n} approach{'es' if n != 1 else ''} "
+            f"under {sc['threshold_km']:g} km")
 
 
 def _workers(param: int, runs: int) -> int:

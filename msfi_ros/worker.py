@@ -27,6 +27,7 @@ class Job:
     runs: int = 1
     workers: int = 1                # processes for the runs (1: one after another, each on every core)
     sun: SunAnchor | None = None    # None: the analytic ephemeris
+    screen: list | None = None      # [(id, name, line1, line2)]: every TLE the node holds, screened against
 
 
 @dataclass
@@ -53,6 +54,7 @@ def run_job(job: Job, progress, cancel, result) -> None:
             result.put(Outcome(error="invalid", message=str(exc)))
             return
         sun = None if job.sun is None else AnchoredSun(sc.clock, job.sun.t_ref, job.sun.vector)
+        screen = None if job.screen is None else _objects(job.screen)
 
         def callback(info):
             if os.getppid() != parent:
@@ -64,7 +66,21 @@ def run_job(job: Job, progress, cancel, result) -> None:
             return cancel.is_set() or os.getppid() != parent
 
         plan, best, _ = optimize(sc, runs=Runs(job.runs, workers=job.workers, callback=callback,
-                                                 inline=job.workers <= 1, interrupt=interrupt), sun_at=sun)
+                                                 inline=job.workers <= 1, interrupt=interrupt), sun_at=sun,
+                                 screen=screen)
         result.put(Outcome(plan=plan, stopped=best.stopped))
     except Exception as exc:        # noqa: BLE001 - reported to the caller as INTERNAL_ERROR
         result.put(Outcome(error="internal", message=f"{type(exc).__name__}: {exc}", details=traceback.format_exc()))
+
+
+def _objects(lines) -> list:
+    """[(id, name, Tle)] of the job's screen list (each checked by the node when it came in; one that
+    does not parse now is left out)."""
+    from msfi_core.astro.tle import TleError, parse_tle
+    out = []
+    for oid, name, l1, l2 in lines:
+        try:
+            out.append((oid, name or oid, parse_tle(l1, l2)))
+        except TleError:
+            continue
+    return out

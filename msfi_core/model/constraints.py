@@ -155,3 +155,26 @@ def plan_values(kernel_values) -> dict:
 def measured(leg: FlownLeg) -> dict:
     """The value of each bounded constraint (name -> plan units) on a flown leg."""
     return {c.name: c.measure(leg) for c in BOUNDED}
+
+
+class MissionCheck(NamedTuple):
+    """A constraint on the plan as a whole, not on one leg: checked on every candidate plan after the
+    search (plans/safety.py), which the pipeline's choice among the corrected candidates holds as a
+    constraint (pipeline.py _cheapest_corrected), and by the verifier on its own re-propagation."""
+    name: str                   # in plans ("violations"[].constraint) and reports
+    bound: str                  # setting path of the bound
+    doc: str
+    planner: str                # where the plan's check is
+    verifier: str               # where the verifier's is
+
+
+MISSION: tuple[MissionCheck, ...] = (
+    MissionCheck("keep_out", "safety.keep_out_km", "over the whole mission, the servicer outside the keep-out sphere "
+                 "of every target and of every object of the catalogue screened", "plans/safety.py add_keep_out, "
+                 "add_screen (plans/screen.py)", "the flyby passes (flyby_distance); the rest: not re-checked"),
+    MissionCheck("missed_burn", "safety.keep_out_km", "if an impulse and every later one are not executed, the free "
+                 "drift stays outside every target's keep-out sphere for safety.drift_horizon_h",
+                 "plans/safety.py add_drift (compiled RK4, plans/screen.py filters)",
+                 "plans/drift.py (DOP853, its own filter)"),
+)
+MISSION_BY_NAME = {m.name: m for m in MISSION}

@@ -20,7 +20,7 @@ from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.targets import TleTarget
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError, parse_tle
-from msfi_core.model.settings import MAX_TARGETS, default
+from msfi_core.model.settings import BY_TARGETS, MAX_TARGETS, default
 from msfi_core.model.settings import section as settings_section
 from msfi_core.model.settings import setting, show
 
@@ -47,6 +47,8 @@ class Constraints:
     min_impulse_spacing_s: float = _d("constraints.min_impulse_spacing_s")
     # the safety section's bound (scenario key safety.keep_out_km): a bound like the others
     keep_out_km: float = _d("safety.keep_out_km")
+    drift_horizon_h: float = _d("safety.drift_horizon_h")  # missed-burn drift checked this long (plans/safety.py)
+    screen_km: float = _d("safety.screen_km")              # the conjunction screen's threshold (plans/safety.py)
 
 
 @dataclass(frozen=True)
@@ -189,6 +191,8 @@ class Scenario:
         if safety:
             sc = replace(sc, constraints=replace(sc.constraints, **_checked("safety", safety)))
         if flyby or safety:
+            fb, cons = _by_targets(sc.targets, sc.flyby, sc.constraints)
+            sc = replace(sc, flyby=fb, constraints=cons)
             _check_keep_out(sc.flyby, sc.constraints)
         if dynamics:
             sc = replace(sc, dynamics=replace(sc.dynamics, **_checked("dynamics", dynamics)))
@@ -429,10 +433,22 @@ def scenario_from_dict(raw: Any) -> Scenario:
     if rp < R_EARTH + constraints.perigee_alt_min_km:
         raise ScenarioError(f"scenario key 'servicer': initial perigee altitude {rp - R_EARTH:.1f} km is below "
                             f"constraints.perigee_alt_min_km = {constraints.perigee_alt_min_km}")
-    flyby = FlybySettings(**_read_section(raw, "flyby"))
+    targets = _targets(raw)
+    flyby, constraints = _by_targets(targets, FlybySettings(**_read_section(raw, "flyby")), constraints)
     _check_keep_out(flyby, constraints)
-    return Scenario(name, epoch, servicer, _targets(raw), constraints, _repair(raw), _optimizer(raw),
+    return Scenario(name, epoch, servicer, targets, constraints, _repair(raw), _optimizer(raw),
                     DynamicsSettings(**_read_section(raw, "dynamics")), flyby)
+
+
+def _by_targets(targets, flyby: FlybySettings, c: Constraints):
+    """The settings whose null means "by the targets" (settings.BY_TARGETS) given their values:
+    the TLE values if any target is a TLE, else the element ones."""
+    k = 0 if any(t.tle is not None for t in targets) else 1
+    if flyby.standoff_km is None:
+        flyby = replace(flyby, standoff_km=BY_TARGETS["flyby.standoff_km"][k])
+    if c.keep_out_km is None:
+        c = replace(c, keep_out_km=BY_TARGETS["safety.keep_out_km"][k])
+    return flyby, c
 
 
 def load_scenario(source) -> Scenario:

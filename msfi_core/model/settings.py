@@ -129,6 +129,12 @@ def show(value, limit: int = 60) -> str:
 _C, _R, _O, _P, _S, _D = "constraints", "repair", "optimizer", "optimizer.penalties", "servicer", "dynamics"
 _F, _K = "flyby", "safety"
 
+#: the defaults of the rows whose null means "by the targets" (km): (TLE targets, element targets).
+#: A TLE catalogue is today's sky, flown for real: a 2 km standoff and a 1 km keep-out sphere (STK's
+#: passive-safety default; why, docs/MODEL-DECISIONS.md). Element targets are the paper's scenarios:
+#: its model, at the targets' centres. The node (TLE catalogues only) takes the TLE values.
+BY_TARGETS = {"flyby.standoff_km": (2.0, 0.0), "safety.keep_out_km": (1.0, 0.0)}
+
 #: the dynamics models (astro/j2.py; docs/spec/MODEL.md)
 DYNAMICS = dynamics.NAMES
 
@@ -154,12 +160,20 @@ SETTINGS: tuple[Setting, ...] = (
     Setting(_C, "min_impulse_spacing_s", 300.0, "Minimum time between the two impulses of a leg", "s", lo=0.0,
             hi=1e6, param="min_impulse_spacing"),
     # ---- the flyby's geometry and its safety (issue 20; docs/MODEL-DECISIONS.md) ----
-    Setting(_F, "standoff_km", 0.0, "Each flyby aims at a point this far from the target, radially on the sunlit "
-            "side (0: at the target's centre, the paper's model)", "km", lo=0.0, hi=100.0, param="standoff",
-            request=True, cli="--standoff"),
-    Setting(_K, "keep_out_km", 0.0, "Keep-out sphere about each target: the closest approach of every flyby is "
-            "kept outside it (0: none; needs a standoff above it)", "km", lo=0.0, hi=100.0, param="keep_out",
-            request=True, cli="--keep-out"),
+    Setting(_F, "standoff_km", None, "Each flyby aims at a point this far from the target, on its sunlit side "
+            "(0: at the target's centre, the paper's model; null: by the targets, 2 km for TLE targets and 0 for "
+            "element targets)", "km", lo=0.0, hi=100.0, null=True, param="standoff",
+            param_default=1000.0 * BY_TARGETS["flyby.standoff_km"][0], request=True, cli="--standoff"),
+    Setting(_K, "keep_out_km", None, "Keep-out sphere about each target: the servicer never comes closer over the "
+            "mission (0: none; needs a standoff above it; null: by the targets, 1 km for TLE targets and 0 for "
+            "element targets)", "km", lo=0.0, hi=100.0, null=True, param="keep_out",
+            param_default=1000.0 * BY_TARGETS["safety.keep_out_km"][0], request=True, cli="--keep-out"),
+    Setting(_K, "drift_horizon_h", 24.0, "Missed-burn safety: if an impulse and every later one are not executed, "
+            "the free drift stays outside every target's keep-out sphere for this long (0: not checked)", "h",
+            lo=0.0, hi=240.0, param="drift_horizon", cli="--drift-horizon"),
+    Setting(_K, "screen_km", 5.0, "Conjunction screen of every plan against the catalogue given (the node: every "
+            "TLE it holds; msfi plan --screen): approaches closer than this are listed, those inside the keep-out "
+            "are violations (0: no screen)", "km", lo=0.0, hi=100.0, param="screen_distance", cli="--screen-km"),
     # ---- repair ----
     Setting(_R, "gamma_min_deg", 75.0, "IC repair: lowest flyby flight-direction angle", "deg", lo=0.0, hi=180.0,
             param="gamma_min"),

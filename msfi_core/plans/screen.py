@@ -38,7 +38,7 @@ from msfi_core.astro.constants import MU_EARTH
 from msfi_core.astro.frames import teme_to_gcrf_matrix
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError, parse_tle
-from msfi_core.plans.trajectory import sample_plan
+from msfi_core.plans.trajectory import coast_samples, sample_plan
 
 THRESHOLD_KM = 5.0
 BAND_PAD_KM = 60.0
@@ -95,13 +95,14 @@ def _band(tle) -> tuple[float, float]:
 
 
 class _Servicer:
-    """The plan's trajectory: samples, and its states at any times of a coast segment."""
+    """The servicer's trajectory in the plan's model: samples (t, r, v; no impulse between two), and
+    its states at any times of a coast segment. samples(model, clock, pole) -> (t, r, v)."""
 
-    def __init__(self, plan: dict, r0, v0, step_s: float):
-        self.t, self.r, self.v = sample_plan(r0, v0, plan, step_s)
+    def __init__(self, plan: dict, samples):
         self.model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
         self.clock = MissionClock.from_iso(plan["epoch"])
         self.pole = j2.pole_at(self.clock) if self.model.needs_pole else None
+        self.t, self.r, self.v = samples(self.model, self.clock, self.pole)
 
     def states(self, k: int, t):
         """States at times t (array) of segment k, propagated from sample k (no impulse inside)."""
@@ -216,7 +217,20 @@ def screen(plan: dict, r0, v0, catalogue, *, threshold_km: float = THRESHOLD_KM,
     of catalogue ([(id, name, Tle)], read_catalogue's), excluding the ids in exclude. Returns
     {"threshold_km", "objects", "screened", "after_band", "windows", "refined", "approaches"}
     (approaches as Approach dicts by time: the closest point of each pass)."""
-    srv = _Servicer(plan, r0, v0, step_s)
+    srv = _Servicer(plan, lambda model, clock, pole: sample_plan(r0, v0, plan, step_s))
+    return _screen(srv, catalogue, threshold_km, exclude, fine_s)
+
+
+def screen_coast(plan: dict, r, v, t0: float, span_s: float, catalogue, *, threshold_km: float = THRESHOLD_KM,
+                 step_s: float = STEP_S, fine_s: float = FINE_S) -> dict:
+    """screen() of a coast in the plan's model from the state (r, v) at mission time t0 over span_s
+    (e.g. the drift after a missed impulse, plans/safety.py)."""
+    srv = _Servicer(plan, lambda model, clock, pole: coast_samples(model, r, v, t0, span_s, step_s, pole))
+    return _screen(srv, catalogue, threshold_km, (), fine_s)
+
+
+def _screen(srv: _Servicer, catalogue, threshold_km: float, exclude, fine_s: float) -> dict:
+    """screen() of the trajectory srv."""
     skip = set(exclude)
     objs = [(i, n, t) for i, n, t in catalogue if i not in skip]
     lo, hi = _radius_range(srv.r, srv.v)

@@ -92,3 +92,40 @@ def _sample_corrected(model, r0, v0, plan: dict, step_s: float):
     if not pieces.t:
         return np.zeros(1), np.asarray(r0, float)[None], np.asarray(v0, float)[None]
     return pieces.stacked()
+
+
+def pre_impulse_states(r0, v0, plan: dict):
+    """[(leg 1-based, impulse 1-based, t_s, r km, v km/s)]: the servicer's state just before each
+    impulse of the plan, each leg flown in the plan's model from its start (the previous flyby's
+    recorded state, as the verifier and _sample_corrected chain them)."""
+    model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
+    pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
+    r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
+    out = []
+    for k, leg in enumerate(plan["legs"], start=1):
+        t = float(leg["t_start_s"])
+        for q, imp in enumerate(leg["impulses"], start=1):
+            t_i = float(imp["t_s"])
+            if t_i > t:
+                rr, vv = model.propagate(r, v, np.array([t_i - t]), pole)
+                r, v = np.asarray(rr).reshape(-1, 3)[0], np.asarray(vv).reshape(-1, 3)[0]
+            out.append((k, q, t_i, r.copy(), v.copy()))
+            v = v + np.asarray(imp["dv_m_s"], dtype=float) / 1000.0
+            t = t_i
+        fb = leg["flyby"]
+        r, v = np.asarray(fb["r_km"], dtype=float), np.asarray(fb["v_servicer_km_s"], dtype=float)
+    return out
+
+
+def coast_samples(model, r, v, t0: float, span_s: float, step_s: float, pole):
+    """Times (s), positions and velocities of a coast from (r, v) at t0 over span_s, every step_s
+    (the end included), in a dynamics model of astro/dynamics.py."""
+    times = np.unique(np.concatenate([np.arange(t0, t0 + span_s, step_s), [t0 + span_s]]))
+    rr, vv = np.empty((times.size, 3)), np.empty((times.size, 3))
+    rr[0], vv[0] = r, v
+    # each sample from the one before: the work grows as the span (a propagation from the start to
+    # every sample grows as its square: 0.9 s against 0.05 s for a day at 120 s)
+    for a in range(1, times.size):
+        pr, pv = model.propagate(rr[a - 1], vv[a - 1], times[a] - times[a - 1], pole)
+        rr[a], vv[a] = np.asarray(pr).reshape(3), np.asarray(pv).reshape(3)
+    return times, rr, vv

@@ -50,6 +50,7 @@ from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
 from msfi_core.model.standoff import ACROSS_MIN_SINE, aim_offset, aim_point, phase_angle_deg
 from msfi_core.plans.approach import FLYBY_STEP_S, closest
+from msfi_core.plans.drift import drift_approaches
 from msfi_core.plans.plan import APPROACH_SPAN_S
 
 # the tolerances of the constraints' bounds are their rows' verify_tol (model/constraints.py)
@@ -69,6 +70,17 @@ def _coast(y, t_from, t_to, rhs=_rhs):
     if not sol.success:
         raise RuntimeError(f"DOP853 failed from {t_from} to {t_to}: {sol.message}")
     return sol.y[:, -1]
+
+
+def _open(y, t_from, t_to, rhs):
+    """_coast of the open-loop chain, for information only: NaN where DOP853 gives up (a chain
+    flown open-loop over days may end inside the Earth)."""
+    if not np.all(np.isfinite(y)):
+        return y
+    try:
+        return _coast(y, t_from, t_to, rhs)
+    except RuntimeError:
+        return np.full(6, np.nan)
 
 
 class _TargetStates:
@@ -212,10 +224,10 @@ def _fly_leg(leg, y, y_open, t, total, rhs, row):
     so far with this leg's impulses added [m/s])."""
     t1, t2, t_e = float(leg["impulses"][0]["t_s"]), float(leg["impulses"][1]["t_s"]), float(leg["flyby_s"])
     after = []
-    y, y_open = _coast(y, t, t1, rhs), _coast(y_open, t, t1, rhs)
+    y, y_open = _coast(y, t, t1, rhs), _open(y_open, t, t1, rhs)
     for q, (imp, tq) in enumerate(zip(leg["impulses"], (t1, t2)), start=1):
         if q == 2:
-            y, y_open = _coast(y, t1, t2, rhs), _coast(y_open, t1, t2, rhs)
+            y, y_open = _coast(y, t1, t2, rhs), _open(y_open, t1, t2, rhs)
         dv = np.asarray(imp["dv_m_s"], dtype=float)
         mag = float(np.linalg.norm(dv))
         total += mag
@@ -225,7 +237,7 @@ def _fly_leg(leg, y, y_open, t, total, rhs, row):
         y_open = y_open.copy()
         y_open[3:] += dv / 1000.0
         after.append(y.copy())
-    return _coast(y, t2, t_e, rhs), _coast(y_open, t2, t_e, rhs), tuple(after), total
+    return _coast(y, t2, t_e, rhs), _open(y_open, t2, t_e, rhs), tuple(after), total
 
 
 def _check_flyby(k, leg, y, target, s, after, miss_km, fail, row, approach):
@@ -315,12 +327,19 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     y = np.concatenate([sv.r0, sv.v0])
     y_open = y.copy()                 # the open-loop chain, for information
     t = total = max_miss = 0.0
+    pre = []                          # (leg, impulse, t, the state just before it) for the drift check
     for k, leg in enumerate(plan["legs"], start=1):
         t_e = float(leg["flyby_s"])
         row = {"leg": k, "target": leg["target"], "t_start_s": float(leg["t_start_s"]), "flyby_s": t_e}
         if not _leg_times_ok(k, leg, t, c, fail):
             break
-        y, y_open, after, total = _fly_leg(leg, y, y_open, t, total, rhs, row)
+        try:
+            y, y_open, after, total = _fly_leg(leg, y, y_open, t, total, rhs, row)
+        except RuntimeError as exc:            # e.g. a coast through the Earth: nothing to fly further
+            fail(k, f"not re-propagated further: {exc}")
+            break
+        pre += [(k, q, float(imp["t_s"]), np.concatenate([a[:3], a[3:] - np.asarray(imp["dv_m_s"]) / 1000.0]))
+                for q, (imp, a) in enumerate(zip(leg["impulses"], after), start=1)]
         t = t_e
         r_t, v_t = targets.at(leg["target"], t_e)
         s = sun_at(np.array([t_e]))[0] if sun_at is not None else sun_direction(*clock.tt(t_e))
@@ -338,8 +357,33 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         # the next leg starts from this leg's verified flyby state
         y = np.concatenate([aim, np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])
     fuel = _check_totals(plan, total, sv, fail)
-    return {"ok": not fail.lines, "method": method, "model": model, "max_miss_km": max_miss, "total_dv_m_s": total,
-            "fuel_kg": fuel, "legs": rows, "failures": fail.lines}
+    drift = _check_drift(scenario, pre, targets, rhs, fail)
+    out = {"ok": not fail.lines, "method": method, "model": model, "max_miss_km": max_miss, "total_dv_m_s": total,
+           "fuel_kg": fuel, "legs": rows, "failures": fail.lines}
+    if drift is not None:
+        out["missed_burn"] = drift
+    return out
+
+
+def _check_drift(scenario, pre, targets, rhs, fail) -> dict | None:
+    """The missed-burn drift of every re-propagated pre-impulse state (plans/drift.py) against the
+    TLE targets' keep-out (the planner's scope, plans/safety.py); None when not checked."""
+    c = scenario.constraints
+    tle = {t.id: targets.by_id[t.id] for t in scenario.targets if t.tle is not None}
+    if c.keep_out_km <= 0.0 or c.drift_horizon_h <= 0.0 or not tle:
+        return None
+    found = []
+    for k, q, t_i, y in pre:
+        try:
+            found_here = drift_approaches(y, t_i, c.drift_horizon_h * 3600.0, tle, c.keep_out_km, rhs)
+        except RuntimeError as exc:
+            fail(k, f"the drift after a missed impulse {q} was not re-propagated: {exc}")
+            continue
+        for tid, a in found_here:
+            found.append({"leg": k, "impulse": q, "target": tid, "t_s": a.t_s, "distance_km": a.distance_km})
+            fail(k, f"if impulse {q} and every later one are missed, the drift passes target {tid} at "
+                    f"{a.distance_km:.3f} km after {(a.t_s - t_i) / 3600.0:.2f} h (keep-out {c.keep_out_km:g} km)")
+    return {"horizon_h": c.drift_horizon_h, "impulses": len(pre), "approaches": found}
 
 
 def format_report(report: dict) -> str:

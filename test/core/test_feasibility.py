@@ -121,18 +121,25 @@ def test_cli_exit_code_and_message_for_an_impossible_catalogue(tmp_path, capsys)
 
 
 def test_one_default_everywhere():
-    """The node's parameter defaults are the scenario defaults (no row has a node-only default),
+    """The node's parameter defaults are the scenario defaults (no row has a node-only default; a row
+    whose file default depends on the targets has the node's for TLE targets, the node's only kind),
     the default optimiser is the node's, and the paper's files pin the paper's method."""
+    from msfi_core.model.settings import BY_TARGETS
     for s in SETTINGS:
+        if s.path in BY_TARGETS:
+            assert s.default is None and s.param_default == s.to_si(BY_TARGETS[s.path][0])
+            continue
         if s.param:
             assert s.param_default is None, f"{s.path}: the node's default differs from the file's"
             assert param_default(s) == (s.param_null if s.default is None else s.to_si(s.default))
             assert from_param(s, param_default(s)) == s.default, f"{s.path}: not the file's value back"
     sc = scenario_from_dict(_catalogue(retrograde=False))
     assert sc.optimizer.algorithm == "memetic" and sc.repair.angle_search is True and sc.dynamics_model == "j2"
+    assert (sc.flyby.standoff_km, sc.constraints.keep_out_km) == (2.0, 1.0)      # a TLE catalogue's safety
     for name in ("paper_example1", "paper_example2"):
         paper = builtin_scenario(name)
         assert paper.optimizer.algorithm == "hega" and paper.repair.angle_search is False
+        assert (paper.flyby.standoff_km, paper.constraints.keep_out_km) == (0.0, 0.0)   # the paper's model
     demo = builtin_scenario("tle_demo")
     assert demo.optimizer.algorithm == "memetic" and demo.repair.angle_search is True
 
@@ -253,23 +260,29 @@ def test_constrained_correction_says_why_it_cannot(demo_search_plan):
 
 def test_an_infeasible_search_plan_gives_way_to_a_feasible_candidate(monkeypatch):
     """The search's plan breaks a bound once corrected, an alternative holds: the answer is the
-    alternative (never an infeasible plan when a feasible one was found)."""
+    alternative (never an infeasible plan when a feasible one was found). The mission-level checks
+    count in the choice: alternative 3, the cheapest once corrected, fails its missed-burn drift."""
     from msfi_core import pipeline as runner
     from msfi_core.search.base import Result
 
-    def fake_build(problem, perm, genes, **kw):
+    def fake_build(perm, genes):
         return {"legs": [{"k": int(perm[0])}], "tag": int(perm[0])}
 
     def fake_correct(scenario, plan, sun_at=None, deadline=None):
         tag = plan.get("tag", 0)
-        return {"legs": plan["legs"], "feasible": tag == 2, "total_dv_m_s": 100.0 + tag,
-                "dynamics": {"two_body_total_dv_m_s": 90.0}}
+        return {"legs": plan["legs"], "feasible": tag in (2, 3), "total_dv_m_s": 99.0 if tag == 3 else 100.0 + tag,
+                "dynamics": {"two_body_total_dv_m_s": 90.0}, "tag": tag}
 
-    monkeypatch.setattr(runner, "build_plan", fake_build)
+    def fake_checked(scenario, plan, screen):
+        if plan["tag"] == 3:
+            plan["feasible"] = False
+        return plan
+
     monkeypatch.setattr(runner, "correct_plan", fake_correct)
+    monkeypatch.setattr(runner, "_checked", fake_checked)
     best = Result(perm=np.array([0]), genes=np.zeros((1, 5)), cost=1.0, dv_m_s=1.0, feasible=True, generations=1,
                   evaluations=1, wall_s=0.0, first_feasible_generation=0,
                   alternatives=[(np.array([1]), None), (np.array([2]), None), (np.array([3]), None)])
-    out = runner._cheapest_corrected(None, None, {"legs": [{}], "tag": 0}, best, "repair", 1, {}, None, None)
+    out = runner._cheapest_corrected(None, {"legs": [{}], "tag": 0}, best, fake_build, None, None)
     assert out["feasible"] and out["total_dv_m_s"] == 102.0
     assert [c["chosen"] for c in out["dynamics"]["candidates"]] == [False, False, True, False]

@@ -112,3 +112,37 @@ def test_msfi_screen_reads_a_tle_file_and_writes_json(planned, tmp_path, capsys)
     assert main(["screen", str(tmp_path / "plan.json"), str(tmp_path / "cat.tle"), "--threshold", "-1"]) == 2
     (tmp_path / "empty.tle").write_text("nothing here\n")
     assert main(["screen", str(tmp_path / "plan.json"), str(tmp_path / "empty.tle")]) == 2
+
+
+def test_a_plan_is_screened_against_a_catalogue_and_an_object_inside_the_keep_out_is_a_violation(planned, tmp_path):
+    """plans/safety.py add_screen (the node: every TLE it holds; the CLI: --screen): approaches under
+    safety.screen_km listed, the plan's targets left out, one inside the keep-out a violation."""
+    from msfi_core.plans.safety import add_screen
+    plan, r0, v0 = planned
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2"])
+    assert (sc.constraints.keep_out_km, sc.constraints.screen_km) == (1.0, 5.0)      # the TLE defaults
+    end = plan["mission_time_h"] * 3600.0
+    inside = plant(plan, r0, v0, 0.5 * plan["legs"][0]["flyby_s"], 0.5, 60.0, 93101)
+    near = plant(plan, r0, v0, 0.7 * end, 3.0, 45.0, 93102)
+    targets = "\n".join(f"{t.name}\n{t.tle[0]}\n{t.tle[1]}" for t in sc.targets)
+    text = (_tles(random_catalogue(30, 7, plan["epoch"])) + f"\nIN\n{inside[0]}\n{inside[1]}\nNEAR\n{near[0]}\n"
+            f"{near[1]}\n{targets}\n")
+    objects, bad = read_catalogue(text)
+    assert not bad and len(objects) == 34
+    flagged = json.loads(json.dumps(plan))
+    add_screen(sc, flagged, objects)
+    got = flagged["safety"]["screen"]
+    assert got["screened"] == 32 and got["threshold_km"] == 5.0          # the two targets left out
+    assert {a["object_id"] for a in got["approaches"]} == {"93101", "93102"}
+    v = [x for x in flagged["violations"] if x["constraint"] == "keep_out"]
+    assert [(x["target"], x["after"], x["leg"]) for x in v] == [("93101", "conjunction screen", 1)]
+    assert v[0]["value"] < 1.0 and not flagged["feasible"]
+    # the CLI takes the catalogue with --screen (a file without a TLE is refused)
+    (tmp_path / "cat.tle").write_text(text)
+    out = tmp_path / "p.json"
+    assert main(["plan", "tle_demo", "--targets", "1,2", "--algorithm", "beam", "--seed", "1", "--time-limit", "30",
+                 "--screen", str(tmp_path / "cat.tle"), "-o", str(out)]) == 0
+    screened = json.loads(out.read_text())["safety"]["screen"]
+    assert screened["screened"] == 32 and screened["objects"] == 34
+    (tmp_path / "none.tle").write_text("no TLE here\n")
+    assert main(["plan", "tle_demo", "--targets", "1,2", "--screen", str(tmp_path / "none.tle"), "-o", str(out)]) == 2

@@ -45,6 +45,8 @@ def test_service_end_to_end_and_published_results(planner):
     assert all(f.sun_exclusion_angle >= math.radians(50) - 1e-9 for f in s.flybys)
     assert all(f.relative_speed <= 10500.0 + 1e-3 for f in s.flybys)
     assert "sun: analytic" in resp.message
+    # every other TLE the node holds is screened against (plans/safety.py; issue 20)
+    assert f"screened {len(example_tles()) - 3} other catalogue objects" in resp.message
     assert os.path.isfile(resp.record_path)
     # the same schedule on impulse_schedule, and a Path on trajectory
     assert client.spin_until(lambda: client.schedules and client.paths, 10.0)
