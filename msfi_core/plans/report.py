@@ -1,14 +1,17 @@
 """PNG figures of a plan for a flight-dynamics engineer (``msfi report``): the trajectory with the
-flyby points, the convergence history (the paper's Fig. 6), and the servicer's semimajor axis,
-eccentricity, argument of perigee and cumulative dv over time (Fig. 7). Needs matplotlib."""
+flyby points, the convergence history (the paper's Fig. 6), the servicer's semimajor axis,
+eccentricity, argument of perigee and cumulative dv over time (Fig. 7), and (added, issue 20) the
+relative motion about each flyby in the target's local frame (radial, along-track, cross-track),
+with the keep-out sphere, the standoff, the closest approach and the sun. Needs matplotlib."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
 
-from msfi_core.astro import kepler
+from msfi_core.astro import dynamics, j2, kepler
 from msfi_core.astro.constants import R_EARTH
+from msfi_core.astro.sun import sun_direction
 from msfi_core.plans.trajectory import impulse_events, sample_plan
 
 
@@ -19,6 +22,94 @@ def _servicer_state(plan, scenario):
     if not sv:
         raise ValueError("the plan has no servicer state: pass the scenario")
     return np.asarray(sv["r_km"], float), np.asarray(sv["v_km_s"], float)
+
+
+def relative_motion(plan: dict, k: int, targets=None, span_s: float = 120.0, step_s: float = 0.5):
+    """The servicer's motion relative to leg k's target (0-based) about its flyby: (t since the
+    flyby (s), positions (n, 3) km in the target's local frame at the flyby: radial, along-track,
+    cross-track). The servicer coasts from its flyby state in the plan's model; the target is
+    targets[id].states (astro/targets.py) if given, else a straight line from its flyby state."""
+    leg = plan["legs"][k]
+    fb, t_e = leg["flyby"], float(leg["flyby_s"])
+    model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
+    pole = j2.pole_at(_clock(plan)) if model.needs_pole else None
+    dt = np.arange(-span_s, span_s + 0.5 * step_s, step_s)
+    rs, _ = model.propagate(np.asarray(fb["r_km"], float), np.asarray(fb["v_servicer_km_s"], float), dt, pole)
+    rt0, vt0 = np.asarray(fb["r_target_km"], float), np.asarray(fb["v_target_km_s"], float)
+    if targets is not None and leg["target"] in targets:
+        rt, _ = targets[leg["target"]].states(t_e + dt)
+    else:
+        rt = rt0 + dt[:, None] * vt0
+    up = rt0 / np.linalg.norm(rt0)
+    cross = np.cross(rt0, vt0)
+    cross /= np.linalg.norm(cross)
+    frame = np.array([up, np.cross(cross, up), cross])
+    return dt, (np.asarray(rs).reshape(-1, 3) - np.asarray(rt).reshape(-1, 3)) @ frame.T, frame
+
+
+def _clock(plan):
+    from msfi_core.astro.timescales import MissionClock
+    return MissionClock.from_iso(plan["epoch"])
+
+
+def _flybys_figure(plan, scenario, path, plt) -> None:
+    """The relative motion about every flyby (relative_motion): radial against cross-track, the
+    plane of the standoff's offset, with the keep-out circle and the closest approach."""
+    legs = plan["legs"]
+    cols = min(4, max(1, len(legs)))
+    rows = (len(legs) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows), squeeze=False)
+    targets = {t.id: t for t in scenario.build_targets()} if scenario is not None else None
+    keep_out = float((plan.get("safety") or {}).get("keep_out_km") or 0.0)
+    clock = _clock(plan)
+    for k, leg in enumerate(legs):
+        ax = axes[k // cols][k % cols]
+        t, rel, frame = relative_motion(plan, k, targets)
+        ax.plot(rel[:, 2], rel[:, 0], linewidth=0.8)
+        q = int(np.argmin(np.linalg.norm(rel, axis=1)))
+        ax.plot(rel[q, 2], rel[q, 0], "o", color="red", markersize=3)
+        ax.plot(0.0, 0.0, "k+")
+        if keep_out > 0.0:
+            ax.add_patch(plt.Circle((0.0, 0.0), keep_out, fill=False, color="red", linestyle="--", linewidth=0.7))
+        sun = frame @ sun_direction(*clock.tt(float(leg["flyby_s"])))
+        reach = max(3.0 * float(np.linalg.norm(rel[q])), 2.0 * keep_out, 0.5)
+        ax.annotate("", xy=(0.6 * reach * sun[2], 0.6 * reach * sun[0]), xytext=(0.0, 0.0),
+                    arrowprops={"arrowstyle": "->", "color": "orange"})
+        ax.set_xlim(-reach, reach)
+        ax.set_ylim(-reach, reach)
+        ax.set_aspect("equal")
+        a = leg.get("approach") or {}
+        ax.set_title(f"{k + 1}: {leg['target']}  {a.get('distance_km', np.linalg.norm(rel[q])):.3f} km", fontsize=8)
+        ax.set_xlabel("cross-track [km]", fontsize=7)
+        ax.set_ylabel("radial [km]", fontsize=7)
+        ax.tick_params(labelsize=6)
+    for k in range(len(legs), rows * cols):
+        axes[k // cols][k % cols].axis("off")
+    fig.suptitle("relative motion about each flyby (target's frame; red: keep-out, orange: sun)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _trajectory_figure(plan, r, title, path, plt) -> None:
+    """The servicer's trajectory (samples r) about the Earth, with the flyby points."""
+    fig = plt.figure(figsize=(8, 7))
+    ax = fig.add_subplot(projection="3d")
+    u, w = np.mgrid[0:2 * np.pi:40j, 0:np.pi:20j]
+    ax.plot_wireframe(R_EARTH * np.cos(u) * np.sin(w), R_EARTH * np.sin(u) * np.sin(w), R_EARTH * np.cos(w),
+                      color="0.8", linewidth=0.3)
+    ax.plot(r[:, 0], r[:, 1], r[:, 2], linewidth=0.6, label="servicer")
+    for k, leg in enumerate(plan["legs"], start=1):
+        p = leg["flyby"]["r_km"]
+        ax.scatter(*p, color="red", s=18)
+        ax.text(p[0], p[1], p[2], f" {k}:{leg['target']}", fontsize=8)
+    ax.set_xlabel("x GCRF [km]")
+    ax.set_ylabel("y [km]")
+    ax.set_zlabel("z [km]")
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_title(title, fontsize=9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def write_report(plan: dict, out_dir: Path, scenario=None) -> list[Path]:
@@ -38,24 +129,8 @@ def write_report(plan: dict, out_dir: Path, scenario=None) -> list[Path]:
     paths = []
 
     # 1. trajectory
-    fig = plt.figure(figsize=(8, 7))
-    ax = fig.add_subplot(projection="3d")
-    u, w = np.mgrid[0:2 * np.pi:40j, 0:np.pi:20j]
-    ax.plot_wireframe(R_EARTH * np.cos(u) * np.sin(w), R_EARTH * np.sin(u) * np.sin(w), R_EARTH * np.cos(w),
-                      color="0.8", linewidth=0.3)
-    ax.plot(r[:, 0], r[:, 1], r[:, 2], linewidth=0.6, label="servicer")
-    for k, leg in enumerate(plan["legs"], start=1):
-        p = leg["flyby"]["r_km"]
-        ax.scatter(*p, color="red", s=18)
-        ax.text(p[0], p[1], p[2], f" {k}:{leg['target']}", fontsize=8)
-    ax.set_xlabel("x GCRF [km]")
-    ax.set_ylabel("y [km]")
-    ax.set_zlabel("z [km]")
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_title(title, fontsize=9)
     paths.append(out_dir / "trajectory.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    _trajectory_figure(plan, r, title, paths[-1], plt)
 
     # 2. convergence
     hist = plan.get("stats", {}).get("history") or []
@@ -99,4 +174,9 @@ def write_report(plan: dict, out_dir: Path, scenario=None) -> list[Path]:
     fig.tight_layout()
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
+
+    # 4. the relative motion about each flyby
+    if plan["legs"]:
+        paths.append(out_dir / "flybys.png")
+        _flybys_figure(plan, scenario, paths[-1], plt)
     return paths

@@ -38,14 +38,39 @@ def test_samples_pass_through_every_flyby(plan_and_scenario):
         sample_plan(sc.servicer.r0, sc.servicer.v0, plan, step_s=0.0)
 
 
-def test_report_writes_three_pngs(plan_and_scenario, tmp_path, capsys):
+def test_report_writes_four_pngs(plan_and_scenario, tmp_path, capsys):
     plan, sc = plan_and_scenario
     paths = write_report(plan, tmp_path / "direct", scenario=sc)
-    assert [p.name for p in paths] == ["trajectory.png", "convergence.png", "elements.png"]
+    assert [p.name for p in paths] == ["trajectory.png", "convergence.png", "elements.png", "flybys.png"]
     for p in paths:
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
     plan_file = tmp_path / "plan.json"
     plan_file.write_text(json.dumps(plan))
     assert main(["report", str(plan_file), "--out", str(tmp_path / "cli")]) == 0   # servicer from the plan
-    assert sorted(p.name for p in (tmp_path / "cli").iterdir()) == ["convergence.png", "elements.png", "trajectory.png"]
+    assert sorted(p.name for p in (tmp_path / "cli").iterdir()) == ["convergence.png", "elements.png", "flybys.png",
+                                                                     "trajectory.png"]
+
+
+def test_the_relative_motion_figure_passes_each_target_at_its_closest_approach(tmp_path):
+    """report.relative_motion (the flybys.png figure): in the target's local frame, about each flyby
+    of a j2 plan with a 2 km standoff, the least distance is the plan's closest approach (found by
+    range-rate roots), the pass lies on the sunlit side, and the straight-line stand-in without the
+    scenario agrees near the pass."""
+    from msfi_core.plans.report import relative_motion
+    sc = builtin_scenario("tle_demo").with_overrides(
+        target_ids=["1", "2"], optimizer={"algorithm": "beam", "beam_width": 4, "seed": 1})
+    plan, _, _ = optimize(sc, verify=False)
+    targets = {t.id: t for t in sc.build_targets()}
+    for k, leg in enumerate(plan["legs"]):
+        t, rel, frame = relative_motion(plan, k, targets, span_s=60.0, step_s=0.01)
+        d = np.linalg.norm(rel, axis=1)
+        q = int(np.argmin(d))
+        assert abs(d[q] - leg["approach"]["distance_km"]) < 1e-3
+        assert abs(t[q] - (leg["approach"]["t_s"] - leg["flyby_s"])) < 0.05
+        assert abs(d[q] / 2.0 - 1.0) < 0.02
+        t2, rel2, _ = relative_motion(plan, k, None, span_s=60.0, step_s=0.01)
+        assert np.linalg.norm(rel2[q] - rel[q]) < 0.01
+    paths = write_report(plan, tmp_path, scenario=sc)
+    data = paths[-1].read_bytes()
+    assert paths[-1].name == "flybys.png" and data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
