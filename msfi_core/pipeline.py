@@ -38,9 +38,11 @@ from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_a
 #: per leg each (30 legs about 7 s each, #11's note) and the DOP853 verification about 0.1 s per leg
 RESERVE_MIN_SHARE, RESERVE_MAX_SHARE = 0.05, 0.4
 VERIFY_S_PER_LEG = 0.1
-#: and, when the missed-burn drift is checked (plans/safety.py, plans/drift.py), its cost per leg: two
-#: drifts of a day against each TLE target, by the planner (~0.08 s each on the TLE demo) for every
-#: candidate corrected and by the verifier (~0.14 s each)
+#: and, when the missed-burn drift is checked (plans/safety.py, plans/drift.py), its cost per leg:
+#: two drifts of a day against each TLE target, by the verifier (DOP853, ~0.18 s each on the TLE
+#: demo: DRIFT_VERIFY_S_PER_LEG) and by the planner for every candidate corrected (~0.04 s each, with
+#: the keep-out screen ~0.1 s per candidate and leg): DRIFT_S_PER_LEG in all, kept from the search
+DRIFT_VERIFY_S_PER_LEG = 0.4
 DRIFT_S_PER_LEG = 0.6
 
 
@@ -139,7 +141,7 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
     plan = build_plan(problem, best.perm, best.genes, method=method, seed=best_seed, stats=stats)
     if problem.model.corrected and plan["legs"]:
         # the correction of the candidates ends where the verification's share begins
-        per_leg = VERIFY_S_PER_LEG + (DRIFT_S_PER_LEG / 2.0 if drift_checked(scenario) else 0.0)
+        per_leg = VERIFY_S_PER_LEG + (DRIFT_VERIFY_S_PER_LEG if drift_checked(scenario) else 0.0)
         until = None if deadline is None else deadline - per_leg * problem.n
         plan = _cheapest_corrected(
             scenario, plan, best, lambda perm, genes: build_plan(problem, perm, genes, method=method, seed=best_seed,

@@ -551,8 +551,9 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | 
     legs, targets = _legs_of(scenario, out, sun_at)
     # 1. the chain (_by_chain)
     tried = _by_chain(y_init, legs, pole, w, c) if legs else []
-    # 2. leg by leg (state mode, else position mode), when the chain failed or broke a constraint
-    if not tried or _broken(tried[0], c):
+    # 2. leg by leg (state mode, else position mode), when the chain failed or every round of it broke
+    # a constraint (a round that holds them all is kept: the legs one by one cost 10x the chain)
+    if not tried or min(_broken(r, c) for r in tried):
         def per_leg(k, y, lg, holds_all):
             fix = correct_leg(y, *lg.times, lg.dv, np.concatenate([lg.r_t, lg.v_plan]), pole, w, holds_all)
             return fix.dv, fix.mode, fix.iterations

@@ -79,8 +79,7 @@ def _sample_corrected(model, r0, v0, plan: dict, step_s: float):
         t = float(leg["t_start_s"])
         events = [(float(i["t_s"]), np.asarray(i["dv_m_s"], dtype=float) / 1000.0) for i in leg["impulses"]]
         for t_next, dv in events + [(float(leg["flyby_s"]), None)]:
-            times = np.unique(np.concatenate([np.arange(t, t_next, step_s), [t_next]]))
-            rr, vv = model.propagate(r, v, times - t, pole)
+            times, rr, vv = coast_samples(model, r, v, t, t_next - t, step_s, pole)
             pieces.add(times[:-1], rr[:-1], vv[:-1])
             r, v = rr[-1], vv[-1]
             t = t_next
