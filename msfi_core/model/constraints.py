@@ -175,6 +175,6 @@ MISSION: tuple[MissionCheck, ...] = (
     MissionCheck("missed_burn", "safety.keep_out_km", "if an impulse and every later one are not executed, the free "
                  "drift stays outside every target's keep-out sphere for safety.drift_horizon_h",
                  "plans/safety.py add_drift (compiled RK4, plans/screen.py filters)",
-                 "plans/drift.py (DOP853, its own filter)"),
+                 "plans/drift.py (its own DOP853 drift, the screen's bound, range-rate roots)"),
 )
 MISSION_BY_NAME = {m.name: m for m in MISSION}

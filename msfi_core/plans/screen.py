@@ -169,7 +169,7 @@ def _closest(seg: _Segment, t0: float, t1: float):
     return t, float(np.linalg.norm(dr[0])), float(np.linalg.norm(dv[0]))
 
 
-def _near(dr, dv, reach, threshold_km):
+def near_samples(dr, dv, reach, threshold_km):
     """Samples near which the object may come within the threshold: the straight-line relative
     motion's least distance within +-reach of the sample, less a_max reach^2 / 2 (the most the
     relative acceleration can bend it), under the threshold. dr, dv (..., 3); NaN counts as near."""
@@ -188,7 +188,7 @@ def _segment_hits(srv: _Servicer, tle, k: int, m, threshold_km: float, fine_s: f
     n = max(1, int(math.ceil((t1 - t0) / fine_s)))
     tf = np.linspace(t0, t1, n + 1)
     dr, dv = seg.relative(tf)
-    near = _near(dr, dv, tf[1] - tf[0], threshold_km)
+    near = near_samples(dr, dv, tf[1] - tf[0], threshold_km)
     out = []
     for q in sorted({int(x) for i in np.nonzero(near)[0] for x in (i - 1, i) if 0 <= x < n}):
         hit = _closest(seg, tf[q], tf[q + 1])
@@ -251,7 +251,7 @@ def _screen(srv: _Servicer, catalogue, threshold_km: float, exclude, fine_s: flo
     for a in range(0, len(kept), CHUNK):
         part = kept[a:a + CHUNK]
         r, v = _teme_states(SatrecArray([t.satrec for _, _, t in part]), u1, u2)
-        near = _near(r - r_srv[None], v - v_srv[None], reach, threshold_km)
+        near = near_samples(r - r_srv[None], v - v_srv[None], reach, threshold_km)
         for j in np.nonzero(near.any(axis=1))[0]:
             oid, name, tle = part[j]
             segs = sorted({int(q) for k in np.nonzero(near[j])[0] for q in (k - 1, k) if 0 <= q < last})

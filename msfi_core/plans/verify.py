@@ -58,6 +58,8 @@ TOL = {"time_s": 1e-3,
        "report_asl_deg": 1e-2, "report_rel_km_s": 1e-4, "report_v_km_s": 1e-6, "total_m_s": 1e-6,
        "fuel_kg": 1e-6, "report_approach_km": 0.05, "aim_km": 0.01}
 METHOD = "scipy DOP853 re-propagation, rtol 1e-12, atol 1e-12"
+#: the missed-burn drift's tolerance (plans/drift.py): metres after a day, against a 1 km keep-out
+DRIFT_TOL = 1e-10
 
 
 _rhs = dynamics.TWO_BODY.rhs(None)
@@ -111,10 +113,10 @@ def _finite(x):
     return x if math.isfinite(x) else None
 
 
-def _dense(y, t_from, t_to, rhs):
-    """DOP853 from state y at t_from over [t_from, t_to] (either way): a function of a time array
-    -> (r (n, 3), v (n, 3))."""
-    sol = solve_ivp(rhs, (t_from, t_to), y, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+def _dense(y, t_from, t_to, rhs, tol: float = 1e-12):
+    """DOP853 (rtol = atol = tol) from state y at t_from over [t_from, t_to] (either way): a
+    function of a time array -> (r (n, 3), v (n, 3))."""
+    sol = solve_ivp(rhs, (t_from, t_to), y, method="DOP853", rtol=tol, atol=tol, dense_output=True)
     if not sol.success:
         raise RuntimeError(f"DOP853 failed from {t_from} to {t_to}: {sol.message}")
 
@@ -375,7 +377,9 @@ def _check_drift(scenario, pre, targets, rhs, fail) -> dict | None:
     found = []
     for k, q, t_i, y in pre:
         try:
-            found_here = drift_approaches(y, t_i, c.drift_horizon_h * 3600.0, tle, c.keep_out_km, rhs)
+            horizon = c.drift_horizon_h * 3600.0
+            srv = _dense(np.asarray(y, dtype=float), t_i, t_i + horizon, rhs, DRIFT_TOL)
+            found_here = drift_approaches(srv, t_i, horizon, tle, c.keep_out_km)
         except RuntimeError as exc:
             fail(k, f"the drift after a missed impulse {q} was not re-propagated: {exc}")
             continue
