@@ -18,6 +18,7 @@ from std_msgs.msg import Header
 
 from msfi_core.astro.tle import TleError, parse_tle
 from msfi_core.model.settings import from_param, show
+from msfi_core.plans.plan import plan_to_json
 from msfi_msgs.msg import FlybyReport, Impulse, ImpulseSchedule, TargetTle
 
 from .params import ROWS, check_parameter
@@ -174,7 +175,8 @@ def _point(values, scale=1.0) -> Point:
 
 
 def plan_to_schedule(plan: dict, epoch: Time) -> ImpulseSchedule:
-    """A plan (FORMATS.md) as an ImpulseSchedule (SI units, GCRF)."""
+    """A plan (FORMATS.md) as an ImpulseSchedule (SI units, GCRF), the plan file itself in
+    plan_json."""
     msg = ImpulseSchedule()
     msg.header = Header(stamp=epoch, frame_id=FRAME)
     msg.sequence = list(plan["sequence"])
@@ -188,7 +190,7 @@ def plan_to_schedule(plan: dict, epoch: Time) -> ImpulseSchedule:
             position=_point(fb["r_km"], 1000.0), servicer_velocity=_vec3(fb["v_servicer_km_s"], 1000.0),
             target_velocity=_vec3(fb["v_target_km_s"], 1000.0), sun_exclusion_angle=math.radians(fb["asl_deg"]),
             relative_speed=fb["rel_vel_km_s"] * 1000.0, min_perigee_altitude=leg["perigee_alt_min_km"] * 1000.0,
-            repaired=bool(leg["repaired"])))
+            repaired=bool(leg["repaired"]), **_approach(leg, epoch)))
     msg.total_delta_v = float(plan["total_dv_m_s"])
     msg.propellant_mass = float(plan["fuel_kg"])
     msg.mission_duration = float(plan["mission_time_h"]) * 3600.0
@@ -196,7 +198,24 @@ def plan_to_schedule(plan: dict, epoch: Time) -> ImpulseSchedule:
     msg.violations = [violation_text(v) for v in plan["violations"]]
     ver = plan.get("verification") or {}
     msg.verified = bool(ver.get("ok", False))
+    dyn = plan.get("dynamics") or {}
+    msg.dynamics = str(dyn.get("model") or "two_body")
+    msg.corrected = bool(dyn.get("corrected", False))
+    msg.two_body_delta_v = float(dyn.get("two_body_total_dv_m_s", plan["total_dv_m_s"]))
+    msg.plan_json = plan_to_json(plan)
     return msg
+
+
+def _approach(leg: dict, epoch: Time) -> dict:
+    """The FlybyReport fields of a leg's closest approach and aim point (NaN when it has none)."""
+    a, fb = leg.get("approach") or {}, leg["flyby"]
+    nan = float("nan")
+    phase = a.get("phase_deg")
+    return {"closest_approach": a["distance_km"] * 1000.0 if a else nan,
+            "closest_approach_stamp": offset_time(epoch, a["t_s"]) if a else Time(),
+            "closest_approach_speed": a["rel_speed_km_s"] * 1000.0 if a else nan,
+            "phase_angle": math.radians(phase) if phase is not None else nan,
+            "aim_point": _point(fb.get("aim_km") or fb["r_km"], 1000.0)}
 
 
 def violation_text(v: dict) -> str:

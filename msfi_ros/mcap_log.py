@@ -4,7 +4,11 @@ from __future__ import annotations
 import importlib
 
 from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import deserialize_message
+from rosidl_parser.definition import AbstractNestedType, NamespacedType
+
+from .recorder import full_definition
 
 
 def message_class(type_name: str):
@@ -17,52 +21,58 @@ def message_class(type_name: str):
     return getattr(getattr(module, base), part)
 
 
-#: the fields appended to the end of PlannerSettings (msg/PlannerSettings.msg), in order: `algorithm`
-#: and `dynamics` (strings), then `standoff` and `keep_out` (float64); PlannerSettings is the last
-#: field of the plan request and of the action goal, so the same fields end those too. A message
-#: recorded before some of them lacks them, and reads as if they held their empty values.
-APPENDED_FIELDS = ("string", "string", "float64", "float64")
-APPENDED = {"msfi_msgs/srv/PlanInspection_Request": APPENDED_FIELDS,
-            "msfi_msgs/action/PlanInspection_Goal": APPENDED_FIELDS,
-            "msfi_msgs/msg/PlannerSettings": APPENDED_FIELDS}
+def _class_of(t: NamespacedType):
+    return getattr(importlib.import_module(".".join(t.namespaces)), t.name)
 
 
-def _completed(data: bytes, fields) -> bytes:
-    """data (CDR, after its 4-byte header) with the empty values of fields appended: a string as
-    length 1 and its NUL (4-byte aligned), a float64 as 8 zero bytes (8-byte aligned)."""
-    padded = bytearray(data)
-    for kind in fields:
-        align = 4 if kind == "string" else 8
-        padded += b"\x00" * ((-(len(padded) - 4)) % align)     # alignment counts after the header
-        padded += b"\x01\x00\x00\x00\x00" if kind == "string" else b"\x00" * 8
-    return bytes(padded)
+def _filled(cls, old):
+    """A `cls` message holding the fields of `old` (a message decoded with an older schema) that
+    `cls` still has, by name; fields `old` lacks keep their defaults (an appended field reads as
+    empty). Nested messages and sequences of them are filled the same way."""
+    msg = cls()
+    for name, slot in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES):
+        if not hasattr(old, name):
+            continue
+        value = getattr(old, name)
+        if isinstance(slot, NamespacedType):
+            value = _filled(_class_of(slot), value)
+        elif isinstance(slot, AbstractNestedType) and isinstance(slot.value_type, NamespacedType):
+            value = [_filled(_class_of(slot.value_type), v) for v in value]
+        setattr(msg, name, value)
+    return msg
 
 
-def _decode(data: bytes, cls, type_name: str):
-    """deserialize_message; for a type of APPENDED recorded before some of its new fields, the
-    bytes completed with the empty values of as many as it lacks (fewest first)."""
-    try:
-        return deserialize_message(data, cls)
-    except Exception:                       # noqa: BLE001 - rclpy raises its RMWError
-        fields = APPENDED.get(type_name)
-        if not fields:
-            raise
-        for k in range(1, len(fields) + 1):
+class _Decoder:
+    """Decodes each message of a log with the schema the log carries: the installed class when the
+    schema is the installed definition (rclpy's deserializer), else mcap_ros2's decoder of the
+    recorded text, its fields copied by name into the installed class (_filled). Fields are only
+    ever appended (docs/spec/ROS.md), so every log a version of the node wrote reads in full."""
+
+    def __init__(self):
+        self._factory = DecoderFactory()
+        self._current: dict[int, bool] = {}
+
+    def __call__(self, schema, data: bytes):
+        cls = message_class(schema.name)
+        current = self._current.get(schema.id)
+        if current is None:
             try:
-                return deserialize_message(_completed(data, fields[len(fields) - k:]), cls)
-            except Exception:               # noqa: BLE001
-                if k == len(fields):
-                    raise
+                current = schema.data.decode() == full_definition(schema.name)
+            except (OSError, UnicodeDecodeError):
+                current = False
+            self._current[schema.id] = current
+        if current:
+            return deserialize_message(data, cls)
+        return _filled(cls, self._factory.decoder_for("cdr", schema)(data))
 
 
 def read_log(path):
     """[(topic, message, log_time_ns)] of a run log, in file order."""
     out = []
     with open(path, "rb") as f:
-        reader = make_reader(f)
+        reader, decode = make_reader(f), _Decoder()
         for schema, channel, message in reader.iter_messages():
-            cls = message_class(schema.name)
-            out.append((channel.topic, _decode(message.data, cls, schema.name), message.log_time))
+            out.append((channel.topic, decode(schema, message.data), message.log_time))
     return out
 
 

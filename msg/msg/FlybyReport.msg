@@ -8,3 +8,10 @@ float64 sun_exclusion_angle               # rad
 float64 relative_speed                    # m/s
 float64 min_perigee_altitude              # m
 bool repaired
+# Added (issue 20; appended, nothing renamed): the closest approach to the target about the flyby in
+# the plan's dynamics (plan JSON leg `approach`); NaN and a zero stamp when the plan has none.
+float64 closest_approach                  # m
+builtin_interfaces/Time closest_approach_stamp
+float64 closest_approach_speed            # m/s, relative speed there
+float64 phase_angle                       # rad, target->sun against target->servicer there
+geometry_msgs/Point aim_point             # m, GCRF: the point the leg flew to (target + standoff)

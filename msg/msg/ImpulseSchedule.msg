@@ -9,3 +9,8 @@ float64 mission_duration                  # s
 bool feasible
 string[] violations
 bool verified
+# Added (issue 21; appended, nothing renamed): the model the impulses assume.
+string dynamics                           # "two_body" or "j2" (docs/spec/MODEL.md)
+bool corrected                            # the search's two-body impulses corrected in `dynamics`
+float64 two_body_delta_v                  # m/s, the search's total (= total_delta_v when not corrected)
+string plan_json                          # the plan file (docs/spec/FORMATS.md) as text
