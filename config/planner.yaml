@@ -51,6 +51,7 @@ msfi_planner:
     workers: 0  # Processes for independent runs; 0: one per core
     record_directory: "~/.ros/msfi_runs"  # Directory of the MCAP file written for every plan request (not empty)
     trajectory_step: 60.0  # Time step of the published trajectory samples [s]
+    export_step: 60.0  # Time step of the CCSDS OEM written beside each run log (the OPM and the plan file are written with it); 0: no CCSDS products [s]
     service_deadline: 600.0  # Wall-time deadline of a plan_inspection service call: the best plan so far is returned then (the action has cancel instead) [s]
     max_plan_time: 3600.0  # Requests whose estimated run time exceeds this are refused with INVALID_REQUEST and the estimate [s]
     max_targets: 50  # Most targets in one request (an empty target_ids means the whole catalogue, which must not be larger)

@@ -258,6 +258,27 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from msfi_core.plans import ccsds
+    from msfi_core.plans.plan import load_plan
+
+    if not (args.oem or args.opm):
+        raise UsageError("give --oem FILE, --opm FILE or both")
+    plan = load_plan(args.plan)
+    if args.scenario:
+        sv = _scenario(args.scenario).servicer
+        plan = dict(plan, servicer=dict(plan.get("servicer") or {}, mass_kg=sv.mass_kg, isp_s=sv.isp_s,
+                                        g0_m_s2=sv.g0_m_s2))
+    try:
+        if args.oem:
+            print(ccsds.write_oem(plan, args.oem, args.step))
+        if args.opm:
+            print(ccsds.write_opm(plan, args.opm))
+    except ccsds.ExportError as exc:
+        raise UsageError(f"{args.plan}: {exc}") from None
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from msfi_core.astro import dynamics
     parser = argparse.ArgumentParser(
@@ -294,6 +315,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--threshold", type=float, default=5.0, help="list approaches closer than this [km]")
     s.add_argument("-o", "--output", help="write the approaches as JSON here")
     s.set_defaults(func=cmd_screen)
+
+    e = sub.add_parser("export", help="CCSDS OEM (trajectory) and OPM (initial state, manoeuvres) of a plan, KVN")
+    e.add_argument("plan")
+    e.add_argument("--oem", metavar="FILE", help="write the OEM here: one segment per coast arc, GCRF, UTC")
+    e.add_argument("--opm", metavar="FILE", help="write the OPM here: initial state and one manoeuvre per impulse")
+    e.add_argument("--step", type=float, default=60.0, help="OEM sampling step [s] (default 60)")
+    e.add_argument("--scenario", help="take the servicer's mass and specific impulse from this scenario (for plans "
+                   "made before the plan recorded them)")
+    e.set_defaults(func=cmd_export)
 
     r = sub.add_parser("report", help="PNG figures of a plan")
     r.add_argument("plan")

@@ -22,6 +22,8 @@ NODE_SETTINGS: tuple[Setting, ...] = (
             "request (not empty)", kind="text", param="record_directory"),
     Setting(_N, "trajectory_step", 60.0, "Time step of the published trajectory samples", "s", lo=1.0, hi=3600.0,
             param="trajectory_step"),
+    Setting(_N, "export_step", 60.0, "Time step of the CCSDS OEM written beside each run log (the OPM and the "
+            "plan file are written with it); 0: no CCSDS products", "s", lo=0.0, hi=3600.0, param="export_step"),
     Setting(_N, "service_deadline", 600.0, "Wall-time deadline of a plan_inspection service call: the best plan "
             "so far is returned then (the action has cancel instead)", "s", lo=1.0, hi=1e6, param="service_deadline"),
     Setting(_N, "max_plan_time", 3600.0, "Requests whose estimated run time exceeds this are refused with "

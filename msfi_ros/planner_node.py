@@ -43,6 +43,8 @@ from msfi_core.astro.sun import sun_direction
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError
 from msfi_core.model.scenario import ScenarioError, scenario_from_dict
+from msfi_core.plans import ccsds
+from msfi_core.plans.plan import write_plan
 from msfi_core.plans.trajectory import sample_plan
 from msfi_core.search.base import estimate_seconds
 from msfi_core.search.runs import resolve_seed
@@ -371,13 +373,16 @@ class PlannerNode(Node):
                 self.get_logger().warning(f"could not publish the result: {exc}")
         log.write("impulse_schedule", schedule, LATCHED)
         log.write("trajectory", trajectory, LATCHED)
+        products, product_note = _write_products(plan, path, float(params["export_step"]))
         code, what = _outcome_code(outcome, plan, deadline_hit, deadline_s)
         verified = "verified" if plan["verification"]["ok"] else "NOT verified"
         message = (f"{what}: total dv {plan['total_dv_m_s']:.2f} m/s, {plan['fuel_kg']:.2f} kg, "
                    f"{plan['mission_time_h']:.2f} h, sequence {','.join(plan['sequence'])}, {verified}, "
-                   f"seed {plan['seed']}; {sun_note}{_screen_note(plan)}")
+                   f"seed {plan['seed']}; {sun_note}{_screen_note(plan)}{product_note}")
+        if product_note:
+            self.get_logger().error(product_note.lstrip("; "))
         self.get_logger().info(message + f"; log {path}")
-        return _response(code, message, path, schedule, trajectory)
+        return {**_response(code, message, path, schedule, trajectory), **products}
 
     def begin_shutdown(self) -> None:
         """Stop taking plans: a running one is cancelled (its worker stops within a chunk of the
@@ -423,7 +428,27 @@ class _RunLog:
 def _response(code, message, record_path, schedule=None, trajectory=None) -> dict:
     return {"error_code": code, "message": message,
             "schedule": schedule if schedule is not None else ImpulseSchedule(),
-            "trajectory": trajectory if trajectory is not None else Path(), "record_path": str(record_path)}
+            "trajectory": trajectory if trajectory is not None else Path(), "record_path": str(record_path),
+            "oem_path": "", "opm_path": "", "plan_path": ""}
+
+
+def _write_products(plan: dict, record_path: FsPath, step_s: float) -> tuple[dict, str]:
+    """The plan file, its CCSDS OEM (every step_s) and OPM beside the run log (RUN.plan.json,
+    RUN.oem, RUN.opm): their paths as response fields, and a note for the message when one could
+    not be written (the answer never waits on them). None for a plan without legs or step 0."""
+    if not plan.get("legs"):
+        return {}, ""
+    stem = record_path.with_suffix("")
+    out = {}
+    try:
+        out["plan_path"] = str(write_plan(plan, stem.with_suffix(".plan.json")))
+        if step_s > 0:
+            out["oem_path"] = str(ccsds.write_oem(plan, stem.with_suffix(".oem"), step_s))
+            out["opm_path"] = str(ccsds.write_opm(plan, stem.with_suffix(".opm")))
+    except (OSError, ccsds.ExportError) as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        return out, f"; CCSDS products FAILED ({why})"
+    return out, ""
 
 
 def _screen_note(plan: dict) -> str:

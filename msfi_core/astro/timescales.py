@@ -63,12 +63,17 @@ class MissionClock:
         tt1, tt2 = self.tt(t)
         return erfa.taiutc(*erfa.tttai(tt1, tt2))
 
-    def iso(self, t) -> str:
-        """ISO 8601 UTC text (millisecond precision) of one mission time t."""
-        u1, u2 = self.utc(float(t))
-        iy, im, iday, ihmsf = erfa.d2dtf("UTC", 3, u1, u2)
-        hh, mm, ss, ms = (int(ihmsf[k]) for k in ("h", "m", "s", "f"))
-        return f"{int(iy):04d}-{int(im):02d}-{int(iday):02d}T{hh:02d}:{mm:02d}:{ss:02d}.{ms:03d}Z"
+    def iso(self, t, digits: int = 3) -> str:
+        """ISO 8601 UTC text of one mission time t, to `digits` decimals of the second (3: ms)."""
+        return self.isos([float(t)], digits)[0]
+
+    def isos(self, t, digits: int = 3) -> list[str]:
+        """iso() of many mission times at once (one ERFA call)."""
+        u1, u2 = self.utc(np.asarray(t, dtype=float).reshape(-1))
+        iy, im, iday, ihmsf = erfa.d2dtf("UTC", digits, u1, u2)
+        return [f"{y:04d}-{m:02d}-{d:02d}T{hh:02d}:{mm:02d}:{ss:02d}.{f:0{digits}d}Z"
+                for y, m, d, hh, mm, ss, f in zip(iy.tolist(), im.tolist(), iday.tolist(), ihmsf["h"].tolist(),
+                                                  ihmsf["m"].tolist(), ihmsf["s"].tolist(), ihmsf["f"].tolist())]
 
     def seconds_of_utc(self, u1, u2):
         """Mission seconds of a two-part UTC Julian date."""

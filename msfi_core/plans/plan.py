@@ -103,7 +103,8 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
         "feasible": feasible,
         "violations": violations,
         "stats": stats,
-        "servicer": {"r_km": _vec(sv.r0), "v_km_s": _vec(sv.v0)},
+        "servicer": {"r_km": _vec(sv.r0), "v_km_s": _vec(sv.v0), "mass_kg": float(sv.mass_kg),
+                     "isp_s": float(sv.isp_s), "g0_m_s2": float(sv.g0_m_s2)},
         "dynamics": {"model": problem.dynamics, "corrected": False,
                      "search": dynamics.TWO_BODY.name if problem.frame is None else
                      f"two_body in a frame turning at {math.degrees(problem.frame.rate) * 86400.0:.6f} deg/day "

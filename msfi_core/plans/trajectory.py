@@ -8,9 +8,11 @@ re-propagates independently with DOP853.)
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from msfi_core.astro import dynamics, j2, kepler
+from msfi_core.astro import dynamics, j2
 from msfi_core.astro.timescales import MissionClock
 
 
@@ -21,82 +23,70 @@ def impulse_events(plan: dict):
     return sorted(ev, key=lambda e: e[0])
 
 
-def sample_plan(r0, v0, plan: dict, step_s: float = 60.0):
-    """Times (s), positions (km) and velocities (km/s) every step_s from 0 to the last flyby,
-    plus every impulse time (state after the impulse) and every flyby time."""
+@dataclass(frozen=True)
+class Arc:
+    """One coast of the servicer between two events: times (s), positions (km), velocities (km/s),
+    both ends included; `start` and `end` say what bounds it: "start" (the initial state),
+    "impulse" (the state after it at the start, before it at the end) or "flyby"."""
+    t: np.ndarray
+    r: np.ndarray
+    v: np.ndarray
+    start: str
+    end: str
+
+
+def coast_arcs(r0, v0, plan: dict, step_s: float = 60.0) -> list[Arc]:
+    """The plan's coasts, event to event, sampled every step_s in its dynamics model: the initial
+    state flown impulse by impulse, split at every impulse and flyby. A corrected (j2) plan flies
+    each leg from its start (the previous flyby's recorded state, as the verifier chains them), so
+    that the trajectory passes through every target; a two-body plan is one chain."""
     if step_s <= 0:
         raise ValueError("step_s must be positive")
     model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
-    if model.corrected:
-        return _sample_corrected(model, r0, v0, plan, step_s)
-    end = max([float(leg["flyby_s"]) for leg in plan["legs"]], default=0.0)
-    flybys = [float(leg["flyby_s"]) for leg in plan["legs"]]
-    r = np.asarray(r0, dtype=float)
-    v = np.asarray(v0, dtype=float)
-    t = 0.0
-    pieces = _Pieces()
-    for t_imp, dv in impulse_events(plan) + [(end, None)]:
-        grid = np.arange(t, t_imp, step_s)
-        extra = [f for f in flybys if t <= f < t_imp]
-        times = np.unique(np.concatenate([grid, extra]))
-        if times.size:
-            rr, vv = kepler.propagate(r, v, times - t)
-            pieces.add(times, rr.reshape(-1, 3), vv.reshape(-1, 3))
-        if t_imp > t:
-            r, v = kepler.propagate(r, v, t_imp - t)
-        t = t_imp
-        if dv is not None:
-            v = v + dv
-    pieces.add(np.array([end]), r[None], v[None])
-    return pieces.stacked()
-
-
-class _Pieces:
-    """Samples gathered piece by piece."""
-
-    def __init__(self):
-        self.t, self.r, self.v = [], [], []
-
-    def add(self, t, r, v):
-        self.t.append(t)
-        self.r.append(r)
-        self.v.append(v)
-
-    def stacked(self):
-        """The pieces as arrays, each time once (a flyby's first sample: the leg's arrival)."""
-        t_all = np.concatenate(self.t)
-        _, first = np.unique(t_all, return_index=True)
-        return t_all[first], np.concatenate(self.r)[first], np.concatenate(self.v)[first]
-
-
-def _sample_corrected(model, r0, v0, plan: dict, step_s: float):
-    """Samples of a corrected plan: each leg flown in the model from its start, each next leg from
-    the flyby state the plan records (as the verifier chains them)."""
     pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
     r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
-    pieces = _Pieces()
+    t, began, arcs = 0.0, "start", []
     for leg in plan["legs"]:
-        t = float(leg["t_start_s"])
-        events = [(float(i["t_s"]), np.asarray(i["dv_m_s"], dtype=float) / 1000.0) for i in leg["impulses"]]
-        for t_next, dv in events + [(float(leg["flyby_s"]), None)]:
-            times, rr, vv = coast_samples(model, r, v, t, t_next - t, step_s, pole)
-            pieces.add(times[:-1], rr[:-1], vv[:-1])
-            r, v = rr[-1], vv[-1]
-            t = t_next
+        if model.corrected:
+            t = float(leg["t_start_s"])
+        events = [(float(i["t_s"]), np.asarray(i["dv_m_s"], dtype=float) / 1000.0, "impulse")
+                  for i in leg["impulses"]] + [(float(leg["flyby_s"]), None, "flyby")]
+        for t_next, dv, what in events:
+            if t_next > t:
+                times, rr, vv = coast_samples(model, r, v, t, t_next - t, step_s, pole)
+                arcs.append(Arc(times, rr, vv, began, what))
+                r, v = rr[-1], vv[-1]
+            t, began = max(t, t_next), what
             if dv is not None:
                 v = v + dv
-        pieces.add(np.array([t]), r[None], v[None])
-        fb = leg["flyby"]
-        r, v = np.asarray(fb["r_km"], dtype=float), np.asarray(fb["v_servicer_km_s"], dtype=float)
-    if not pieces.t:
+        if model.corrected:
+            fb = leg["flyby"]
+            r, v = np.asarray(fb["r_km"], dtype=float), np.asarray(fb["v_servicer_km_s"], dtype=float)
+    return arcs
+
+
+def sample_plan(r0, v0, plan: dict, step_s: float = 60.0):
+    """Times (s), positions (km) and velocities (km/s) every step_s from 0 to the last flyby, plus
+    every impulse time (the state after the impulse) and every flyby time (the arrival): the
+    coast arcs (coast_arcs) joined."""
+    arcs = coast_arcs(r0, v0, plan, step_s)
+    if not arcs:
         return np.zeros(1), np.asarray(r0, float)[None], np.asarray(v0, float)[None]
-    return pieces.stacked()
+    t, r, v = [], [], []
+    for arc in arcs:
+        keep = slice(None, -1) if arc.end == "impulse" else slice(None)
+        t.append(arc.t[keep])
+        r.append(arc.r[keep])
+        v.append(arc.v[keep])
+    t_all = np.concatenate(t)
+    _, first = np.unique(t_all, return_index=True)         # a flyby once: the leg's arrival
+    return t_all[first], np.concatenate(r)[first], np.concatenate(v)[first]
 
 
 def pre_impulse_states(r0, v0, plan: dict):
     """[(leg 1-based, impulse 1-based, t_s, r km, v km/s)]: the servicer's state just before each
     impulse of the plan, each leg flown in the plan's model from its start (the previous flyby's
-    recorded state, as the verifier and _sample_corrected chain them)."""
+    recorded state, as the verifier and coast_arcs chain them)."""
     model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
     pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
     r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
@@ -120,6 +110,9 @@ def coast_samples(model, r, v, t0: float, span_s: float, step_s: float, pole):
     """Times (s), positions and velocities of a coast from (r, v) at t0 over span_s, every step_s
     (the end included), in a dynamics model of astro/dynamics.py."""
     times = np.unique(np.concatenate([np.arange(t0, t0 + span_s, step_s), [t0 + span_s]]))
+    if not model.corrected:                 # two-body: Kepler's closed form, every sample from the start
+        rr, vv = model.propagate(r, v, times - t0, pole)
+        return times, np.asarray(rr).reshape(-1, 3), np.asarray(vv).reshape(-1, 3)
     rr, vv = np.empty((times.size, 3)), np.empty((times.size, 3))
     rr[0], vv[0] = r, v
     # each sample from the one before: the work grows as the span (a propagation from the start to

@@ -7,6 +7,7 @@ import re
 import signal
 import time
 
+import numpy as np
 import pytest
 import yaml
 from mcap.reader import make_reader
@@ -15,6 +16,7 @@ from rclpy.serialization import deserialize_message
 from ros_client import Client, example_request, example_tles, start_planner, stop_planner
 
 from msfi_msgs.srv import PlanInspection
+from msfi_ros import convert
 from msfi_ros.mcap_log import message_class, read_log
 
 CODES = PlanInspection.Response
@@ -76,6 +78,41 @@ def test_independent_check_of_the_returned_schedule(planner):
     assert "verified" in resp.message and resp.schedule.verified
     logged = [m for t, m, _ in msgs if t == "/plan_inspection/response"][-1]
     assert logged.schedule == resp.schedule and logged.error_code == resp.error_code
+    assert (logged.oem_path, logged.opm_path, logged.plan_path) == (resp.oem_path, resp.opm_path, resp.plan_path)
+
+
+def test_the_answer_carries_its_model_its_plan_file_and_ccsds_products(planner):
+    """ImpulseSchedule says which model its impulses assume and holds the plan file; each flyby
+    reports its closest approach (the TLE default standoff, 2 km); the plan file, OEM and OPM sit
+    beside the run log, named in the response, and read back with the `oem` package and ccsds-ndm."""
+    import json
+    from pathlib import Path
+
+    from ccsds_ndm.ndm_io import NdmIo
+    from oem import OrbitEphemerisMessage
+
+    proc, client, rec = planner
+    resp = client.call(example_request(population=40, generations=4, seed=12))
+    assert resp.error_code == CODES.SUCCESS, resp.message
+    s = resp.schedule
+    plan = json.loads(s.plan_json)
+    assert plan == json.loads(Path(resp.plan_path).read_text())
+    assert s.dynamics == plan["dynamics"]["model"] == "j2" and s.corrected
+    assert s.two_body_delta_v == plan["dynamics"]["two_body_total_dv_m_s"] and s.total_delta_v == plan["total_dv_m_s"]
+    for f, leg in zip(s.flybys, plan["legs"]):
+        assert f.closest_approach == pytest.approx(leg["approach"]["distance_km"] * 1000.0)
+        assert abs(f.closest_approach - 2000.0) < 200.0
+        assert f.closest_approach_speed == pytest.approx(leg["approach"]["rel_speed_km_s"] * 1000.0)
+        assert f.aim_point.x == pytest.approx(leg["flyby"]["aim_km"][0] * 1000.0)
+    stem = Path(resp.record_path).with_suffix("")
+    assert (Path(resp.oem_path), Path(resp.opm_path)) == (stem.with_suffix(".oem"), stem.with_suffix(".opm"))
+    eph = OrbitEphemerisMessage.open(resp.oem_path)
+    first = next(iter(eph.states))
+    p = resp.schedule.header
+    assert first.epoch.isot.startswith(convert.time_to_iso(p.stamp)[:19])
+    assert np.allclose(first.position, np.asarray(plan["servicer"]["r_km"]), atol=1e-9, rtol=0)
+    man = NdmIo().from_path(resp.opm_path).body.segment.data.maneuver_parameters
+    assert len(man) == len(s.impulses) and abs(sum(-m.man_delta_mass.value for m in man) - s.propellant_mass) < 1e-3
 
 
 def test_cli_and_node_give_the_same_plan_for_a_seed(planner, tmp_path):
