@@ -52,6 +52,9 @@ msfi_planner:
     record_directory: "~/.ros/msfi_runs"  # Directory of the MCAP file written for every plan request (not empty)
     trajectory_step: 60.0  # Time step of the published trajectory samples [s]
     export_step: 60.0  # Time step of the CCSDS OEM written beside each run log (the OPM and the plan file are written with it); 0: no CCSDS products [s]
+    max_catalogue: 100000  # Most TLEs the catalogue holds: TLEs of new ids past it are refused (the public catalogue has about 50,000 tracked objects)
+    tle_age_warn: 259200.0  # Diagnostics: the catalogue status is WARN when its oldest TLE is older than this (wall clock; 3 days) [s]
+    tle_age_error: 1209600.0  # Diagnostics: the catalogue status is ERROR when its oldest TLE is older than this (14 days) [s]
     service_deadline: 600.0  # Wall-time deadline of a plan_inspection service call: the best plan so far is returned then (the action has cancel instead) [s]
     max_plan_time: 3600.0  # Requests whose estimated run time exceeds this are refused with INVALID_REQUEST and the estimate [s]
     max_targets: 50  # Most targets in one request (an empty target_ids means the whole catalogue, which must not be larger)

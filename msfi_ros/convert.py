@@ -61,11 +61,29 @@ def _finite(*values) -> bool:
     return all(math.isfinite(float(v)) for v in values)
 
 
-def check_tle(msg: TargetTle):
-    """The parsed TLE of a TargetTle message, or TleError/ValueError naming the problem."""
+#: a TLE epoch before the first satellite's launch (1957-10-04) or this far past the wall clock
+#: cannot be a real element set (TLEs are fitted to past observations): refused
+FIRST_EPOCH_JD = 2436115.5
+MAX_FUTURE_DAYS = 30.0
+MAX_ID_CHARS = 256
+
+
+def check_tle(msg: TargetTle, now_jd: float | None = None):
+    """The parsed TLE of a TargetTle message, or TleError/ValueError naming the problem: an empty
+    or overlong id or name, a malformed element set (msfi_core.astro.tle), or an epoch no real TLE
+    has (before 1957-10-04, or more than MAX_FUTURE_DAYS after now_jd, default the wall clock)."""
     if not msg.id.strip():
         raise ValueError("empty target id")
-    return parse_tle(msg.line1, msg.line2)
+    if len(msg.id) > MAX_ID_CHARS or len(msg.name) > MAX_ID_CHARS:
+        raise ValueError(f"id or name longer than {MAX_ID_CHARS} characters")
+    tle = parse_tle(msg.line1, msg.line2)
+    epoch = tle_epoch_jd(tle)
+    now_jd = now_jd if now_jd is not None else datetime.now(timezone.utc).timestamp() / 86400.0 + 2440587.5
+    if epoch < FIRST_EPOCH_JD:
+        raise ValueError("epoch before 1957-10-04 (the first satellite)")
+    if epoch > now_jd + MAX_FUTURE_DAYS:
+        raise ValueError(f"epoch {epoch - now_jd:.0f} days in the future")
+    return tle
 
 
 def tle_epoch_jd(tle) -> float:

@@ -46,6 +46,9 @@ class Health:
     last_log_failed: bool = False
     last_log_error: str = ""
     tle_epochs_unix: list = field(default_factory=list)
+    tle_messages: int = 0                       # TargetTleArray messages received
+    tles_accepted: int = 0
+    tles_rejected: int = 0
 
 
 def _kv(**values) -> list[KeyValue]:
@@ -74,15 +77,16 @@ def _planner(h: Health, now: float, deadline_s: float) -> DiagnosticStatus:
 
 def _catalogue(h: Health, now: float, warn_s: float, error_s: float) -> DiagnosticStatus:
     n = len(h.tle_epochs_unix)
+    counts = dict(messages=h.tle_messages, tles_accepted=h.tles_accepted, tles_rejected=h.tles_rejected)
     if not n:
-        return _status("catalogue", WARN, "no targets: publish TLEs on targets/tle", _kv(targets=0))
+        return _status("catalogue", WARN, "no targets: publish TLEs on targets/tle", _kv(targets=0, **counts))
     oldest, newest = min(h.tle_epochs_unix), max(h.tle_epochs_unix)
     age = now - oldest
     level = ERROR if age > error_s else WARN if age > warn_s else OK
     words = {OK: "fresh", WARN: "stale", ERROR: "too old"}[level]
     return _status("catalogue", level, f"{n} targets; oldest TLE {age / DAY:.1f} days old ({words})",
                    _kv(targets=n, oldest_tle_age_days=f"{age / DAY:.2f}", newest_tle_age_days=f"{(now - newest) / DAY:.2f}",
-                       warn_after_days=f"{warn_s / DAY:g}", error_after_days=f"{error_s / DAY:g}"))
+                       warn_after_days=f"{warn_s / DAY:g}", error_after_days=f"{error_s / DAY:g}", **counts))
 
 
 def _worker(h: Health) -> DiagnosticStatus:

@@ -24,6 +24,12 @@ NODE_SETTINGS: tuple[Setting, ...] = (
             param="trajectory_step"),
     Setting(_N, "export_step", 60.0, "Time step of the CCSDS OEM written beside each run log (the OPM and the "
             "plan file are written with it); 0: no CCSDS products", "s", lo=0.0, hi=3600.0, param="export_step"),
+    Setting(_N, "max_catalogue", 100000, "Most TLEs the catalogue holds: TLEs of new ids past it are refused (the "
+            "public catalogue has about 50,000 tracked objects)", kind="int", lo=1, hi=10_000_000, param="max_catalogue"),
+    Setting(_N, "tle_age_warn", 259200.0, "Diagnostics: the catalogue status is WARN when its oldest TLE is older "
+            "than this (wall clock; 3 days)", "s", lo=0.0, hi=1e9, param="tle_age_warn"),
+    Setting(_N, "tle_age_error", 1209600.0, "Diagnostics: the catalogue status is ERROR when its oldest TLE is older "
+            "than this (14 days)", "s", lo=0.0, hi=1e9, param="tle_age_error"),
     Setting(_N, "service_deadline", 600.0, "Wall-time deadline of a plan_inspection service call: the best plan "
             "so far is returned then (the action has cancel instead)", "s", lo=1.0, hi=1e6, param="service_deadline"),
     Setting(_N, "max_plan_time", 3600.0, "Requests whose estimated run time exceeds this are refused with "

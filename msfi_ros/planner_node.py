@@ -48,17 +48,23 @@ from msfi_core.plans.plan import write_plan
 from msfi_core.plans.trajectory import sample_plan
 from msfi_core.search.base import estimate_seconds
 from msfi_core.search.runs import resolve_seed
+from diagnostic_msgs.msg import DiagnosticArray
 from msfi_msgs.action import PlanInspection as PlanAction
 from msfi_msgs.msg import ImpulseSchedule, TargetTleArray
 from msfi_msgs.srv import PlanInspection
 
 from . import convert
+from .diagnostics import Health, diagnostics
 from .params import PARAMETERS, check_parameter
 from .qos import LATCHED, SERVICE, STREAM
 from .recorder import RunRecorder
 from .worker import Job, Outcome, SunAnchor, run_job
 
 CODES = PlanInspection.Response
+CODE_NAMES = {getattr(CODES, n): n for n in ("SUCCESS", "INVALID_REQUEST", "UNKNOWN_TARGET", "BUSY",
+                                             "NO_FEASIBLE_PLAN", "CANCELED", "INTERNAL_ERROR")}
+JD_UNIX0 = 2440587.5         # the Julian date of 1970-01-01T00:00Z
+MAX_NAMED_REJECTIONS = 5     # rejected TLEs named in the log per batch (the rest counted)
 T_REQUEST, T_FEEDBACK, T_RESPONSE = "plan_inspection/request", "plan_inspection/feedback", "plan_inspection/response"
 UNIT_TOL = 1e-3
 SHUTDOWN_WAIT_S = 30.0       # longest wait for running plans at shutdown (cancel acts within ~0.1 s)
@@ -92,6 +98,8 @@ class PlannerNode(Node):
         self._inflight = 0
         self._inflight_cv = threading.Condition()
         self._runs = 0
+        self.health = Health()
+        self._health_lock = threading.Lock()
         self.add_on_set_parameters_callback(self._check_parameters)
         if not self.get_parameter("record_directory").value.strip():
             self.get_logger().error("record_directory is empty: using the default "
@@ -118,6 +126,8 @@ class PlannerNode(Node):
                                     cancel_callback=lambda _: CancelResponse.ACCEPT, callback_group=work,
                                     goal_service_qos_profile=SERVICE, result_service_qos_profile=SERVICE,
                                     cancel_service_qos_profile=SERVICE)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(1.0, self._publish_diagnostics, callback_group=subs)
         # "ready" is said from inside the executor, once the node is really serving.
         self._ready_timer = self.create_timer(0.0, self._say_ready, callback_group=subs)
 
@@ -126,25 +136,64 @@ class PlannerNode(Node):
         self.destroy_timer(self._ready_timer)
         self.get_logger().info("msfi_planner ready")
 
+    def _publish_diagnostics(self) -> None:
+        with self._data_lock:
+            epochs = [(jd - JD_UNIX0) * 86400.0 for jd in self._epochs.values()]
+        p = self.params()
+        with self._health_lock:
+            self.health.tle_epochs_unix = epochs
+            msg = diagnostics(self.health, self.get_clock().now().to_msg(), deadline_s=float(p["service_deadline"]),
+                              tle_warn_s=float(p["tle_age_warn"]), tle_error_s=float(p["tle_age_error"]))
+        try:
+            self.diagnostics_pub.publish(msg)
+        except Exception as exc:           # noqa: BLE001 - the context may be shutting down
+            self.get_logger().debug(f"could not publish diagnostics: {exc}")
+
+    def _note(self, **changes) -> None:
+        """Health fields changed together (the diagnostics timer reads them under the same lock)."""
+        with self._health_lock:
+            for k, v in changes.items():
+                setattr(self.health, k, v)
+
     # ---- inputs --------------------------------------------------------------------------------
     def _on_tles(self, msg: TargetTleArray) -> None:
-        accepted = 0
+        """Merge a batch: each TLE checked (convert.check_tle), a newer epoch replacing an older one;
+        rejections logged once per batch (the first few named); the catalogue bounded by
+        max_catalogue (new ids past it are refused, known ids still update)."""
+        accepted, rejected, full = 0, [], 0
+        limit = int(self.get_parameter("max_catalogue").value)
         for t in msg.targets:
             try:
                 tle = convert.check_tle(t)
             except (TleError, ValueError) as exc:
-                self.get_logger().warning(f"rejected TLE id={t.id!r} ({t.name}): {exc}")
+                rejected.append(f"id={t.id[:40]!r}: {exc}")
                 continue
             epoch = convert.tle_epoch_jd(tle)
             with self._data_lock:
                 if t.id in self._epochs and epoch < self._epochs[t.id]:
-                    self.get_logger().info(f"TLE id={t.id!r}: kept the newer epoch already in the catalogue")
+                    continue                                   # the newer epoch already held is kept
+                if t.id not in self._epochs and len(self._epochs) >= limit:
+                    full += 1
                     continue
                 self.catalogue[t.id] = t
                 self._epochs[t.id] = epoch
             accepted += 1
-        self.get_logger().info(f"catalogue: {accepted} of {len(msg.targets)} TLEs accepted, "
-                               f"{len(self.catalogue)} targets known")
+        with self._health_lock:
+            self.health.tle_messages += 1
+            self.health.tles_accepted += accepted
+            self.health.tles_rejected += len(rejected) + full
+        # at most one line a second each: a flood of bad batches must not flood the log (the
+        # diagnostics count every TLE rejected)
+        if rejected:
+            more = f" and {len(rejected) - MAX_NAMED_REJECTIONS} more" if len(rejected) > MAX_NAMED_REJECTIONS else ""
+            self.get_logger().warning(f"rejected {len(rejected)} TLE(s): " + "; ".join(rejected[:MAX_NAMED_REJECTIONS])
+                                      + more, throttle_duration_sec=1.0)
+        if full:
+            self.get_logger().warning(f"catalogue full (max_catalogue = {limit}): {full} new id(s) refused",
+                                      throttle_duration_sec=1.0)
+        if accepted:
+            self.get_logger().info(f"catalogue: {accepted} of {len(msg.targets)} TLEs accepted, "
+                                   f"{len(self.catalogue)} targets known", throttle_duration_sec=1.0)
 
     def _on_sun(self, msg: Vector3Stamped) -> None:
         v = (msg.vector.x, msg.vector.y, msg.vector.z)
@@ -248,20 +297,32 @@ class PlannerNode(Node):
                        else "a plan is already running; try again when it has finished")
                 out = _response(CODES.BUSY, why, path)
                 return out
+            started = time.time()
+            self._note(state="planning", plan_started=started)
             try:
                 out = self._plan_locked(request, feedback, cancelled, log, path, deadline_s)
             except _Refusal as exc:
                 out = _response(exc.code, str(exc), path)
             finally:
                 self._busy.release()
+                end = time.time()
+                self._note(state="shutting down" if self._stopping.is_set() else "idle", plan_started=None,
+                           last_end=end, last_duration_s=end - started, plans=self.health.plans + 1,
+                           last_outcome=CODE_NAMES.get(out["error_code"], "") if out else "INTERNAL_ERROR",
+                           last_message=out["message"] if out else "")
             return out
         finally:
             log.finish(request, out)
-            if log.recorder.error is not None and out is not None:
+            failed = log.recorder.error is not None
+            if failed and out is not None:
                 note = (f"run log FAILED ({log.recorder.error.strerror or log.recorder.error}): {path} is "
                         f"incomplete or missing")
                 out["message"] = f"{out['message']}; {note}"
                 self.get_logger().error(note)
+            self._note(logs_written=self.health.logs_written + (not failed),
+                       logs_failed=self.health.logs_failed + failed, last_log_failed=failed,
+                       last_log_error=str(log.recorder.error.strerror or log.recorder.error) if failed
+                       else self.health.last_log_error)
 
     def _plan_locked(self, request, feedback, cancelled, log, path, deadline_s=None) -> dict:
         t_start = time.monotonic()
@@ -336,7 +397,7 @@ class PlannerNode(Node):
                 pass
 
         outcome = None
-        deadline_hit = False
+        deadline_hit = died = False
         try:
             while outcome is None:
                 drain(0.1)
@@ -350,8 +411,13 @@ class PlannerNode(Node):
                     if not proc.is_alive() and result_q.empty():
                         time.sleep(0.2)
                         if result_q.empty():
-                            outcome = Outcome(error="internal", message=f"the optimiser process ended ({proc.exitcode})")
+                            how, died = _exit_text(proc.exitcode), True
+                            self._note(worker_exit=how, worker_failed=True)
+                            outcome = Outcome(error="internal", message=f"the optimiser process died without "
+                                                                        f"answering ({how})")
         finally:
+            if outcome is not None and not died:
+                self._note(worker_exit="answered", worker_failed=False)
             drain(0)                                           # progress queued before the result
             proc.join(timeout=10)
             if proc.is_alive():
@@ -388,6 +454,7 @@ class PlannerNode(Node):
         """Stop taking plans: a running one is cancelled (its worker stops within a chunk of the
         population) and ends with its log finished and its answer sent."""
         self._stopping.set()
+        self._note(state="shutting down")
 
 
 class _Refusal(Exception):
@@ -430,6 +497,18 @@ def _response(code, message, record_path, schedule=None, trajectory=None) -> dic
             "schedule": schedule if schedule is not None else ImpulseSchedule(),
             "trajectory": trajectory if trajectory is not None else Path(), "record_path": str(record_path),
             "oem_path": "", "opm_path": "", "plan_path": ""}
+
+
+def _exit_text(code) -> str:
+    """How a worker process ended, from its exit code (negative: the signal that killed it)."""
+    if code is None:
+        return "still running"
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
 
 
 def _write_products(plan: dict, record_path: FsPath, step_s: float) -> tuple[dict, str]:

@@ -10,8 +10,9 @@ impulse), both KVN, reference frame GCRF, centre EARTH, time system UTC.
   MAN_DURATION 0 (impulsive), MAN_DELTA_MASS (the rocket equation on the mass left before it,
   model/rocket.py, negative as the standard has it), MAN_REF_FRAME GCRF and MAN_DV_1..3 (km/s).
 
-Both are written here, not by a library: the ``oem`` package (MIT) writes an OEM but took 10.4 s for
-a 6.6-day plan at 10 s steps (astropy formats each epoch; bench/export.py compares), no permissively
+Both are written here, not by a library: the ``oem`` package (MIT) writes an OEM, but its writer
+alone takes 2.7-3.1x as long as this whole export, re-flight included (astropy formats each epoch;
+bench/export.py: 9.7-10.4 s against 3.2-3.9 s for a 30-leg plan at 10 s), no permissively
 licensed library writes OPM manoeuvres with their mass change (beyond 0.9 writes MAN_DELTA_MASS 0),
 and ccsds-ndm is GPL-3.0-or-later. The tests read both files back with ``oem`` and ccsds-ndm, two
 independent readers (KVN grammar, the standard's XSD-derived model).

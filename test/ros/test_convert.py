@@ -82,3 +82,22 @@ def test_the_dynamics_field_selects_the_model_and_unset_means_by_the_targets():
         convert.scenario_dict(bad, _catalogue(), _params())
     assert check_parameter("dynamics", "") is None and check_parameter("dynamics", "j2") is None
     assert check_parameter("dynamics", "J2") is not None
+
+
+def test_the_catalogue_takes_only_tles_with_an_epoch_a_real_one_can_have():
+    """Before the first satellite (1957-10-04) or more than a month ahead of the clock: refused;
+    a years-old TLE is a real one (the diagnostics report its age)."""
+    from msfi_core.astro.tle import elements_to_tle
+
+    el = dict(a_km=6900.0, e=0.001, i_deg=51.6, raan_deg=10.0, argp_deg=20.0, nu_deg=30.0)
+    now_jd = 2461391.5                                               # 2026-12-17
+    for epoch, why in (("1957-06-01T00:00:00Z", "before 1957-10-04"), ("2027-02-01T00:00:00Z", "days in the future"),
+                       ("2056-12-31T00:00:00Z", "days in the future")):
+        l1, l2 = elements_to_tle(1, "x", el, epoch)
+        with pytest.raises(ValueError, match=why):
+            convert.check_tle(TargetTle(id="x", name="x", line1=l1, line2=l2), now_jd=now_jd)
+    for epoch in ("1958-03-17T00:00:00Z", "2021-07-31T00:00:00Z", "2027-01-10T00:00:00Z"):
+        l1, l2 = elements_to_tle(1, "x", el, epoch)
+        assert convert.check_tle(TargetTle(id="x", name="x", line1=l1, line2=l2), now_jd=now_jd)
+    with pytest.raises(ValueError, match="longer than"):
+        convert.check_tle(TargetTle(id="x" * 300, name="x", line1=l1, line2=l2), now_jd=now_jd)

@@ -274,7 +274,7 @@ def test_malformed_tle_and_bad_sun_vectors_are_rejected_by_name(tmp_path):
         client.close()
         code, out = stop_planner(proc)
     assert code == 0
-    assert "rejected TLE id='bad-1'" in out and "checksum" in out
+    assert "rejected 1 TLE(s): id='bad-1'" in out and "checksum" in out
     assert out.count("rejected sun_vector") == 3
 
 

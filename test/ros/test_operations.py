@@ -1,0 +1,107 @@
+"""Operations: the node's /diagnostics over a real graph, and its worker process killed with
+SIGKILL mid-plan (issue 21 item 6): the call is answered INTERNAL_ERROR saying so, the worker status
+turns ERROR, and the next call plans as usual."""
+import os
+import signal
+import time
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from ros_client import Client, example_request, example_tles, start_planner, stop_planner
+
+from msfi_msgs.srv import PlanInspection
+
+CODES = PlanInspection.Response
+
+
+def _descendants(pid: int) -> list[int]:
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = [int(k) for k in (task / "children").read_text().split()]
+            except OSError:
+                continue
+            out += kids
+            todo += kids
+    return out
+
+
+def _worker_pid(planner_pid: int, timeout: float = 60.0) -> int | None:
+    """The spawned worker process (multiprocessing's spawn_main, not its resource tracker)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for pid in _descendants(planner_pid):
+            try:
+                cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ")
+            except OSError:
+                continue
+            if b"spawn_main" in cmd and b"resource_tracker" not in cmd:
+                return pid
+        time.sleep(0.05)
+    return None
+
+
+def _status(arrays, name):
+    for arr in reversed(arrays):
+        for s in arr.status:
+            if s.name == f"msfi_planner: {name}":
+                return s
+    return None
+
+
+def test_a_killed_worker_is_answered_reported_and_the_next_call_plans(tmp_path):
+    proc, env, _ = start_planner(tmp_path)
+    client = Client(int(env["ROS_DOMAIN_ID"]))
+    arrays = []
+    client.node.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, 10)
+    try:
+        assert client.spin_until(lambda: _status(arrays, "catalogue") is not None, 10.0)
+        assert _status(arrays, "catalogue").level == DiagnosticStatus.WARN          # nothing published yet
+        client.publish_tles(example_tles())
+        n = len(example_tles())
+        assert client.spin_until(lambda: _status(arrays, "catalogue").message.startswith(f"{n} targets;"), 5.0)
+        assert _status(arrays, "catalogue").level == DiagnosticStatus.ERROR                # TLEs of 2021
+        fut = client.cli.call_async(example_request(population=400, generations=400, seed=3))
+        pid = _worker_pid(proc.pid)
+        assert pid is not None, "no worker process appeared"
+        assert client.spin_until(lambda: _status(arrays, "planner").message == "planning", 10.0)
+        os.kill(pid, signal.SIGKILL)
+        assert client.spin_until(fut.done, 60.0), "the killed plan was not answered"
+        resp = fut.result()
+        assert resp.error_code == CODES.INTERNAL_ERROR
+        assert "died without answering (killed by SIGKILL)" in resp.message, resp.message
+        assert client.spin_until(lambda: _status(arrays, "worker").level == DiagnosticStatus.ERROR, 5.0)
+        assert _status(arrays, "planner").level == DiagnosticStatus.ERROR
+        ok = client.call(example_request(population=40, generations=4, seed=4), timeout=120)
+        assert ok.error_code == CODES.SUCCESS, ok.message
+        assert client.spin_until(lambda: _status(arrays, "worker").level == DiagnosticStatus.OK, 5.0)
+        planner = _status(arrays, "planner")
+        values = {kv.key: kv.value for kv in planner.values}
+        assert planner.level == DiagnosticStatus.OK and values["last outcome"] == "SUCCESS"
+        assert values["plans"] == "2" and float(values["last duration s"]) > 0
+        log = _status(arrays, "run log")
+        assert log.level == DiagnosticStatus.OK and {kv.key: kv.value for kv in log.values}["written"] == "2"
+        stamps = [a.header.stamp.sec + a.header.stamp.nanosec * 1e-9 for a in arrays[-5:]]
+        assert all(0.5 < b - a < 1.5 for a, b in zip(stamps, stamps[1:])), stamps                # 1 Hz
+    finally:
+        client.close()
+        code, out = stop_planner(proc)
+    assert code == 0, out[-3000:]
+    assert "Traceback" not in out
+
+
+def test_a_fuzzed_tle_topic_leaves_a_valid_catalogue_and_a_planner_that_plans():
+    """2,000 hostile targets/tle messages at 150 a second (test/ros/fuzz_tle.py: malformed by
+    construction, the last two of 10 MB; scripts/fuzz.sh runs 10,000), then the valid catalogue:
+    every hostile TLE that reached the node was rejected, the node holds exactly the valid ids,
+    plans them, keeps its log bounded and exits cleanly."""
+    from fuzz_tle import run
+
+    r = run(2_000, seed=2, rate=150.0)
+    assert r["drained"] and r["received"] >= 200, r
+    assert r["rejected"] >= r["received"], r
+    assert r["fuzz_targets"] == 0 and r["targets"] == r["n_valid"], r
+    assert r["error_code"] == CODES.SUCCESS and r["verified"], r["message"]
+    assert r["alive"] and r["exit"] == 0 and not r["traceback"]
