@@ -24,6 +24,7 @@ setup(
     entry_points={
         "console_scripts": [
             "planner = msfi_ros.planner_node:main",
+            "planner_lifecycle = msfi_ros.lifecycle:main_lifecycle",
             "msfi-replay = msfi_ros.replay:main",
             "msfi-demo = msfi_ros.demo:main",
             "msfi = msfi_core.cli:main",

@@ -28,6 +28,7 @@ from datetime import datetime, timezone
 from pathlib import Path as FsPath
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
@@ -38,6 +39,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from visualization_msgs.msg import MarkerArray
 
 from msfi_core.astro.sun import sun_direction
 from msfi_core.astro.timescales import MissionClock
@@ -45,16 +47,17 @@ from msfi_core.astro.tle import TleError
 from msfi_core.model.scenario import ScenarioError, scenario_from_dict
 from msfi_core.plans import ccsds
 from msfi_core.plans.plan import write_plan
+from msfi_core.plans.scene import plan_scene
 from msfi_core.plans.trajectory import sample_plan
 from msfi_core.search.base import estimate_seconds
 from msfi_core.search.runs import resolve_seed
-from diagnostic_msgs.msg import DiagnosticArray
 from msfi_msgs.action import PlanInspection as PlanAction
 from msfi_msgs.msg import ImpulseSchedule, TargetTleArray
 from msfi_msgs.srv import PlanInspection
 
 from . import convert
 from .diagnostics import Health, diagnostics
+from .markers import scene_markers
 from .params import PARAMETERS, check_parameter
 from .qos import LATCHED, SERVICE, STREAM
 from .recorder import RunRecorder
@@ -84,9 +87,14 @@ def _descriptor(name, default, desc, rng):
     return d
 
 
-class PlannerNode(Node):
-    def __init__(self) -> None:
-        super().__init__("msfi_planner")
+class PlannerBase:
+    """The planner's behaviour, shared by the plain node (PlannerNode: everything live from the
+    start) and the managed one (msfi_ros/lifecycle.py: live between activate and deactivate). The
+    class that mixes it in is a Node; it calls _setup() once, then _open() / _close() around the
+    time its interfaces exist."""
+
+    def _setup(self) -> None:
+        """Parameters, state and the worker's process context (no graph interfaces yet)."""
         for name, (default, desc, rng) in PARAMETERS.items():
             self.declare_parameter(name, default, _descriptor(name, default, desc, rng))
         self.catalogue: dict = {}
@@ -95,9 +103,13 @@ class PlannerNode(Node):
         self._data_lock = threading.Lock()
         self._busy = threading.Lock()
         self._stopping = threading.Event()
+        self._halt = threading.Event()        # the running plan is to stop (shutdown, deactivate)
+        self._active = True                   # plan requests taken (a managed node: while active)
         self._inflight = 0
         self._inflight_cv = threading.Condition()
         self._runs = 0
+        self._opened: list = []
+        self._action = None
         self.health = Health()
         self._health_lock = threading.Lock()
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -112,24 +124,60 @@ class PlannerNode(Node):
         else:
             os.environ.pop("NUMBA_CPU_NAME", None)
         self._ctx = mp.get_context("spawn")
-        subs = MutuallyExclusiveCallbackGroup()
-        work = ReentrantCallbackGroup()
-        self.create_subscription(TargetTleArray, "targets/tle", self._on_tles, LATCHED, callback_group=subs)
-        self.create_subscription(Vector3Stamped, "sun_vector", self._on_sun, STREAM, callback_group=subs)
-        self.schedule_pub = self.create_publisher(ImpulseSchedule, "impulse_schedule", LATCHED)
-        self.path_pub = self.create_publisher(Path, "trajectory", LATCHED)
+        self._subs_group = MutuallyExclusiveCallbackGroup()
+        self._work_group = ReentrantCallbackGroup()
+
+    def _publisher(self, msg_type, name, qos):
+        """A result publisher: a plain one here; a lifecycle one in the managed node."""
+        return self.create_publisher(msg_type, name, qos)
+
+    def _open(self) -> None:
+        """The graph interfaces: subscriptions, result publishers, service, action, diagnostics."""
+        subs, work = self._subs_group, self._work_group
+        self._opened = [
+            self.create_subscription(TargetTleArray, "targets/tle", self._on_tles, LATCHED, callback_group=subs),
+            self.create_subscription(Vector3Stamped, "sun_vector", self._on_sun, STREAM, callback_group=subs)]
+        self.schedule_pub = self._publisher(ImpulseSchedule, "impulse_schedule", LATCHED)
+        self.path_pub = self._publisher(Path, "trajectory", LATCHED)
+        self.markers_pub = self._publisher(MarkerArray, "plan_markers", LATCHED)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._opened += [self.schedule_pub, self.path_pub, self.markers_pub, self.diagnostics_pub,
+                         self.create_timer(1.0, self._publish_diagnostics, callback_group=subs)]
         # deep service queues: a burst of calls is answered (BUSY is an answer), none dropped
-        self.create_service(PlanInspection, "plan_inspection", self._on_service, qos_profile=SERVICE,
-                            callback_group=work)
+        self._opened.append(self.create_service(PlanInspection, "plan_inspection", self._on_service,
+                                                qos_profile=SERVICE, callback_group=work))
         self._action = ActionServer(self, PlanAction, "plan_inspection", execute_callback=self._on_goal,
                                     goal_callback=lambda _: GoalResponse.ACCEPT,
                                     cancel_callback=lambda _: CancelResponse.ACCEPT, callback_group=work,
                                     goal_service_qos_profile=SERVICE, result_service_qos_profile=SERVICE,
                                     cancel_service_qos_profile=SERVICE)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_timer(1.0, self._publish_diagnostics, callback_group=subs)
-        # "ready" is said from inside the executor, once the node is really serving.
-        self._ready_timer = self.create_timer(0.0, self._say_ready, callback_group=subs)
+
+    def _close(self) -> None:
+        """Every interface _open made, destroyed (the catalogue and parameters are kept)."""
+        if self._action is not None:
+            self._action.destroy()
+            self._action = None
+        for entity in reversed(self._opened):
+            kind = type(entity).__name__
+            if kind == "Subscription":
+                self.destroy_subscription(entity)
+            elif kind == "Service":
+                self.destroy_service(entity)
+            elif kind == "Timer":
+                self.destroy_timer(entity)
+            elif kind == "LifecyclePublisher":
+                self.destroy_lifecycle_publisher(entity)
+            else:
+                self.destroy_publisher(entity)
+        self._opened = []
+
+    def wait_idle(self, limit_s: float) -> bool:
+        """Wait (from a thread that is not a plan's) until no plan callback runs; False on timeout."""
+        end = time.monotonic() + limit_s
+        while self.in_flight() > 0 and time.monotonic() < end:
+            time.sleep(0.05)
+        return self.in_flight() == 0
+
 
     def _say_ready(self) -> None:
         self._ready_timer.cancel()
@@ -292,8 +340,9 @@ class PlannerNode(Node):
         log = _RunLog(RunRecorder(path, kernels=self.kernels), self.topic)
         out = None
         try:
-            if self._stopping.is_set() or not self._busy.acquire(blocking=False):
-                why = ("the planner is shutting down" if self._stopping.is_set()
+            if self._stopping.is_set() or not self._active or not self._busy.acquire(blocking=False):
+                why = ("the planner is shutting down" if self._stopping.is_set() else
+                       "the planner is not active (lifecycle)" if not self._active
                        else "a plan is already running; try again when it has finished")
                 out = _response(CODES.BUSY, why, path)
                 return out
@@ -402,8 +451,9 @@ class PlannerNode(Node):
             while outcome is None:
                 drain(0.1)
                 late = deadline_s is not None and time.monotonic() - t_start > deadline_s
-                if (cancelled() or self._stopping.is_set() or late) and not cancel_ev.is_set():
-                    deadline_hit = late and not (cancelled() or self._stopping.is_set())
+                halted = self._stopping.is_set() or self._halt.is_set()
+                if (cancelled() or halted or late) and not cancel_ev.is_set():
+                    deadline_hit = late and not (cancelled() or halted)
                     cancel_ev.set()
                 try:
                     outcome = result_q.get_nowait()
@@ -431,14 +481,19 @@ class PlannerNode(Node):
         schedule = convert.plan_to_schedule(plan, request.servicer.epoch)
         t, r, _ = sample_plan(scenario.servicer.r0, scenario.servicer.v0, plan, step_s=float(params["trajectory_step"]))
         trajectory = convert.samples_to_path(t, r, request.servicer.epoch)
+        markers = self._markers(plan, scenario, request.servicer.epoch)
         if not self._stopping.is_set():
             try:
                 self.schedule_pub.publish(schedule)
                 self.path_pub.publish(trajectory)
+                if markers is not None:
+                    self.markers_pub.publish(markers)
             except Exception as exc:       # noqa: BLE001 - the context may be shutting down
                 self.get_logger().warning(f"could not publish the result: {exc}")
         log.write("impulse_schedule", schedule, LATCHED)
         log.write("trajectory", trajectory, LATCHED)
+        if markers is not None:
+            log.write("plan_markers", markers, LATCHED)
         products, product_note = _write_products(plan, path, float(params["export_step"]))
         code, what = _outcome_code(outcome, plan, deadline_hit, deadline_s)
         verified = "verified" if plan["verification"]["ok"] else "NOT verified"
@@ -450,11 +505,35 @@ class PlannerNode(Node):
         self.get_logger().info(message + f"; log {path}")
         return {**_response(code, message, path, schedule, trajectory), **products}
 
+    def _markers(self, plan, scenario, epoch):
+        """The plan's scene as a MarkerArray (None for a plan without legs, or if it cannot be
+        drawn: the answer never waits on a picture)."""
+        if not plan.get("legs"):
+            return None
+        try:
+            targets = {t.id: t for t in scenario.build_targets(list(plan["sequence"]))}
+            return scene_markers(plan_scene(plan, scenario.servicer.r0, scenario.servicer.v0, targets), epoch)
+        except Exception as exc:           # noqa: BLE001 - a figure must not cost the answer
+            self.get_logger().error(f"plan markers not drawn: {exc}")
+            return None
+
     def begin_shutdown(self) -> None:
         """Stop taking plans: a running one is cancelled (its worker stops within a chunk of the
         population) and ends with its log finished and its answer sent."""
         self._stopping.set()
+        self._halt.set()
         self._note(state="shutting down")
+
+
+class PlannerNode(PlannerBase, Node):
+    """The plain node (executable ``planner``): every interface live from the start."""
+
+    def __init__(self) -> None:
+        Node.__init__(self, "msfi_planner")
+        self._setup()
+        self._open()
+        # "ready" is said from inside the executor, once the node is really serving.
+        self._ready_timer = self.create_timer(0.0, self._say_ready, callback_group=self._subs_group)
 
 
 class _Refusal(Exception):
@@ -585,7 +664,7 @@ def _spin_while(executor, condition, limit_s: float) -> None:
         executor.spin_once(timeout_sec=0.05)
 
 
-def main(args: list[str] | None = None) -> int:
+def main(args: list[str] | None = None, factory=None) -> int:
     """Run the node until SIGINT or SIGTERM, then shut down in order: stop taking plans, cancel
     the running one, keep spinning until its callback has answered (and action clients got their
     result), join the executor's threads, destroy the action server and the node, shut the
@@ -601,7 +680,7 @@ def main(args: list[str] | None = None) -> int:
     executor = MultiThreadedExecutor(num_threads=4)
     try:
         if not stop.is_set():
-            node = PlannerNode()
+            node = (factory or PlannerNode)()
             executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
@@ -621,7 +700,7 @@ def main(args: list[str] | None = None) -> int:
         if pool is not None:
             pool.shutdown(wait=node is None or node.in_flight() == 0)
         if node is not None:
-            node._action.destroy()
+            node._close()
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():

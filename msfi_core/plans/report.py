@@ -12,6 +12,7 @@ import numpy as np
 from msfi_core.astro import dynamics, j2, kepler
 from msfi_core.astro.constants import R_EARTH
 from msfi_core.astro.sun import sun_direction
+from msfi_core.plans.scene import plan_scene
 from msfi_core.plans.trajectory import impulse_events, sample_plan
 
 
@@ -112,6 +113,39 @@ def _trajectory_figure(plan, r, title, path, plt) -> None:
     plt.close(fig)
 
 
+def _scene_figure(scene, title, path, plt) -> None:
+    """The plan's scene (plans/scene.py): what RViz or Foxglove show of plan_markers."""
+    fig = plt.figure(figsize=(8, 7))
+    ax = fig.add_subplot(projection="3d")
+    u, w = np.mgrid[0:2 * np.pi:40j, 0:np.pi:20j]
+    ax.plot_wireframe(R_EARTH * np.cos(u) * np.sin(w), R_EARTH * np.sin(u) * np.sin(w), R_EARTH * np.cos(w),
+                      color="0.85", linewidth=0.3)
+    seen = set()
+    for prim in scene:
+        label = None if prim.ns in seen else prim.ns.replace("_", " ")
+        seen.add(prim.ns)
+        p = prim.points
+        if prim.kind == "line":
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], color=prim.color[:3], linewidth=0.6 if prim.ns == "trajectory" else 1.2,
+                    label=label)
+        elif prim.kind == "sphere":
+            ax.scatter(*p[0], color=prim.color[:3], alpha=max(prim.color[3], 0.3), s=25 if prim.ns == "target" else 60,
+                       label=label)
+            if prim.ns == "target":
+                ax.text(*p[0], f" {prim.label}", fontsize=7)
+        else:
+            d = p[1] - p[0]
+            ax.quiver(*p[0], *d, color=prim.color[:3], linewidth=1.0, arrow_length_ratio=0.3, label=label)
+    ax.set_xlabel("x GCRF [km]")
+    ax.set_ylabel("y [km]")
+    ax.set_zlabel("z [km]")
+    ax.set_box_aspect((1, 1, 1))
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title(title + "\nthe scene of plan_markers (impulse arrows 20 km per m/s)", fontsize=9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def write_report(plan: dict, out_dir: Path, scenario=None) -> list[Path]:
     import matplotlib
     matplotlib.use("Agg")
@@ -128,9 +162,14 @@ def write_report(plan: dict, out_dir: Path, scenario=None) -> list[Path]:
              f"{'' if plan['feasible'] else ' (NOT feasible)'}")
     paths = []
 
-    # 1. trajectory
+    # 1. trajectory, and the scene the node publishes as plan_markers
     paths.append(out_dir / "trajectory.png")
     _trajectory_figure(plan, r, title, paths[-1], plt)
+    if plan["legs"]:
+        targets = ({t.id: t for t in scenario.build_targets(list(plan["sequence"]))}
+                   if scenario is not None else None)
+        paths.append(out_dir / "scene.png")
+        _scene_figure(plan_scene(plan, r0, v0, targets), title, paths[-1], plt)
 
     # 2. convergence
     hist = plan.get("stats", {}).get("history") or []

@@ -1,6 +1,7 @@
 """Soak of the planner node (scripts/soak.sh N; issue 21 item 6; not part of the default suite):
-N plan_inspection calls in a row on one node (small problems: 3 targets, population 40, 4
-generations, a new seed each, run logs and CCSDS products written), the node's resident memory
+N plan_inspection calls in a row on one node (small problems: 3 targets, the decomposition search
+in two-body, a new seed each; the whole answer path otherwise: pre-check, search, safety checks,
+verification, screening, run log, plan file, OEM, OPM, markers), the node's resident memory
 (VmRSS, the planner process only: each plan runs in its own worker process) and open file
 descriptors read from /proc after every call. Prints them every 20 calls and the growth from call
 20 to the last (goal: RSS <= 10 %; descriptors not growing). Exit 0 iff every call was answered
@@ -40,7 +41,9 @@ def run(calls: int) -> int:
         try:
             client.publish_tles(example_tles())
             for k in range(1, calls + 1):
-                resp = client.call(example_request(population=40, generations=4, seed=k), timeout=300)
+                req = example_request(population=40, generations=4, seed=k, algorithm="beam")
+                req.settings.dynamics = "two_body"
+                resp = client.call(req, timeout=300)
                 failed += resp.error_code != 0
                 rows.append((k, rss_kb(proc.pid), fds(proc.pid), len(os.listdir(rec))))
                 if k % 20 == 0 or k == 1:

@@ -113,6 +113,34 @@ def test_the_answer_carries_its_model_its_plan_file_and_ccsds_products(planner):
     assert np.allclose(first.position, np.asarray(plan["servicer"]["r_km"]), atol=1e-9, rtol=0)
     man = NdmIo().from_path(resp.opm_path).body.segment.data.maneuver_parameters
     assert len(man) == len(s.impulses) and abs(sum(-m.man_delta_mass.value for m in man) - s.propellant_mass) < 1e-3
+    _check_markers(resp, plan)
+
+
+def _check_markers(resp, plan):
+    """plan_markers as recorded, decoded as Foxglove decodes it (mcap_ros2's decoder of the log's
+    own schema, no rclpy): the scene in frame gcrf, finite, every kind where the plan says."""
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(resp.record_path, "rb") as f:
+        found = [DecoderFactory().decoder_for("cdr", sc)(m.data) for sc, c, m in make_reader(f).iter_messages()
+                 if c.topic == "/plan_markers"]
+    assert len(found) == 1 and found[0].markers[0].action == 3                # DELETEALL first
+    markers = found[0].markers[1:]
+    kinds = {}
+    for m in markers:
+        assert m.header.frame_id == "gcrf" and m.action == 0
+        kinds.setdefault(m.ns, []).append(m)
+        coords = [m.pose.position.x, m.pose.position.y, m.pose.position.z] + [c for p in m.points for c in (p.x, p.y, p.z)]
+        assert all(math.isfinite(c) for c in coords)
+    legs = len(plan["legs"])
+    assert {k: len(v) for k, v in kinds.items()} == {"trajectory": 1, "target": legs, "target_label": legs,
+                                                     "keep_out": legs, "target_arc": legs, "impulse": 2 * legs}
+    assert kinds["trajectory"][0].type == 4 and len(kinds["trajectory"][0].points) > 100      # LINE_STRIP
+    for m, leg in zip(kinds["target"], plan["legs"]):
+        assert m.type == 2 and math.dist((m.pose.position.x, m.pose.position.y, m.pose.position.z),
+                                         [x * 1000.0 for x in leg["flyby"]["r_target_km"]]) < 1e-3
+    assert all(m.type == 2 and m.scale.x == 2000.0 * plan["safety"]["keep_out_km"] for m in kinds["keep_out"])
+    assert all(m.type == 0 and len(m.points) == 2 for m in kinds["impulse"])                # ARROW
 
 
 def test_cli_and_node_give_the_same_plan_for_a_seed(planner, tmp_path):
