@@ -41,9 +41,11 @@ VERIFY_S_PER_LEG = 0.1
 #: and, when the missed-burn drift is checked (plans/safety.py, plans/drift.py), its cost per leg:
 #: two drifts of a day against each TLE target, by the verifier (DOP853, ~0.18 s each on the TLE
 #: demo: DRIFT_VERIFY_S_PER_LEG) and by the planner for every candidate corrected (~0.04 s each, with
-#: the keep-out screen ~0.1 s per candidate and leg): DRIFT_S_PER_LEG in all, kept from the search
-DRIFT_VERIFY_S_PER_LEG = 0.4
-DRIFT_S_PER_LEG = 0.6
+#: the keep-out screen ~0.1 s per candidate and leg): DRIFT_S_PER_LEG in all, kept from the search;
+#: both with the verifier's own whole-mission keep-out (DOP853 dense output of every coast against
+#: every TLE target: 1.5 s on the 9-leg TLE demo, ~0.15 s per leg)
+DRIFT_VERIFY_S_PER_LEG = 0.55
+DRIFT_S_PER_LEG = 0.75
 
 
 def search_limit(time_limit_s: float | None, n_targets: int, model: str = dynamics.J2.name,

@@ -31,6 +31,11 @@ for information; it is not part of the verdict.) At each flyby it checks:
 - the flyby point lit (cylindrical shadow, analytic sun);
 - totals: total dv, propellant mass and mission time as reported.
 
+Over the whole mission (issue 20; TLE targets, as the planner's check): the keep-out, every coast
+of this re-propagation as dense output against every target (plans/drift.py's filter and
+range-rate roots; report ``keep_out``), and the missed-burn drift after every impulse (report
+``missed_burn``).
+
 ``verify_plan`` returns a report dict (``ok`` true if and only if every check holds), also written
 into the plan's ``verification`` section by ``msfi plan``.
 """
@@ -330,16 +335,20 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     y_open = y.copy()                 # the open-loop chain, for information
     t = total = max_miss = 0.0
     pre = []                          # (leg, impulse, t, the state just before it) for the drift check
+    coasts = []                       # (leg, t_from, t_to, the state at t_from) for the keep-out check
     for k, leg in enumerate(plan["legs"], start=1):
         t_e = float(leg["flyby_s"])
         row = {"leg": k, "target": leg["target"], "t_start_s": float(leg["t_start_s"]), "flyby_s": t_e}
         if not _leg_times_ok(k, leg, t, c, fail):
             break
+        y_start = y
         try:
             y, y_open, after, total = _fly_leg(leg, y, y_open, t, total, rhs, row)
         except RuntimeError as exc:            # e.g. a coast through the Earth: nothing to fly further
             fail(k, f"not re-propagated further: {exc}")
             break
+        t1, t2 = (float(i["t_s"]) for i in leg["impulses"])
+        coasts += [(k, t, t1, y_start), (k, t1, t2, after[0]), (k, t2, t_e, after[1])]
         pre += [(k, q, float(imp["t_s"]), np.concatenate([a[:3], a[3:] - np.asarray(imp["dv_m_s"]) / 1000.0]))
                 for q, (imp, a) in enumerate(zip(leg["impulses"], after), start=1)]
         t = t_e
@@ -360,18 +369,51 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         y = np.concatenate([aim, np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])
     fuel = _check_totals(plan, total, sv, fail)
     drift = _check_drift(scenario, pre, targets, rhs, fail)
+    keep_out = _check_keep_out(scenario, coasts, targets, rhs, fail)
     out = {"ok": not fail.lines, "method": method, "model": model, "max_miss_km": max_miss, "total_dv_m_s": total,
            "fuel_kg": fuel, "legs": rows, "failures": fail.lines}
     if drift is not None:
         out["missed_burn"] = drift
+    if keep_out is not None:
+        out["keep_out"] = keep_out
     return out
+
+
+def _tle_targets(scenario, targets) -> dict:
+    return {t.id: targets.by_id[t.id] for t in scenario.targets if t.tle is not None}
+
+
+def _check_keep_out(scenario, coasts, targets, rhs, fail) -> dict | None:
+    """The keep-out over the whole mission on the verifier's own re-propagation: every coast
+    (leg start -> impulse 1 -> impulse 2 -> flyby) as DOP853 dense output against every TLE target
+    (plans/drift.py's filter and range-rate roots; the planner's scope, plans/safety.py). None when
+    there is no keep-out or no TLE target."""
+    c = scenario.constraints
+    tle = _tle_targets(scenario, targets)
+    if c.keep_out_km <= 0.0 or not tle:
+        return None
+    found = []
+    for k, t_from, t_to, y in coasts:
+        if t_to <= t_from:
+            continue
+        try:
+            srv = _dense(np.asarray(y, dtype=float), t_from, t_to, rhs, DRIFT_TOL)
+            passes = drift_approaches(srv, t_from, t_to - t_from, tle, c.keep_out_km)
+        except RuntimeError as exc:
+            fail(k, f"a coast was not re-propagated for the keep-out: {exc}")
+            continue
+        for tid, a in passes:
+            found.append({"leg": k, "target": tid, "t_s": a.t_s, "distance_km": a.distance_km})
+            fail(k, f"the servicer passes target {tid} at {a.distance_km:.3f} km at t = {a.t_s:.1f} s "
+                    f"(keep-out {c.keep_out_km:g} km)")
+    return {"keep_out_km": c.keep_out_km, "coasts": len(coasts), "approaches": found}
 
 
 def _check_drift(scenario, pre, targets, rhs, fail) -> dict | None:
     """The missed-burn drift of every re-propagated pre-impulse state (plans/drift.py) against the
     TLE targets' keep-out (the planner's scope, plans/safety.py); None when not checked."""
     c = scenario.constraints
-    tle = {t.id: targets.by_id[t.id] for t in scenario.targets if t.tle is not None}
+    tle = _tle_targets(scenario, targets)
     if c.keep_out_km <= 0.0 or c.drift_horizon_h <= 0.0 or not tle:
         return None
     found = []

@@ -157,6 +157,14 @@ def test_a_target_met_inside_the_keep_out_away_from_its_flyby_is_flagged():
     assert not flagged["feasible"]
     v = [v for v in flagged["violations"] if v["constraint"] == "keep_out"]
     assert v and v[0]["leg"] == 1 and v[0]["target"] == "92001" and v[0]["limit"] == 1.0
+    # msfi verify finds it on its own DOP853 re-propagation, at the same approach; the plan as made passes
+    rep = verify_plan(close, plan)
+    found = rep["keep_out"]["approaches"]
+    assert [a["target"] for a in found] == ["92001"] and found[0]["leg"] == 1
+    assert abs(found[0]["distance_km"] - hits[0]["miss_km"]) < 0.02 and abs(found[0]["t_s"] - hits[0]["t_s"]) < 2.0
+    assert not rep["ok"] and any("passes target 92001" in f for f in rep["failures"])
+    clean = verify_plan(sc, plan)
+    assert clean["keep_out"]["approaches"] == [] and clean["keep_out"]["coasts"] == 6
 
 
 def test_corrected_flybys_pass_at_the_standoff_on_a_near_coplanar_shell():
