@@ -27,7 +27,6 @@ corrected impulses). Objects named in ``exclude`` (the plan's targets) are not s
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -45,8 +44,6 @@ THRESHOLD_KM = 5.0
 BAND_PAD_KM = 60.0
 A_MAX_KM_S2 = 2 * 0.0098
 CHUNK = 256                  # objects propagated together (memory: CHUNK x samples x 6 doubles)
-PARALLEL = 2                 # processes for stages 2 and 3 of a large catalogue (this one and others)
-PARALLEL_MIN = 4000          # objects after the band from which the second process pays its start
 STEP_S = 120.0              # the servicer samples of the first time filter [s]
 FINE_S = 10.0               # and of the second, inside a kept segment
 
@@ -182,42 +179,6 @@ def near_samples(dr, dv, reach, threshold_km):
     return np.nan_to_num(d - 0.5 * A_MAX_KM_S2 * reach * reach, nan=-np.inf) < threshold_km
 
 
-def _screen_lines(srv: _Servicer, lines, threshold_km: float, fine_s: float):
-    """_screen_kept of objects given as (id, name, line1, line2) (in a pool's process)."""
-    import warnings
-    warnings.filterwarnings("ignore", message=".*dubious year.*")
-    return _screen_kept(srv, [(i, n, parse_tle(a, b)) for i, n, a, b in lines], threshold_km, fine_s)
-
-
-def _screen_kept(srv: _Servicer, kept, threshold_km: float, fine_s: float):
-    """Stages 2 and 3 on the objects kept by the band: ([Approach], windows, refined)."""
-    approaches, windows, refined = [], 0, 0
-    dt = np.diff(srv.t)
-    reach = np.maximum(np.concatenate([dt, [0.0]]), np.concatenate([[0.0], dt]))[None]
-    last = len(srv.t) - 1
-    # the first filter in TEME: the servicer's samples turned once, distances and products unchanged
-    m = teme_to_gcrf_matrix(*srv.clock.tt(srv.t))
-    r_srv, v_srv = np.einsum("tji,tj->ti", m, srv.r), np.einsum("tji,tj->ti", m, srv.v)
-    u1, u2 = (np.ascontiguousarray(u, dtype=float) for u in srv.clock.utc(srv.t))
-    for a in range(0, len(kept), CHUNK):
-        part = kept[a:a + CHUNK]
-        r, v = _teme_states(SatrecArray([t.satrec for _, _, t in part]), u1, u2)
-        near = near_samples(r - r_srv[None], v - v_srv[None], reach, threshold_km)
-        for j in np.nonzero(near.any(axis=1))[0]:
-            oid, name, tle = part[j]
-            segs = sorted({int(q) for k in np.nonzero(near[j])[0] for q in (k - 1, k) if 0 <= q < last})
-            windows += len(segs)
-            hits = []
-            for k in segs:
-                found = _segment_hits(srv, tle, k, m[k], threshold_km, fine_s)
-                refined += len(found)
-                hits += [((k, q), hit) for q, hit in found]
-            for t, miss, speed in _merge(hits):
-                if miss < threshold_km:
-                    approaches.append(Approach(oid, name, t, srv.clock.iso(t), miss, speed))
-    return approaches, windows, refined
-
-
 def _segment_hits(srv: _Servicer, tle, k: int, m, threshold_km: float, fine_s: float):
     """The closest approaches on coarse segment k: fine samples fine_s apart, the time filter again,
     then the range-rate root on each fine interval it keeps. Returns [(t, miss, speed)] per fine
@@ -269,9 +230,7 @@ def screen_coast(plan: dict, r, v, t0: float, span_s: float, catalogue, *, thres
 
 
 def _screen(srv: _Servicer, catalogue, threshold_km: float, exclude, fine_s: float) -> dict:
-    """screen() of the trajectory srv: the radius band here, then stages 2 and 3 on the objects
-    kept, split over PARALLEL processes when there are at least PARALLEL_MIN of them (SGP4's array
-    call holds the GIL: one process per core; measured in bench/safety.py part (a))."""
+    """screen() of the trajectory srv."""
     skip = set(exclude)
     objs = [(i, n, t) for i, n, t in catalogue if i not in skip]
     lo, hi = _radius_range(srv.r, srv.v)
@@ -281,22 +240,30 @@ def _screen(srv: _Servicer, catalogue, threshold_km: float, exclude, fine_s: flo
         rp, ra = _band(o[2])
         if rp - BAND_PAD_KM <= hi and ra + BAND_PAD_KM >= lo:
             kept.append(o)
-    workers = min(PARALLEL, os.cpu_count() or 1)
-    if workers > 1 and len(kept) >= PARALLEL_MIN:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
-
-        parts = [[(i, n, t.line1, t.line2) for i, n, t in kept[w::workers]] for w in range(1, workers)]
-        try:
-            with ProcessPoolExecutor(len(parts), mp_context=mp.get_context("spawn")) as pool:
-                futures = [pool.submit(_screen_lines, srv, part, threshold_km, fine_s) for part in parts]
-                results = [_screen_kept(srv, kept[0::workers], threshold_km, fine_s)] + [f.result() for f in futures]
-        except (OSError, AssertionError, RuntimeError):       # no child processes here (e.g. a daemon)
-            results = [_screen_kept(srv, kept, threshold_km, fine_s)]
-    else:
-        results = [_screen_kept(srv, kept, threshold_km, fine_s)]
-    approaches = [a for r in results for a in r[0]]
-    windows, refined = sum(r[1] for r in results), sum(r[2] for r in results)
+    approaches, windows, refined = [], 0, 0
+    dt = np.diff(srv.t)
+    reach = np.maximum(np.concatenate([dt, [0.0]]), np.concatenate([[0.0], dt]))[None]
+    last = len(srv.t) - 1
+    # the first filter in TEME: the servicer's samples turned once, distances and products unchanged
+    m = teme_to_gcrf_matrix(*srv.clock.tt(srv.t))
+    r_srv, v_srv = np.einsum("tji,tj->ti", m, srv.r), np.einsum("tji,tj->ti", m, srv.v)
+    u1, u2 = (np.ascontiguousarray(u, dtype=float) for u in srv.clock.utc(srv.t))
+    for a in range(0, len(kept), CHUNK):
+        part = kept[a:a + CHUNK]
+        r, v = _teme_states(SatrecArray([t.satrec for _, _, t in part]), u1, u2)
+        near = near_samples(r - r_srv[None], v - v_srv[None], reach, threshold_km)
+        for j in np.nonzero(near.any(axis=1))[0]:
+            oid, name, tle = part[j]
+            segs = sorted({int(q) for k in np.nonzero(near[j])[0] for q in (k - 1, k) if 0 <= q < last})
+            windows += len(segs)
+            hits = []
+            for k in segs:
+                found = _segment_hits(srv, tle, k, m[k], threshold_km, fine_s)
+                refined += len(found)
+                hits += [((k, q), hit) for q, hit in found]
+            for t, miss, speed in _merge(hits):
+                if miss < threshold_km:
+                    approaches.append(Approach(oid, name, t, srv.clock.iso(t), miss, speed))
     approaches.sort(key=lambda x: x.t_s)
     return {"threshold_km": threshold_km, "objects": len(catalogue), "screened": len(objs),
             "after_band": len(kept), "windows": windows, "refined": refined,

@@ -146,25 +146,3 @@ def test_a_plan_is_screened_against_a_catalogue_and_an_object_inside_the_keep_ou
     assert screened["screened"] == 32 and screened["objects"] == 34
     (tmp_path / "none.tle").write_text("no TLE here\n")
     assert main(["plan", "tle_demo", "--targets", "1,2", "--screen", str(tmp_path / "none.tle"), "-o", str(out)]) == 2
-
-
-def test_a_large_catalogue_split_over_two_processes_finds_what_one_process_finds(planned, monkeypatch):
-    """Stages 2 and 3 split over PARALLEL processes (forced here from 2 objects): the same approaches,
-    windows and refinements as one process, planted ones included."""
-    import msfi_core.plans.screen as screening
-
-    plan, r0, v0 = planned
-    end = plan["mission_time_h"] * 3600.0
-    planted = [(f"{93000 + k}", f"P{k}", *plant(plan, r0, v0, t, 2.0, 40.0, 93000 + k))
-               for k, t in enumerate((0.3 * end, 0.7 * end))]
-    cat, _ = read_catalogue(_tles(random_catalogue(120, 5, plan["epoch"]) + planted))
-    monkeypatch.setattr(screening, "PARALLEL", 1)
-    one = screen(plan, r0, v0, cat)
-    monkeypatch.setattr(screening, "PARALLEL", 2)
-    monkeypatch.setattr(screening, "PARALLEL_MIN", 2)
-    monkeypatch.setattr(screening.os, "cpu_count", lambda: 2)
-    two = screen(plan, r0, v0, cat)
-    assert {a["object_id"] for a in one["approaches"]} >= {"93000", "93001"}
-    assert sorted((a["object_id"], round(a["t_s"], 6), round(a["miss_km"], 9)) for a in two["approaches"]) == \
-        sorted((a["object_id"], round(a["t_s"], 6), round(a["miss_km"], 9)) for a in one["approaches"])
-    assert (two["windows"], two["refined"], two["after_band"]) == (one["windows"], one["refined"], one["after_band"])
