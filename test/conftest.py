@@ -61,3 +61,16 @@ def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 30.0) ->
 
 
 PYTHON = sys.executable
+
+
+@pytest.fixture(scope="session")
+def tle_demo_beam_plan():
+    """(scenario, plan): the TLE demo's targets 1-3 planned by the decomposition search, seed 1, in
+    j2 with the TLE safety defaults, not verified; shared by test_ccsds and test_scene."""
+    import warnings
+
+    from msfi_core.model.scenario import builtin_scenario
+    from msfi_core.pipeline import optimize
+    warnings.filterwarnings("ignore", message=".*dubious year.*")
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"], optimizer=dict(algorithm="beam"))
+    return sc, optimize(sc, seed=1, verify=False)[0]

@@ -70,12 +70,20 @@ DRIFT_TOL = 1e-10
 _rhs = dynamics.TWO_BODY.rhs(None)
 
 
-def _coast(y, t_from, t_to, rhs=_rhs):
+def _coast(y, t_from, t_to, rhs=_rhs, dense=None):
+    """The state after coasting from y at t_from to t_to; dense (a list): (t_from, t_to, states
+    over the coast as a function of a time array -> (r, v)) appended, from the same integration."""
     if t_to == t_from:
         return y.copy()
-    sol = solve_ivp(rhs, (t_from, t_to), y, method="DOP853", rtol=1e-12, atol=1e-12)
+    sol = solve_ivp(rhs, (t_from, t_to), y, method="DOP853", rtol=1e-12, atol=1e-12,
+                    dense_output=dense is not None)
     if not sol.success:
         raise RuntimeError(f"DOP853 failed from {t_from} to {t_to}: {sol.message}")
+    if dense is not None:
+        def states(ts, sol=sol):
+            out = sol.sol(np.asarray(ts, dtype=float)).T
+            return out[:, :3], out[:, 3:]
+        dense.append((t_from, t_to, states))
     return sol.y[:, -1]
 
 
@@ -225,16 +233,16 @@ def _leg_times_ok(k, leg, t, c, fail) -> bool:
     return True
 
 
-def _fly_leg(leg, y, y_open, t, total, rhs, row):
+def _fly_leg(leg, y, y_open, t, total, rhs, row, dense=None):
     """The leg re-propagated from state y at t (and the open-loop chain's y_open), each impulse
-    added at its time. Returns (y, y_open at the flyby, the states just after each impulse, total dv
-    so far with this leg's impulses added [m/s])."""
+    added at its time; dense: each coast's dense output appended (_coast). Returns (y, y_open at the
+    flyby, the states just after each impulse, total dv so far with this leg's impulses added [m/s])."""
     t1, t2, t_e = float(leg["impulses"][0]["t_s"]), float(leg["impulses"][1]["t_s"]), float(leg["flyby_s"])
     after = []
-    y, y_open = _coast(y, t, t1, rhs), _open(y_open, t, t1, rhs)
+    y, y_open = _coast(y, t, t1, rhs, dense), _open(y_open, t, t1, rhs)
     for q, (imp, tq) in enumerate(zip(leg["impulses"], (t1, t2)), start=1):
         if q == 2:
-            y, y_open = _coast(y, t1, t2, rhs), _open(y_open, t1, t2, rhs)
+            y, y_open = _coast(y, t1, t2, rhs, dense), _open(y_open, t1, t2, rhs)
         dv = np.asarray(imp["dv_m_s"], dtype=float)
         mag = float(np.linalg.norm(dv))
         total += mag
@@ -244,7 +252,7 @@ def _fly_leg(leg, y, y_open, t, total, rhs, row):
         y_open = y_open.copy()
         y_open[3:] += dv / 1000.0
         after.append(y.copy())
-    return _coast(y, t2, t_e, rhs), _open(y_open, t2, t_e, rhs), tuple(after), total
+    return _coast(y, t2, t_e, rhs, dense), _open(y_open, t2, t_e, rhs), tuple(after), total
 
 
 def _check_flyby(k, leg, y, target, s, after, miss_km, fail, row, approach):
@@ -335,20 +343,19 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     y_open = y.copy()                 # the open-loop chain, for information
     t = total = max_miss = 0.0
     pre = []                          # (leg, impulse, t, the state just before it) for the drift check
-    coasts = []                       # (leg, t_from, t_to, the state at t_from) for the keep-out check
+    coasts = []                       # (leg, t_from, t_to, states over it) for the keep-out check
     for k, leg in enumerate(plan["legs"], start=1):
         t_e = float(leg["flyby_s"])
         row = {"leg": k, "target": leg["target"], "t_start_s": float(leg["t_start_s"]), "flyby_s": t_e}
         if not _leg_times_ok(k, leg, t, c, fail):
             break
-        y_start = y
+        dense = []
         try:
-            y, y_open, after, total = _fly_leg(leg, y, y_open, t, total, rhs, row)
+            y, y_open, after, total = _fly_leg(leg, y, y_open, t, total, rhs, row, dense)
         except RuntimeError as exc:            # e.g. a coast through the Earth: nothing to fly further
             fail(k, f"not re-propagated further: {exc}")
             break
-        t1, t2 = (float(i["t_s"]) for i in leg["impulses"])
-        coasts += [(k, t, t1, y_start), (k, t1, t2, after[0]), (k, t2, t_e, after[1])]
+        coasts += [(k, *d) for d in dense]
         pre += [(k, q, float(imp["t_s"]), np.concatenate([a[:3], a[3:] - np.asarray(imp["dv_m_s"]) / 1000.0]))
                 for q, (imp, a) in enumerate(zip(leg["impulses"], after), start=1)]
         t = t_e
@@ -385,7 +392,8 @@ def _tle_targets(scenario, targets) -> dict:
 
 def _check_keep_out(scenario, coasts, targets, rhs, fail) -> dict | None:
     """The keep-out over the whole mission on the verifier's own re-propagation: every coast
-    (leg start -> impulse 1 -> impulse 2 -> flyby) as DOP853 dense output against every TLE target
+    (leg start -> impulse 1 -> impulse 2 -> flyby) as the dense output of the verification's own
+    DOP853 integration (no second one) against every TLE target
     (plans/drift.py's filter and range-rate roots; the planner's scope, plans/safety.py). None when
     there is no keep-out or no TLE target."""
     c = scenario.constraints
@@ -393,16 +401,8 @@ def _check_keep_out(scenario, coasts, targets, rhs, fail) -> dict | None:
     if c.keep_out_km <= 0.0 or not tle:
         return None
     found = []
-    for k, t_from, t_to, y in coasts:
-        if t_to <= t_from:
-            continue
-        try:
-            srv = _dense(np.asarray(y, dtype=float), t_from, t_to, rhs, DRIFT_TOL)
-            passes = drift_approaches(srv, t_from, t_to - t_from, tle, c.keep_out_km)
-        except RuntimeError as exc:
-            fail(k, f"a coast was not re-propagated for the keep-out: {exc}")
-            continue
-        for tid, a in passes:
+    for k, t_from, t_to, srv in coasts:
+        for tid, a in drift_approaches(srv, t_from, t_to - t_from, tle, c.keep_out_km):
             found.append({"leg": k, "target": tid, "t_s": a.t_s, "distance_km": a.distance_km})
             fail(k, f"the servicer passes target {tid} at {a.distance_km:.3f} km at t = {a.t_s:.1f} s "
                     f"(keep-out {c.keep_out_km:g} km)")

@@ -27,13 +27,12 @@ STEP_S = 300.0
 
 
 @pytest.fixture(scope="module")
-def plans():
+def plans(tle_demo_beam_plan):
     """A two-body plan (paper example 2, 3 targets) and a corrected j2 plan with the TLE defaults
-    (TLE demo, 3 targets: standoff 2 km, keep-out 1 km)."""
+    (TLE demo, 3 targets: standoff 2 km, keep-out 1 km; conftest's)."""
     two = builtin_scenario("paper_example2").with_overrides(
         target_ids=["1", "2", "3"], optimizer=dict(population=60, generations=10))
-    tle = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"], optimizer=dict(algorithm="beam"))
-    return {"two_body": optimize(two, seed=5, verify=False)[0], "j2": optimize(tle, seed=1, verify=False)[0]}
+    return {"two_body": optimize(two, seed=5, verify=False)[0], "j2": tle_demo_beam_plan[1]}
 
 
 def _seconds(plan, epoch_text: str) -> float:

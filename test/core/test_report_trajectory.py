@@ -38,10 +38,10 @@ def test_samples_pass_through_every_flyby(plan_and_scenario):
         sample_plan(sc.servicer.r0, sc.servicer.v0, plan, step_s=0.0)
 
 
-def test_report_writes_four_pngs(plan_and_scenario, tmp_path, capsys):
+def test_report_writes_five_pngs(plan_and_scenario, tmp_path, capsys):
     plan, sc = plan_and_scenario
     paths = write_report(plan, tmp_path / "direct", scenario=sc)
-    assert [p.name for p in paths] == ["trajectory.png", "convergence.png", "elements.png", "flybys.png"]
+    assert [p.name for p in paths] == ["trajectory.png", "scene.png", "convergence.png", "elements.png", "flybys.png"]
     for p in paths:
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
@@ -49,7 +49,7 @@ def test_report_writes_four_pngs(plan_and_scenario, tmp_path, capsys):
     plan_file.write_text(json.dumps(plan))
     assert main(["report", str(plan_file), "--out", str(tmp_path / "cli")]) == 0   # servicer from the plan
     assert sorted(p.name for p in (tmp_path / "cli").iterdir()) == ["convergence.png", "elements.png", "flybys.png",
-                                                                     "trajectory.png"]
+                                                                     "scene.png", "trajectory.png"]
 
 
 def test_the_relative_motion_figure_passes_each_target_at_its_closest_approach(tmp_path):

@@ -5,8 +5,6 @@ import warnings
 import numpy as np
 import pytest
 
-from msfi_core.model.scenario import builtin_scenario
-from msfi_core.pipeline import optimize
 from msfi_core.plans.report import write_report
 from msfi_core.plans.scene import ARROW_KM_PER_M_S, plan_scene
 from msfi_core.plans.trajectory import pre_impulse_states
@@ -15,10 +13,8 @@ warnings.filterwarnings("ignore", message=".*dubious year.*")
 
 
 @pytest.fixture(scope="module")
-def planned():
-    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"], optimizer=dict(algorithm="beam"))
-    plan, _, _ = optimize(sc, seed=1, verify=False)
-    return sc, plan
+def planned(tle_demo_beam_plan):
+    return tle_demo_beam_plan
 
 
 def test_the_scene_holds_the_plan(planned):

@@ -77,6 +77,9 @@ def test_a_killed_worker_is_answered_reported_and_the_next_call_plans(tmp_path):
         ok = client.call(example_request(population=40, generations=4, seed=4), timeout=120)
         assert ok.error_code == CODES.SUCCESS, ok.message
         assert client.spin_until(lambda: _status(arrays, "worker").level == DiagnosticStatus.OK, 5.0)
+        # the plan's outcome is noted once its answer is complete (after the worker's end): wait for it
+        assert client.spin_until(lambda: {kv.key: kv.value for kv in _status(arrays, "planner").values}
+                                 .get("plans") == "2", 10.0)
         planner = _status(arrays, "planner")
         values = {kv.key: kv.value for kv in planner.values}
         assert planner.level == DiagnosticStatus.OK and values["last outcome"] == "SUCCESS"
