@@ -42,8 +42,9 @@ VERIFY_S_PER_LEG = 0.1
 #: two drifts of a day against each TLE target, by the verifier (DOP853, ~0.18 s each on the TLE
 #: demo: DRIFT_VERIFY_S_PER_LEG) and by the planner for every candidate corrected (~0.04 s each, with
 #: the keep-out screen ~0.1 s per candidate and leg): DRIFT_S_PER_LEG in all, kept from the search;
-#: both with the verifier's own whole-mission keep-out (DOP853 dense output of every coast against
-#: every TLE target: 1.5 s on the 9-leg TLE demo, ~0.15 s per leg)
+#: both with 0.15 s per leg kept for the verifier's own whole-mission keep-out (every coast's DOP853
+#: dense output against every TLE target: 1.5 s on the 9-leg TLE demo when it integrated the coasts
+#: again, 0.4 s since it reads the verification's own integration)
 DRIFT_VERIFY_S_PER_LEG = 0.55
 DRIFT_S_PER_LEG = 0.75
 
