@@ -22,8 +22,6 @@ Epochs: the plan's mission seconds (SI seconds since its epoch) as UTC through E
 """
 from __future__ import annotations
 
-import os
-import tempfile
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -31,6 +29,7 @@ import numpy as np
 
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.model.rocket import propellant_kg
+from msfi_core.plans.plan import write_text_atomic
 from msfi_core.plans.trajectory import coast_arcs, impulse_events
 
 VERSION = "3.0"                     # CCSDS 502.0-B-3 (ODM version 3)
@@ -128,26 +127,9 @@ def opm_text(plan: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _atomic(path: Path, text: str) -> Path:
-    """text written to a temporary file beside path, then renamed onto it: a reader never sees
-    half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="ascii") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def write_oem(plan: dict, path, step_s: float = DEFAULT_STEP_S) -> Path:
-    return _atomic(path, oem_text(plan, step_s))
+    return write_text_atomic(path, oem_text(plan, step_s))
 
 
 def write_opm(plan: dict, path) -> Path:
-    return _atomic(path, opm_text(plan))
+    return write_text_atomic(path, opm_text(plan))

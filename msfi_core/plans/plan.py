@@ -169,9 +169,14 @@ def plan_to_json(plan: dict) -> str:
 
 
 def write_plan(plan: dict, path) -> Path:
-    """Write plan to path atomically (temp file in the same folder, then rename)."""
+    """Write plan to path atomically (write_text_atomic)."""
+    return write_text_atomic(path, plan_to_json(plan))
+
+
+def write_text_atomic(path, text: str) -> Path:
+    """text written to a temporary file in path's folder, synced, then renamed onto path: a reader
+    never sees half a file (the plan file, the CCSDS products)."""
     path = Path(path)
-    text = plan_to_json(plan)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
