@@ -7,11 +7,14 @@ a ``rosbag2`` metadata record with ``ROS_DISTRO``. A second metadata record, ``m
 the run's kernels were compiled (for replay on another machine).
 
 **Killed runs.** Records are written unchunked, and after every message the file ends in a valid
-DataEnd + Footer + magic (an unindexed MCAP); the next message overwrites that tail. The records
-and the tail go to the file in one ``pwrite``, so a process killed at any point leaves a file that
-the standard readers (``mcap.reader.make_reader(f).iter_messages()``, the ``mcap`` CLI, rosbags)
-read in full, up to the last completed message. ``close()`` (called on every path) replaces the
-tail with the summary (schemas, channels, statistics, metadata index).
+DataEnd + Footer + magic (an unindexed MCAP); the next message overwrites that tail. A SIGKILL can
+stop a write between two pages (one ``pwrite`` of several pages is not atomic: a CI run caught a
+log ending in half a message), so every write stays inside one page and they come in an order that
+leaves a valid file after each (``_CommitFile``): a process killed at any point after the header
+leaves a file that the standard readers (``mcap.reader.make_reader(f).iter_messages()``, the
+``mcap`` CLI, rosbags) read in full, up to the last completed message. Pad records (opcode 0x80,
+private: readers skip them) keep each tail inside a page. ``close()`` (called on every path)
+replaces the tail with the summary (schemas, channels, statistics, metadata index), in the same way.
 
 **A log never costs the plan.** Any OSError (a full disk, a vanished directory) stops the recording
 and is kept in ``error``; ``write`` and ``close`` never raise it. The node answers the request and
@@ -22,8 +25,10 @@ from __future__ import annotations
 import json
 import os
 import re
+import struct
 import threading
 import time
+import zlib
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
@@ -155,9 +160,62 @@ def _valid_tail() -> bytes:
     return b.end() + MAGIC
 
 
+PAGE = 4096                 # the kernel copies a write page by page: a kill lands between pages only
+PAD_OPCODE = 0x80           # a private record (MCAP: 0x80-0xFF are for applications): readers skip it
+FOOTER_BYTES = 37           # Footer record (1 + 8 + 8 + 8 + 4) and the closing magic
+
+
+def _pad_record(n: int) -> bytes:
+    """A record of n bytes (n == 0 or n >= 9) that readers skip."""
+    if n == 0:
+        return b""
+    assert n >= 9
+    return bytes([PAD_OPCODE]) + struct.pack("<Q", n - 9) + bytes(n - 9)
+
+
+def _pad_for(start: int, size: int, keep: int, least: int) -> int:
+    """The padding (0 or >= 9 bytes) to put before the last `keep` of `size` bytes placed at file
+    offset `start` so that those `keep` lie in one page and at least `least` bytes come before them."""
+    def fits(n: int) -> bool:
+        tail = start + size + n - keep
+        return size + n - keep >= least and tail // PAGE == (tail + keep - 1) // PAGE
+    if fits(0):
+        return 0
+    n = max(9, least - (size - keep))
+    if not fits(n):
+        n += PAGE - (start + size + n - keep) % PAGE          # the kept bytes start the next page
+    assert fits(n)
+    return n
+
+
+def _summary_footer_padded(body: bytes, start: int, n: int) -> bytes:
+    """body (DataEnd, summary, summary offsets, Footer, magic: what Writer.finish wrote at file
+    offset start) with an n-byte pad record at the end of the summary section: the Footer's summary
+    offset start and CRC rewritten to match (the pad is part of the summary the CRC covers)."""
+    if n == 0:
+        return body
+    _, _, summary_start, offset_start, _ = struct.unpack("<BQQQI", body[-FOOTER_BYTES:-len(MAGIC)])
+    cut = (offset_start or len(body) - FOOTER_BYTES + start) - start
+    out = body[:cut] + _pad_record(n) + body[cut:-FOOTER_BYTES]
+    offset_start = offset_start + n if offset_start else 0
+    head = struct.pack("<BQQQ", 0x02, 20, summary_start, offset_start)
+    crc = zlib.crc32(out[summary_start - start:] + head[9:]) if summary_start else 0
+    return out + head + struct.pack("<I", crc) + MAGIC
+
+
 class _CommitFile:
-    """The stream given to mcap's Writer: collects what it writes and puts it in the file, with a
-    valid tail after it, in one pwrite per commit(); the tail is overwritten by the next commit."""
+    """The stream given to mcap's Writer: collects what it writes and puts it in the file at commit()
+    so that a process killed during it leaves a valid file (the previous one, or the new one).
+
+    A SIGKILL can stop a write between two pages (the kernel checks for it before copying each),
+    never inside one, so every write here stays within one page, and they come in an order that
+    keeps the file valid after each: the file ends with a tail (DataEnd + Footer + magic) that lies
+    in one page. To append: (1) the new end (its last `keep` bytes, a Footer without a summary) is
+    written past the old tail; readers still stop at the old Footer; (2) the bytes between are
+    written page by page from the last, the page holding the old tail last: from that write on the
+    new records are read; (3) at close, the real Footer (with the summary's offsets) over the
+    summary-less one. Pad records (before the tail; at close, at the end of the summary) put the
+    end in one page."""
 
     def __init__(self, path: Path):
         self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
@@ -174,16 +232,48 @@ class _CommitFile:
     def flush(self) -> None:
         pass
 
-    def commit(self, tail: bytes = b"") -> None:
-        data = bytes(self.buf) + tail
+    def _pwrite(self, data, offset: int) -> None:
         done = 0
         while done < len(data):
-            done += os.pwrite(self.fd, memoryview(data)[done:], self.pos + done)
-        self.pos += len(self.buf)
+            done += os.pwrite(self.fd, memoryview(data)[done:], offset + done)
+
+    def _place(self, data: bytes, keep: int, final_footer: bytes | None) -> None:
+        """Writes data at pos (its last `keep` bytes first, then the rest page by page from the end;
+        then final_footer over its last FOOTER_BYTES if given), as the class docstring says."""
+        end = self.pos + len(data)
+        if final_footer is None:
+            self._pwrite(data[-keep:], end - keep)
+        else:
+            self._pwrite(_valid_tail()[-FOOTER_BYTES:], end - keep)
+        stop = end - keep
+        while stop > self.pos:
+            begin = max(self.pos, (stop - 1) // PAGE * PAGE)
+            self._pwrite(data[begin - self.pos:stop - self.pos], begin)
+            stop = begin
+        if final_footer is not None:
+            self._pwrite(final_footer, end - FOOTER_BYTES)
+
+    def commit(self, tail: bytes = b"") -> None:
+        """The buffered records, then tail (a valid tail, or b"" to write only what is buffered
+        and no tail: the caller then writes one)."""
+        records = bytes(self.buf)
+        if tail:                                  # the pad after the records: their offsets hold
+            n = _pad_for(self.pos, len(records) + len(tail), len(tail), len(tail))
+            self._place(records + _pad_record(n) + tail, len(tail), None)
+            self.pos += len(records) + n
+        elif records:
+            self._pwrite(records, self.pos)
+            self.pos += len(records)
         self.buf.clear()
 
     def finish(self) -> None:
-        self.commit()
+        """What Writer.finish() buffered (DataEnd, summary, Footer, magic) in place of the tail."""
+        body = bytes(self.buf)
+        n = _pad_for(self.pos, len(body), FOOTER_BYTES, len(_valid_tail()))
+        body = _summary_footer_padded(body, self.pos, n)
+        self._place(body, FOOTER_BYTES, body[-FOOTER_BYTES:])
+        self.pos += len(body)
+        self.buf.clear()
         os.ftruncate(self.fd, self.pos)
 
     def close(self) -> None:

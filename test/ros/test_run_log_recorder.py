@@ -2,7 +2,9 @@
 written readable; a process killed at any moment leaves a file that mcap's standard reader reads
 in full, up to the last completed message."""
 import errno
+import io
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -69,6 +71,60 @@ def test_a_finished_log_has_its_summary(tmp_path):
         assert summary.statistics.message_count == 3 and len(summary.channels) == 2
         assert {m.name for m in reader.iter_metadata()} == {"rosbag2"}
     assert read_all(path) == ["0", "1", "2"]
+
+
+def test_every_write_stays_in_a_page_and_leaves_a_readable_file(tmp_path, monkeypatch):
+    """The commit order itself, write by write: the recorder's writes (messages of 1 byte to 20 kB,
+    then close) are replayed onto an image, and after each one the image is read by mcap's
+    standard reader: it holds every message whose write() had returned, or one more, never a
+    broken file; no write crosses a page (a SIGKILL stops a write between pages only); the last
+    image is the file, with its summary."""
+    path = tmp_path / "run.mcap"
+    writes = []                                           # (offset, bytes, messages returned before)
+    done = [0]
+    real = os.pwrite
+
+    def spy(fd, data, offset):
+        writes.append((offset, bytes(data), done[0]))
+        return real(fd, data, offset)
+
+    monkeypatch.setattr(rec_mod.os, "pwrite", spy)
+    rng = random.Random(5)
+    sizes = [1, 2, 4000, 4096, 9, 20000, 50] + [rng.choice((1, 30, 500, 3000, 4090, 8200)) for _ in range(40)]
+    r = RunRecorder(path, kernels={"numba_cpu_name": "generic"})
+    for k, n in enumerate(sizes):
+        r.write("/t", String(data=chr(97 + k % 26) * n), LATCHED)
+        done[0] += 1
+    r.close()
+    assert r.error is None
+    expected = [chr(97 + k % 26) * n for k, n in enumerate(sizes)]
+    image = bytearray()
+
+    def put(img, offset, data):
+        img[len(img):offset] = bytes(max(0, offset - len(img)))
+        img[offset:offset + len(data)] = data
+
+    def check(img, returned):
+        if bytes(img[:len(rec_mod.MAGIC)]) != rec_mod.MAGIC:
+            return                                        # the first commit (the header) not yet done
+        got = [deserialize_message(m.data, message_class(sc.name)).data
+               for sc, _, m in make_reader(io.BytesIO(bytes(img))).iter_messages()]
+        assert got == expected[:len(got)] and returned <= len(got) <= returned + 1, (len(got), returned)
+
+    for offset, data, returned in writes:
+        # killed inside this write: the kernel stops it at a page boundary, if it crosses one
+        for cut in range((offset // rec_mod.PAGE + 1) * rec_mod.PAGE, offset + len(data), rec_mod.PAGE):
+            partial = bytearray(image)
+            put(partial, offset, data[:cut - offset])
+            check(partial, returned)
+        put(image, offset, data)
+        check(image, returned)
+        assert offset // rec_mod.PAGE == (offset + len(data) - 1) // rec_mod.PAGE, (offset, len(data))
+    assert bytes(image) == path.read_bytes()
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_summary().statistics.message_count == len(sizes)
+    assert read_all(path) == expected
 
 
 WRITER = r"""
