@@ -88,7 +88,7 @@ def one(label, make, seed, n_objects, n_planted):
         else:
             errs.append(abs(found[i]["miss_km"] - d_brute) * 1000.0)
     return {"label": label, "seed": seed, "hours": end / 3600.0, "objects": len(cat), "bad": len(bad),
-            "band": res["after_band"], "windows": res["windows"], "refined": res["refined"],
+            "band": res["after_band"], "sgp4": res["propagated"], "windows": res["windows"], "refined": res["refined"],
             "approaches": len(res["approaches"]), "planted": len(errs) + len(missed), "missed": missed,
             "max_err_m": max(errs) if errs else None, "wall": wall, "rate": len(cat) / wall}
 
@@ -146,14 +146,14 @@ def main(argv=None) -> int:
             return 0
     print(f"machine: {platform.machine()} cores={os.cpu_count()} python={platform.python_version()}; "
           f"{args.objects} random objects + {args.planted} planted per plan, threshold 5 km")
-    print(f"{'plan':<30} {'seed':>4} {'hours':>6} {'objects':>7} {'band':>6} {'segs':>6} {'fine':>5} {'found':>5} "
+    print(f"{'plan':<30} {'seed':>4} {'hours':>6} {'objects':>7} {'band':>6} {'sgp4 M':>6} {'segs':>6} {'fine':>5} {'found':>5} "
           f"{'planted':>7} {'missed':>6} {'max err m':>9} {'screen s':>8} {'obj/s':>7}")
     rows = []
     for k, seed in enumerate(seeds):
         label, make = PLANS[k % len(PLANS)]
         r = one(label, make, seed, args.objects, args.planted)
         rows.append(r)
-        print(f"{r['label']:<30} {seed:>4} {r['hours']:>6.1f} {r['objects']:>7} {r['band']:>6} {r['windows']:>6} "
+        print(f"{r['label']:<30} {seed:>4} {r['hours']:>6.1f} {r['objects']:>7} {r['band']:>6} {r['sgp4'] / 1e6:>6.2f} {r['windows']:>6} "
               f"{r['refined']:>5} {r['approaches']:>5} {r['planted']:>7} {len(r['missed']):>6} "
               f"{(r['max_err_m'] if r['max_err_m'] is not None else float('nan')):>9.3f} {r['wall']:>8.1f} "
               f"{r['rate']:>7.0f}", flush=True)

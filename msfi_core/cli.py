@@ -236,7 +236,8 @@ def cmd_screen(args) -> int:
     out["skipped_lines"] = bad
     print(f"screened {out['screened']} of {out['objects']} objects (the plan's targets left out; "
           f"{len(bad)} unreadable element sets skipped) against {plan['mission_time_h']:.1f} h of the "
-          f"plan: {out['after_band']} pass the radius band, {out['windows']} segments refined")
+          f"plan: {out['after_band']} pass the radius band, {out['propagated']} SGP4 states after the orbit-plane "
+          f"filter, {out['windows']} segments refined")
     print(f"{len(out['approaches'])} approach(es) under {args.threshold:g} km")
     for a in out["approaches"]:
         print(f"  {a['utc']}  {a['object_id']:>8} {a['name'][:24]:<24} miss {a['miss_km']:8.3f} km  "

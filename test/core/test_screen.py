@@ -18,7 +18,10 @@ from msfi_core.cli import main  # noqa: E402
 from msfi_core.model.scenario import builtin_scenario  # noqa: E402
 from msfi_core.pipeline import optimize  # noqa: E402
 from msfi_core.plans.plan import write_plan  # noqa: E402
-from msfi_core.plans.screen import _radius_range, read_catalogue, screen  # noqa: E402
+from msfi_core.astro.constants import R_EARTH  # noqa: E402
+from msfi_core.astro.tle import elements_to_tle  # noqa: E402
+from msfi_core.plans.screen import (A_MAX_KM_S2, PLANE_PAD_KM, _mean_planes, _radius_range,  # noqa: E402
+                                    plane_near, read_catalogue, relative_acceleration_bound, screen)
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +88,86 @@ def test_filters_never_drop_what_brute_force_finds(planned):
             assert min(found[oid]) > d_b - 0.010                   # no approach closer than the truth
             assert d_b < threshold + 0.01
     assert inside >= 5                                             # the case tests something
+
+
+def test_every_object_stays_near_its_mean_plane():
+    """The orbit-plane filter's premise against SGP4 itself: random LEO objects (perigee 180-3,000
+    km, e <= 0.3, B* <= 2e-3, any inclination) over 20 days at 60 s stay within 4 km of the mean
+    plane _mean_planes gives them (the filter allows PLANE_PAD_KM); without the drag term c the
+    high-drag ones leave it, and a servicer 1 km beyond the allowance is filtered out."""
+    rng = np.random.default_rng(4)
+    epoch = "2026-12-01T00:00:00Z"
+    sats = []
+    for k in range(200):
+        rp = R_EARTH + rng.uniform(180.0, 3000.0)
+        e = rng.uniform(0.0, 0.3)
+        el = {"a_km": rp / (1 - e), "e": e, "i_deg": float(rng.uniform(0.0, 180.0)),
+              "raan_deg": float(rng.uniform(0, 360)), "argp_deg": float(rng.uniform(0, 360)),
+              "nu_deg": float(rng.uniform(0, 360)), "bstar": float(rng.uniform(0.0, 2e-3))}
+        sats.append(parse_tle(*elements_to_tle(30000 + k, "X", el, epoch)).satrec)
+    sats = [s for s in sats if s.method == "n"]
+    t = np.arange(0.0, 20 * 86400.0, 60.0)
+    jd, fr = np.full(t.size, sats[0].jdsatepoch), sats[0].jdsatepochF + t / 86400.0
+    dropped_without_drag = 0
+    checked = 0
+    for sat in sats:
+        err, r, v = sat.sgp4_array(jd, fr)
+        ok = err == 0
+        if not ok.all():                              # decayed within the span: the plane is not usable
+            continue
+        planes = _mean_planes([sat], jd[-1], fr[-1])
+        assert planes[-1][0]
+        z = np.zeros(t.size)
+        # the servicer at the object itself, reach 0: its distance from the plane is the object's
+        assert plane_near(planes, jd, fr, r, v, z, 4.0 - PLANE_PAD_KM).all()
+        no_drag = planes[:3] + (np.zeros(1),) + planes[4:]
+        dropped_without_drag += not plane_near(no_drag, jd, fr, r, v, z, 4.0 - PLANE_PAD_KM).all()
+        # 1 km beyond the allowance along the plane's normal: out
+        h = np.cross(r, v)
+        h /= np.linalg.norm(h, axis=1)[:, None]
+        far = r + h * (4.0 + PLANE_PAD_KM + 1.0 + 4.0)
+        assert not plane_near(planes, jd, fr, far, v, z, 0.0).any()
+        checked += 1
+    assert checked >= 100
+    assert dropped_without_drag >= 3                  # the drag term is needed: the test tests it
+
+
+def test_the_relative_motion_bends_less_than_the_time_filter_allows(planned):
+    """The time filter's bound (relative_acceleration_bound) against the motion itself: for
+    seeded objects passing 0-300 km from the servicer (its J2 trajectory) and random ones, over
+    +-120 s of each sample the relative position departs from its straight line by less than
+    a tau^2 / 2, and for the close ones a is under 0.4 of the cap A_MAX (the point of it)."""
+    plan, r0, v0 = planned
+    from msfi_core.plans.screen import _Servicer, _Segment
+    from msfi_core.astro.frames import teme_to_gcrf_matrix
+    from msfi_core.plans.trajectory import sample_plan
+    srv = _Servicer(plan, lambda model, clock, pole: sample_plan(r0, v0, plan, 120.0))
+    end = plan["mission_time_h"] * 3600.0
+    rng = np.random.default_rng(8)
+    tles = [parse_tle(*plant(plan, r0, v0, float(rng.uniform(0.05, 0.95) * end), float(rng.uniform(0, 300)),
+                             float(rng.uniform(1, 179)), 93000 + k)) for k in range(8)]
+    tles += [parse_tle(l1, l2) for _, _, l1, l2 in random_catalogue(8, 9, plan["epoch"])]
+    tau = np.linspace(-120.0, 120.0, 25)
+    worst, worst_close, close_caps = 0.0, 0.0, []
+    for tle in tles:
+        for k in range(1, len(srv.t) - 1, 3):
+            if srv.t[k] - srv.t[k - 1] < 120.0 - 1e-6 or srv.t[k + 1] - srv.t[k] < 120.0 - 1e-6:
+                continue                                  # an impulse or a flyby next to it
+            seg = _Segment(srv, tle, k, teme_to_gcrf_matrix(*srv.clock.tt(srv.t[k:k + 1]))[0])
+            dr, dv = seg.relative(srv.t[k] + tau)
+            if not np.isfinite(dr).all():
+                continue
+            line = dr[12] + dv[12] * tau[:, None]
+            bend = np.linalg.norm(dr - line, axis=1)
+            a = float(relative_acceleration_bound(np.linalg.norm(dr[12]), np.linalg.norm(dv[12]), 120.0))
+            ratio = float(np.max(bend / (0.5 * a * tau ** 2 + 1e-9)))
+            worst = max(worst, ratio)
+            if np.linalg.norm(dr[12]) < 300.0:
+                close_caps.append(a / A_MAX_KM_S2)
+                worst_close = max(worst_close, ratio)
+    assert worst < 1.0, worst
+    assert worst > 0.05                                   # the bound is not vacuous
+    assert close_caps and max(close_caps) < 0.4, close_caps        # a third of the cap at most
 
 
 def test_radius_band_bounds_every_coast_arc():
