@@ -122,7 +122,7 @@ class LifecyclePlannerNode(PlannerBase, LifecycleNode):
         from msfi_core.model.scenario import DATA
         sc = json.loads((DATA / "tle_demo.json").read_text())
         sc["targets"] = sc["targets"][:2]
-        sc.setdefault("optimizer", {}).update(population=20, generations=2, seed=1, time_limit_s=60.0)
+        sc.setdefault("optimizer", {}).update(population=20, generations=2, seed=1, time_limit_s=None)
         progress, result, cancel = self._ctx.Queue(), self._ctx.Queue(), self._ctx.Event()
         proc = self._ctx.Process(target=run_job, args=(Job(scenario=sc), progress, cancel, result))
         proc.start()

@@ -108,7 +108,7 @@ ENVEOF
 # ended infeasible at 803.20 m/s; warm: 360.82 m/s, verified)
 say "compiling the kernels (cached for the node and the CLI)"
 WARM_PLAN="$(mktemp)"
-"$VENV/bin/msfi" plan tle_demo --targets 1,2 --population 20 --generations 2 --time-limit 60 -o "$WARM_PLAN" \
+"$VENV/bin/msfi" plan tle_demo --targets 1,2 --population 20 --generations 2 -o "$WARM_PLAN" \
   > "$ROOT/log/kernels-warm.txt" 2>&1 || { cat "$ROOT"/log/kernels-warm.txt >&2; say "kernel warm-up failed"; exit 1; }
 rm -f "$WARM_PLAN"
 say "ready: . ./env.sh  (then: planner, msfi --help)"
