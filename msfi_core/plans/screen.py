@@ -13,15 +13,16 @@ can; test/core/test_screen.py checks that against brute force on random orbits):
    (inclination fixed, node at SGP4's secular rate and drag term; measured at most 2.7 km over 20
    days for 5,000 random LEO objects up to e = 0.3 and B* = 2e-3, test_screen.py), so it cannot
    come within the threshold of the servicer while the servicer is farther than the threshold plus
-   the pad from that plane. The servicer's distance from it moves at most as its first-order motion
-   plus a_srv tau^2 / 2 (a_srv = ``A_SRV_KM_S2`` bounds gravity above the Earth's surface); only
-   the samples where it may be near are propagated by SGP4. Deep-space (SDP4) objects, whose plane
+   the pad from that plane. The servicer's distance from it moves as its first-order motion bent
+   by at most a tau^2 / 2, a from gravity being radial (plane_near); only the samples where it may
+   be near are propagated by SGP4. Deep-space (SDP4) objects, whose plane
    the Moon and Sun turn, skip this filter.
 3. **Time filter**: each object is propagated by SGP4 (in TEME, the servicer's samples turned into
    it) at those of the servicer's trajectory samples (``step_s`` apart, every impulse and flyby
    time among them). Within tau of a sample the distance cannot fall below the straight-line
-   relative motion's least distance |dr + dv tau*| less a_max tau^2 / 2 (a_max = 2 x 0.0098 km/s^2
-   bounds the relative acceleration of two bodies above the Earth's surface); the coast segments
+   relative motion's least distance |dr + dv tau*| less a tau^2 / 2, a bounding the relative
+   acceleration of two bodies above the Earth's surface by the gravity gradient between them
+   (relative_acceleration_bound; at most 2 x 0.0098 km/s^2); the coast segments
    next to a sample where that bound is under the threshold are kept. The same filter runs again
    inside each kept segment on samples ``fine_s`` apart.
 4. **Refinement**: on each fine interval kept the closest approach is the root of the range rate
