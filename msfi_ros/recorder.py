@@ -191,7 +191,8 @@ def _pad_for(start: int, size: int, keep: int, least: int) -> int:
 def _summary_footer_padded(body: bytes, start: int, n: int) -> bytes:
     """body (DataEnd, summary, summary offsets, Footer, magic: what Writer.finish wrote at file
     offset start) with an n-byte pad record at the end of the summary section: the Footer's summary
-    offset start and CRC rewritten to match (the pad is part of the summary the CRC covers)."""
+    offset start and CRC rewritten to match (the CRC covers the summary, the pad in it, and the
+    Footer up to its summary offset start)."""
     if n == 0:
         return body
     _, _, summary_start, offset_start, _ = struct.unpack("<BQQQI", body[-FOOTER_BYTES:-len(MAGIC)])
@@ -199,7 +200,7 @@ def _summary_footer_padded(body: bytes, start: int, n: int) -> bytes:
     out = body[:cut] + _pad_record(n) + body[cut:-FOOTER_BYTES]
     offset_start = offset_start + n if offset_start else 0
     head = struct.pack("<BQQQ", 0x02, 20, summary_start, offset_start)
-    crc = zlib.crc32(out[summary_start - start:] + head[9:]) if summary_start else 0
+    crc = zlib.crc32(out[summary_start - start:] + head) if summary_start else 0
     return out + head + struct.pack("<I", crc) + MAGIC
 
 

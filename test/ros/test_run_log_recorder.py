@@ -6,9 +6,13 @@ import io
 import os
 import random
 import signal
+import struct
 import subprocess
 import sys
 import time
+import zlib
+
+import pytest
 
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
@@ -18,6 +22,14 @@ from msfi_ros import recorder as rec_mod
 from msfi_ros.mcap_log import message_class
 from msfi_ros.qos import LATCHED
 from msfi_ros.recorder import RunRecorder
+
+
+def summary_crc_ok(path) -> bool:
+    """The Footer's summary CRC against the file's bytes (MCAP: a CRC32 of everything from the summary
+    start through the Footer's summary_offset_start field), computed here: mcap's reader skips it."""
+    data = path.read_bytes()
+    summary_start, _, crc = struct.unpack("<QQI", data[-8 - 20:-8])
+    return summary_start > 0 and zlib.crc32(data[summary_start:-8 - 4]) == crc
 
 
 def read_all(path):
@@ -73,12 +85,15 @@ def test_a_finished_log_has_its_summary(tmp_path):
     assert read_all(path) == ["0", "1", "2"]
 
 
-def test_every_write_stays_in_a_page_and_leaves_a_readable_file(tmp_path, monkeypatch):
+@pytest.mark.parametrize("page", [4096, 64], ids=["4k-pages", "64-byte-pages"])
+def test_every_write_stays_in_a_page_and_leaves_a_readable_file(tmp_path, monkeypatch, page):
     """The commit order itself, write by write: the recorder's writes (messages of 1 byte to 20 kB,
     then close) are replayed onto an image, and after each one the image is read by mcap's
     standard reader: it holds every message whose write() had returned, or one more, never a
     broken file; no write crosses a page (a SIGKILL stops a write between pages only); the last
-    image is the file, with its summary."""
+    image is the file, with its summary (its CRC checked here). With 64-byte pages (the same algorithm) the
+    pads and the padded summary are taken on most writes."""
+    monkeypatch.setattr(rec_mod, "PAGE", page)
     path = tmp_path / "run.mcap"
     writes = []                                           # (offset, bytes, messages returned before)
     done = [0]
@@ -90,7 +105,10 @@ def test_every_write_stays_in_a_page_and_leaves_a_readable_file(tmp_path, monkey
 
     monkeypatch.setattr(rec_mod.os, "pwrite", spy)
     rng = random.Random(5)
-    sizes = [1, 2, 4000, 4096, 9, 20000, 50] + [rng.choice((1, 30, 500, 3000, 4090, 8200)) for _ in range(40)]
+    if page == 4096:
+        sizes = [1, 2, 4000, 4096, 9, 20000, 50] + [rng.choice((1, 30, 500, 3000, 4090, 8200)) for _ in range(40)]
+    else:
+        sizes = [rng.choice((1, 5, 13, 40, 64, 150)) for _ in range(25)]
     r = RunRecorder(path, kernels={"numba_cpu_name": "generic"})
     for k, n in enumerate(sizes):
         r.write("/t", String(data=chr(97 + k % 26) * n), LATCHED)
@@ -122,9 +140,39 @@ def test_every_write_stays_in_a_page_and_leaves_a_readable_file(tmp_path, monkey
         assert offset // rec_mod.PAGE == (offset + len(data) - 1) // rec_mod.PAGE, (offset, len(data))
     assert bytes(image) == path.read_bytes()
     with open(path, "rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         assert reader.get_summary().statistics.message_count == len(sizes)
+    assert summary_crc_ok(path)
     assert read_all(path) == expected
+
+
+def test_a_summary_padded_into_its_page_reads_back_with_its_crc(tmp_path, monkeypatch):
+    """close() pads the summary so that the Footer lies in one page and rewrites the Footer's offset
+    and CRC: with 64-byte pages that happens on most logs; each reads back in full, its summary's
+    CRC checked here (mcap's reader does not)."""
+    monkeypatch.setattr(rec_mod, "PAGE", 64)
+    padded = []
+    real = rec_mod._summary_footer_padded
+
+    def spy(body, start, n):
+        padded.append(n)
+        return real(body, start, n)
+
+    monkeypatch.setattr(rec_mod, "_summary_footer_padded", spy)
+    for trial in range(12):
+        path = tmp_path / f"r{trial}.mcap"
+        r = RunRecorder(path, kernels={"numba_cpu_name": "generic"})
+        texts = ["x" * (7 * trial + k) for k in range(3 + trial)]
+        for text in texts:
+            r.write("/a" if len(text) % 2 else "/b", String(data=text), LATCHED)
+        r.close()
+        assert r.error is None
+        with open(path, "rb") as f:
+            summary = make_reader(f, validate_crcs=True).get_summary()
+        assert summary.statistics.message_count == len(texts) and len(summary.channels) == 2
+        assert summary_crc_ok(path)
+        assert read_all(path) == texts
+    assert sum(n > 0 for n in padded) >= 3, padded
 
 
 WRITER = r"""
