@@ -254,17 +254,13 @@ class _CommitFile:
         if final_footer is not None:
             self._pwrite(final_footer, end - FOOTER_BYTES)
 
-    def commit(self, tail: bytes = b"") -> None:
-        """The buffered records, then tail (a valid tail, or b"" to write only what is buffered
-        and no tail: the caller then writes one)."""
+    def commit(self, tail: bytes) -> None:
+        """The buffered records, then tail (a valid tail: DataEnd + Footer + magic)."""
         records = bytes(self.buf)
-        if tail:                                  # the pad after the records: their offsets hold
-            n = _pad_for(self.pos, len(records) + len(tail), len(tail), len(tail))
-            self._place(records + _pad_record(n) + tail, len(tail), None)
-            self.pos += len(records) + n
-        elif records:
-            self._pwrite(records, self.pos)
-            self.pos += len(records)
+        # the pad after the records: their offsets (the metadata index's) hold
+        n = _pad_for(self.pos, len(records) + len(tail), len(tail), len(tail))
+        self._place(records + _pad_record(n) + tail, len(tail), None)
+        self.pos += len(records) + n
         self.buf.clear()
 
     def finish(self) -> None:
