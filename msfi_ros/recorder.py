@@ -160,6 +160,7 @@ def _valid_tail() -> bytes:
     return b.end() + MAGIC
 
 
+TAIL = _valid_tail()
 PAGE = 4096                 # the kernel copies a write page by page: a kill lands between pages only
 PAD_OPCODE = 0x80           # a private record (MCAP: 0x80-0xFF are for applications): readers skip it
 FOOTER_BYTES = 37           # Footer record (1 + 8 + 8 + 8 + 4) and the closing magic
@@ -245,7 +246,7 @@ class _CommitFile:
         if final_footer is None:
             self._pwrite(data[-keep:], end - keep)
         else:
-            self._pwrite(_valid_tail()[-FOOTER_BYTES:], end - keep)
+            self._pwrite(TAIL[-FOOTER_BYTES:], end - keep)
         stop = end - keep
         while stop > self.pos:
             begin = max(self.pos, (stop - 1) // PAGE * PAGE)
@@ -266,7 +267,7 @@ class _CommitFile:
     def finish(self) -> None:
         """What Writer.finish() buffered (DataEnd, summary, Footer, magic) in place of the tail."""
         body = bytes(self.buf)
-        n = _pad_for(self.pos, len(body), FOOTER_BYTES, len(_valid_tail()))
+        n = _pad_for(self.pos, len(body), FOOTER_BYTES, len(TAIL))
         body = _summary_footer_padded(body, self.pos, n)
         self._place(body, FOOTER_BYTES, body[-FOOTER_BYTES:])
         self.pos += len(body)
@@ -281,7 +282,7 @@ class RunRecorder:
     """Writes one run's messages; thread-safe; never raises OSError after construction (see the
     module docstring); close() is idempotent. ``kernels``: the ``msfi`` metadata record."""
 
-    TAIL = _valid_tail()
+    TAIL = TAIL
 
     def __init__(self, path: Path, kernels: dict[str, str] | None = None):
         self.path = Path(path)
