@@ -15,8 +15,9 @@ backtracked until the residual falls).
    moved inside (``ACTIVE``), by one more equation, and the chain solved again (``ACTIVE_ROUNDS``).
    Each leg is finally closed from where the verifier starts it (the previous target's position,
    the servicer's corrected velocity) by a position-only Newton step.
-2. **Leg by leg** (when the chain fails or still breaks a constraint; the better of the two plans
-   is kept): per leg, state mode (position and planned flyby velocity: six equations, so the next
+2. **Leg by leg** (when the chain fails or still breaks a constraint, the better of the two plans
+   being kept; alone, without the chain and step 3, for a plan whose search already broke a bound
+   itself, not only its j2 margin, or found no transfer): per leg, state mode (position and planned flyby velocity: six equations, so the next
    leg starts from the state the plan assumed), else position mode (the position alone,
    minimum-norm), the one that holds the leg's constraints preferred.
 3. **Constrained** (when every way above still breaks a bound, issue 23): the legs flown again in
@@ -538,6 +539,20 @@ def _write_leg(k, leg, lg, row, y_plan, pole, c, violations) -> float:
     return miss
 
 
+def _hopeless(plan: dict, c) -> bool:
+    """Whether the search's plan breaks a bound of the scenario itself (its value past the bound,
+    not only past the search's margin) or lacks a leg (a transfer the search did not find)."""
+    if len(plan.get("legs", [])) < len(plan.get("sequence", [])):
+        return True
+    for v in plan.get("violations", []):
+        name = v.get("constraint")
+        if name not in BY_NAME or limit(name, c) is None:
+            return True                       # e.g. "transfer": no leg to correct
+        if v.get("value") is not None and not holds(name, float(v["value"]), c):
+            return True
+    return False
+
+
 def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | None = None) -> dict:
     """A copy of plan (GCRF, its legs made with two-body transfers) with every leg corrected under
     J2 (module docstring); constraints re-checked; plan["dynamics"] says what was done. deadline
@@ -549,8 +564,14 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | 
     w = j2.PrecessingFrame.of_orbit(scenario.servicer.r0, scenario.servicer.v0, pole).w     # the search's frame
     y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
     legs, targets = _legs_of(scenario, out, sun_at)
+    # a plan whose search already broke a bound itself (not only the search's j2 margin above it) or
+    # found no transfer is answered "no feasible plan" whatever its correction: it is corrected leg by
+    # leg only, without the chain and the constrained step (the chain's multiple shooting on such a
+    # plan, 24 violations and 19 km/s, took 236 s of the 253 s correction of the node's 9-target
+    # nonrepair log; leg by leg 17 s)
+    hopeless = _hopeless(plan, c)
     # 1. the chain (_by_chain)
-    tried = _by_chain(y_init, legs, pole, w, c) if legs else []
+    tried = _by_chain(y_init, legs, pole, w, c) if legs and not hopeless else []
     # 2. leg by leg (state mode, else position mode), when the chain failed or every round of it broke
     # a constraint (a round that holds them all is kept: the legs one by one cost 10x the chain)
     if not tried or min(_broken(r, c) for r in tried):
@@ -561,7 +582,7 @@ def correct_plan(scenario: Scenario, plan: dict, sun_at=None, deadline: float | 
     rows = min(tried, key=lambda r: (_broken(r, c), _dv(r)))
     # 3. the constrained problem (plans/constrained.py), when every way above breaks a bound
     constrained = None
-    if _broken(rows, c) and not any(r[2] == "failed" for r in rows):
+    if _broken(rows, c) and not hopeless and not any(r[2] == "failed" for r in rows):
         rows, constrained = _constrained(y_init, legs, pole, w, c, rows, deadline)
     violations = [v for v in out.get("violations", []) if v.get("constraint") == "transfer"]
     misses, total = [], 0.0

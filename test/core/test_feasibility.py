@@ -286,3 +286,26 @@ def test_an_infeasible_search_plan_gives_way_to_a_feasible_candidate(monkeypatch
     out = runner._cheapest_corrected(None, {"legs": [{}], "tag": 0}, best, fake_build, None, None)
     assert out["feasible"] and out["total_dv_m_s"] == 102.0
     assert [c["chosen"] for c in out["dynamics"]["candidates"]] == [False, False, True, False]
+
+
+def test_a_plan_whose_search_broke_a_bound_is_corrected_leg_by_leg_only(demo_search_plan):
+    """A search plan that breaks a bound itself (its value past the scenario's bound, not only past
+    the search's j2 margin) is answered infeasible whatever its correction: no chain, no constrained
+    step (on the node's 9-target nonrepair log the chain took 236 s of a 253 s correction). One that
+    breaks only the margin is corrected as any other (the chain first)."""
+    import copy
+
+    from msfi_core.plans import correct
+    sc, raw, _ = demo_search_plan
+    asl_min = sc.constraints.asl_min_deg
+    broken = copy.deepcopy(raw)
+    broken["feasible"] = False
+    broken["violations"] = [{"leg": 2, "constraint": "asl", "value": asl_min - 3.0, "limit": asl_min, "target": "2"}]
+    out = correct.correct_plan(sc, broken)
+    assert out["dynamics"]["legs_by_mode"]["chain"] == 0 and "constrained" not in out["dynamics"]
+    margin = copy.deepcopy(broken)
+    margin["violations"][0]["value"] = asl_min + 0.1          # inside the bound, under the search's margin
+    out2 = correct.correct_plan(sc, margin)
+    assert out2["dynamics"]["legs_by_mode"]["chain"] == len(raw["legs"])
+    assert correct._hopeless(dict(raw, legs=raw["legs"][:-1]), sc.constraints)        # a leg missing
+    assert correct._hopeless(dict(raw, violations=[{"constraint": "transfer", "value": None}]), sc.constraints)

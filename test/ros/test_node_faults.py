@@ -173,7 +173,8 @@ def test_the_service_path_has_a_deadline(tmp_path):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_during_an_action_cancels_it_and_exits_cleanly(tmp_path, sig):
-    for cycle in range(2):
+    # one cycle per signal here; scripts/stress.sh runs many (README: 100 of 100 with N=50)
+    for cycle in range(1):
         rec = tmp_path / f"cycle{cycle}"
         proc, env, _ = start_planner(rec)
         client = Client(int(env["ROS_DOMAIN_ID"]))
