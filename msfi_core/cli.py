@@ -151,6 +151,8 @@ def cmd_plan(args) -> int:
     if out.exists() and out.is_dir():
         raise UsageError(f"-o {out}: is a directory")
     objects = _screen_objects(args.screen) if args.screen else None
+    if len(sc.servicers) > 1:
+        return _plan_campaign(sc, args, out, objects)
     progress = _Progress()
     print(f"msfi plan: {sc.name}, {len(sc.targets)} targets, algorithm {sc.optimizer.algorithm}, method {method}, population "
           f"{sc.optimizer.population}, generations {sc.optimizer.generations}, runs {args.runs}",
@@ -176,6 +178,35 @@ def cmd_plan(args) -> int:
     return 0
 
 
+def _plan_campaign(sc, args, out: Path, objects) -> int:
+    """msfi plan on a scenario with several servicers (campaign.py): one campaign plan file."""
+    import numba
+
+    from msfi_core.campaign import plan_campaign
+    from msfi_core.plans.plan import write_plan
+    print(f"msfi plan: {sc.name}, {len(sc.targets)} targets, {len(sc.servicers)} servicers "
+          f"({', '.join(s.id for s in sc.servicers)}), objective {sc.campaign.objective}, algorithm "
+          f"{sc.optimizer.algorithm} per servicer", file=sys.stderr)
+    plan = plan_campaign(sc, runs=args.runs, screen=objects)
+    plan["kernels"] = {"numba_cpu_name": numba.config.CPU_NAME or "host"}
+    write_plan(plan, out)
+    for x in plan.get("impossible_targets", []):
+        print(f"msfi plan: no servicer can visit it: {x['message']}", file=sys.stderr)
+    for p in plan["plans"]:
+        rep = p["verification"]
+        print(f"  {p['servicer']['id']}: {'feasible' if p['feasible'] else 'NOT feasible'}, dv "
+              f"{p['total_dv_m_s']:.2f} m/s, {p['mission_time_h']:.2f} h, sequence {','.join(p['sequence'])}, "
+              f"verified {'yes' if rep['ok'] else 'no'}", file=sys.stderr)
+    for sid in plan["idle_servicers"]:
+        print(f"  {sid}: no target assigned", file=sys.stderr)
+    status = "feasible" if plan["feasible"] else f"NOT feasible ({len(plan['violations'])} violations)"
+    print(f"{out}: {status}, total dv {plan['total_dv_m_s']:.2f} m/s (largest servicer "
+          f"{plan['max_servicer_dv_m_s']:.2f}), propellant {plan['fuel_kg']:.2f} kg, mission "
+          f"{plan['mission_time_h']:.2f} h, verified {'yes' if plan['verification']['ok'] else 'no'}, "
+          f"{plan['stats']['answer_s']:.1f} s", file=sys.stderr)
+    return 0 if plan["plans"] else 3
+
+
 def _screen_objects(path: str):
     """The objects of a TLE/3LE file for --screen ([(id, name, Tle)]); each bad set said, not fatal."""
     from msfi_core.plans.screen import read_catalogue
@@ -194,11 +225,21 @@ def _screen_objects(path: str):
 
 
 def cmd_verify(args) -> int:
+    from msfi_core.campaign import is_campaign, verify_campaign
     from msfi_core.plans.plan import load_plan
     from msfi_core.plans.verify import format_report, verify_plan
 
     sc = _scenario(args.scenario)
     plan = load_plan(args.plan)
+    if is_campaign(plan):
+        rep = verify_campaign(sc, plan, dynamics=args.dynamics)
+        for x in rep["servicers"]:
+            print(f"servicer {x['servicer']}:")
+            print(format_report(x["report"]))
+        for line in rep["failures"]:
+            print(f"campaign: {line}")
+        print(f"campaign: {'verified' if rep['ok'] else 'NOT verified'} ({len(rep['servicers'])} servicer plans)")
+        return 0 if rep["ok"] else 1
     ids = list(plan["sequence"])
     if sorted(ids) != sorted(sc.target_ids()):
         known = set(sc.target_ids())
@@ -221,7 +262,7 @@ def cmd_screen(args) -> int:
     from msfi_core.plans.plan import load_plan
     from msfi_core.plans.screen import read_catalogue, screen
 
-    plan = load_plan(args.plan)
+    plan = _one_servicer_plan(load_plan(args.plan), args.servicer)
     if not plan["legs"]:
         raise UsageError("the plan has no legs: nothing to screen")
     text = Path(args.catalogue).read_text(errors="replace")
@@ -247,16 +288,43 @@ def cmd_screen(args) -> int:
     return 0
 
 
+def _one_servicer_plan(plan: dict, servicer: str | None) -> dict:
+    """The plan itself, or of a campaign plan the plan of --servicer ID (required there)."""
+    from msfi_core.plans.plan import CAMPAIGN_FORMAT
+    if plan.get("format") != CAMPAIGN_FORMAT:
+        if servicer:
+            raise UsageError("--servicer: the plan is not a campaign plan (it has one servicer)")
+        return plan
+    ids = [p["servicer"]["id"] for p in plan["plans"]]
+    if servicer not in ids:
+        raise UsageError(f"a campaign plan: give --servicer, one of {', '.join(ids)}")
+    return plan["plans"][ids.index(servicer)]
+
+
 def cmd_report(args) -> int:
-    from msfi_core.plans.plan import load_plan
+    from msfi_core.plans.plan import CAMPAIGN_FORMAT, load_plan
     from msfi_core.plans.report import write_report
 
     plan = load_plan(args.plan)
     sc = _scenario(args.scenario) if args.scenario else None
-    paths = write_report(plan, Path(args.out), scenario=sc)
+    if plan.get("format") == CAMPAIGN_FORMAT:       # one directory of figures per servicer
+        ids = [s.id for s in sc.servicers] if sc is not None else []
+        paths = []
+        for p in plan["plans"]:
+            sid = p["servicer"]["id"]
+            sub = sc.for_servicer(ids.index(sid), list(p["sequence"])) if sid in ids else None
+            paths += write_report(p, Path(args.out) / _safe_name(sid), scenario=sub)
+    else:
+        paths = write_report(plan, Path(args.out), scenario=sc)
     for p in paths:
         print(p)
     return 0
+
+
+def _safe_name(text: str) -> str:
+    """A servicer id as a directory name (anything but letters, digits, '-', '_' and '.' as '_')."""
+    out = "".join(c if c.isalnum() or c in "-_." else "_" for c in text).strip(".")
+    return out or "servicer"
 
 
 def cmd_export(args) -> int:
@@ -265,9 +333,11 @@ def cmd_export(args) -> int:
 
     if not (args.oem or args.opm):
         raise UsageError("give --oem FILE, --opm FILE or both")
-    plan = load_plan(args.plan)
+    plan = _one_servicer_plan(load_plan(args.plan), args.servicer)
     if args.scenario:
-        sv = _scenario(args.scenario).servicer
+        sc = _scenario(args.scenario)
+        ids = [s.id for s in sc.servicers]
+        sv = sc.servicers[ids.index(args.servicer)] if args.servicer in ids else sc.servicer
         plan = dict(plan, servicer=dict(plan.get("servicer") or {}, mass_kg=sv.mass_kg, isp_s=sv.isp_s,
                                         g0_m_s2=sv.g0_m_s2))
     try:
@@ -315,6 +385,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("catalogue", help="TLE or 3LE text file (e.g. a CelesTrak or Space-Track catalogue)")
     s.add_argument("--threshold", type=float, default=5.0, help="list approaches closer than this [km]")
     s.add_argument("-o", "--output", help="write the approaches as JSON here")
+    s.add_argument("--servicer", metavar="ID", help="of a campaign plan, the plan of this servicer")
     s.set_defaults(func=cmd_screen)
 
     e = sub.add_parser("export", help="CCSDS OEM (trajectory) and OPM (initial state, manoeuvres) of a plan, KVN")
@@ -324,6 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--step", type=float, default=60.0, help="OEM sampling step [s] (default 60)")
     e.add_argument("--scenario", help="take the servicer's mass and specific impulse from this scenario (for plans "
                    "made before the plan recorded them)")
+    e.add_argument("--servicer", metavar="ID", help="of a campaign plan, the plan of this servicer")
     e.set_defaults(func=cmd_export)
 
     r = sub.add_parser("report", help="PNG figures of a plan")

@@ -27,7 +27,7 @@ from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
 from msfi_core.plans.correct import correct_plan
 from msfi_core.plans.plan import build_plan
-from msfi_core.plans.safety import add_drift, add_keep_out, add_screen, drift_checked
+from msfi_core.plans.safety import add_budget, add_drift, add_keep_out, add_screen, drift_checked
 from msfi_core.plans.verify import verify_plan
 from msfi_core.search.base import Result, optimizer
 from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_all
@@ -63,10 +63,11 @@ def search_limit(time_limit_s: float | None, n_targets: int, model: str = dynami
 def _checked(scenario, plan: dict, screen) -> dict:
     """The plan with the mission-level checks of model/constraints.py MISSION added (plans/safety.py):
     the keep-out about every target over the whole mission, the missed-burn drift, the conjunction
-    screen against the objects given."""
+    screen against the objects given, the servicer's dv budget."""
     add_keep_out(scenario, plan)
     add_drift(scenario, plan)
     add_screen(scenario, plan, screen)
+    add_budget(scenario, plan)
     return plan
 
 

@@ -176,5 +176,12 @@ MISSION: tuple[MissionCheck, ...] = (
                  "drift stays outside every target's keep-out sphere for safety.drift_horizon_h",
                  "plans/safety.py add_drift (compiled RK4, plans/screen.py filters)",
                  "plans/drift.py (its own DOP853 drift, the screen's bound, range-rate roots)"),
+    MissionCheck("servicer_dv_budget", "servicer.dv_budget_m_s", "the plan's total dv (each servicer's, in a "
+                 "campaign) within that servicer's dv budget", "plans/safety.py add_budget (and the campaign beam, "
+                 "search/assign.py, for the assignment)", "plans/verify.py _check_totals (the impulses it flew)"),
+    MissionCheck("servicer_keep_out", "safety.keep_out_km", "in a campaign, no two servicers within the keep-out of "
+                 "each other over the whole campaign (each coasting on after its last flyby)",
+                 "plans/separation.py (campaign.py add_separation)",
+                 "campaign.verify_campaign: the same check on the servicers' plans"),
 )
 MISSION_BY_NAME = {m.name: m for m in MISSION}

@@ -84,7 +84,7 @@ class Evaluation:
 class Problem:
     """A scenario made ready for optimisation: targets, plane, crossings, parameters."""
 
-    def __init__(self, scenario: Scenario, method: str | None = None, sun_at=None):
+    def __init__(self, scenario: Scenario, method: str | None = None, sun_at=None, horizon_legs: int | None = None):
         self.scenario = scenario
         self.method = method or scenario.optimizer.method
         try:
@@ -114,7 +114,9 @@ class Problem:
         c = scenario.constraints
         self.t_min = c.leg_time_min_h * 3600.0
         self.t_max = c.leg_time_max_h * 3600.0
-        self.horizon = self.n * self.t_max + 3600.0
+        # the candidates reach as far as n legs of the longest duration can (horizon_legs legs: a
+        # campaign's servicer, which flies only some of the targets, campaign.py)
+        self.horizon = (self.n if horizon_legs is None else min(self.n, horizon_legs)) * self.t_max + 3600.0
         self.sun_at = sun_at or (lambda t: sun_direction(*self.clock.tt(t)))
         self.crossings = [plane_crossings(t, plane, self.horizon, self.sun_at) for t in self.targets]
         # lit candidates, padded to one table

@@ -20,7 +20,7 @@ from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.targets import TleTarget
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError, parse_tle
-from msfi_core.model.settings import BY_TARGETS, MAX_TARGETS, default
+from msfi_core.model.settings import BY_TARGETS, MAX_SERVICERS, MAX_TARGETS, default
 from msfi_core.model.settings import section as settings_section
 from msfi_core.model.settings import setting, show
 
@@ -114,6 +114,14 @@ class ServicerSpec:
     mass_kg: float = _d("servicer.mass_kg")
     isp_s: float = _d("servicer.isp_s")
     g0_m_s2: float = _d("servicer.g0_m_s2")
+    dv_budget_m_s: float | None = _d("servicer.dv_budget_m_s")   # None: no budget
+    id: str = "servicer-1"              # its name in a campaign's plan (scenario key servicers[].id)
+
+
+@dataclass(frozen=True)
+class CampaignSettings:
+    objective: str = _d("campaign.objective")          # total_dv | duration | max_dv (campaign.py)
+    assign_width: int = _d("campaign.assign_width")    # the campaign beam's width (search/assign.py)
 
 
 @dataclass(frozen=True)
@@ -135,6 +143,21 @@ class Scenario:
     optimizer: OptimizerSettings = field(default_factory=OptimizerSettings)
     dynamics: DynamicsSettings = field(default_factory=DynamicsSettings)
     flyby: FlybySettings = field(default_factory=FlybySettings)
+    #: every servicer of a campaign (scenario key servicers), the first being ``servicer``; empty
+    #: when the scenario names one servicer (scenario key servicer)
+    fleet: tuple[ServicerSpec, ...] = ()
+    campaign: CampaignSettings = field(default_factory=CampaignSettings)
+
+    @property
+    def servicers(self) -> tuple[ServicerSpec, ...]:
+        """Every servicer: the fleet of a campaign, or the one servicer."""
+        return self.fleet or (self.servicer,)
+
+    def for_servicer(self, k: int, target_ids: list[str] | None = None) -> "Scenario":
+        """The one-servicer scenario of servicer k of the fleet (and a subset of the targets): what the
+        single-servicer pipeline plans and verifies for it (campaign.py)."""
+        sc = replace(self, servicer=self.servicers[k], fleet=())
+        return sc if target_ids is None else sc.with_overrides(target_ids=target_ids)
 
     @property
     def safety(self):
@@ -315,30 +338,59 @@ def _vector(d: dict, key: str, path: str) -> np.ndarray:
 
 
 def _servicer(raw: dict) -> ServicerSpec:
-    s = _section(raw, "servicer")
+    return _servicer_at(_section(raw, "servicer"), "servicer")
+
+
+def _fleet(raw: dict) -> tuple[ServicerSpec, ...]:
+    """The servicers of scenario key servicers (a campaign): a non-empty list of servicer objects,
+    each with its own state, mass, Isp, optional dv budget and an id (default servicer-1, -2, ...)."""
+    items = raw["servicers"]
+    if "servicer" in raw:
+        raise ScenarioError("scenario keys 'servicer' and 'servicers': give one (servicers: a campaign)")
+    if not isinstance(items, list) or not items:
+        raise ScenarioError(f"scenario key 'servicers': expected a non-empty list of servicers, got {show(items)}")
+    if len(items) > MAX_SERVICERS:
+        raise ScenarioError(f"scenario key 'servicers': {len(items)} servicers, at most {MAX_SERVICERS}")
+    out = []
+    for k, item in enumerate(items):
+        where = f"servicers[{k}]"
+        if not isinstance(item, dict):
+            raise ScenarioError(f"scenario key '{where}': expected an object, got {show(item)}")
+        sid = item.get("id", f"servicer-{k + 1}")
+        if not isinstance(sid, str) or not sid.strip() or len(sid) > 64:
+            raise ScenarioError(f"scenario key '{where}.id': expected a name of 1 to 64 characters, got {show(sid)}")
+        out.append(replace(_servicer_at(item, where), id=sid))
+    ids = [sv.id for sv in out]
+    if len(set(ids)) != len(ids):
+        raise ScenarioError(f"scenario key 'servicers': ids repeat ({', '.join(ids)})")
+    return tuple(out)
+
+
+def _servicer_at(s: dict, where: str) -> ServicerSpec:
+    """One servicer object (scenario key servicer, or an entry of servicers, named `where`)."""
     if "elements" in s and "state" in s:
-        raise ScenarioError("scenario key 'servicer': give either 'elements' or 'state', not both")
+        raise ScenarioError(f"scenario key '{where}': give either 'elements' or 'state', not both")
     if "elements" in s:
-        e = _elements(s["elements"], "servicer.elements")
+        e = _elements(s["elements"], f"{where}.elements")
         r0, v0 = kepler.elements_to_state(e["a_km"], e["e"], *np.radians(
             [e["i_deg"], e["raan_deg"], e["argp_deg"], e["nu_deg"]]))
     elif "state" in s:
         st = s["state"]
         if not isinstance(st, dict):
-            raise ScenarioError("scenario key 'servicer.state': expected an object {r_km, v_km_s}")
-        r0, v0 = _vector(st, "r_km", "servicer.state"), _vector(st, "v_km_s", "servicer.state")
+            raise ScenarioError(f"scenario key '{where}.state': expected an object {{r_km, v_km_s}}")
+        r0, v0 = _vector(st, "r_km", f"{where}.state"), _vector(st, "v_km_s", f"{where}.state")
         if np.linalg.norm(r0) <= R_EARTH:
-            raise ScenarioError(f"scenario key 'servicer.state.r_km': |r| = {np.linalg.norm(r0):.1f} km is not "
+            raise ScenarioError(f"scenario key '{where}.state.r_km': |r| = {np.linalg.norm(r0):.1f} km is not "
                                 f"above the Earth's surface ({R_EARTH} km)")
         energy = np.dot(v0, v0) / 2 - MU_EARTH / np.linalg.norm(r0)
         if energy >= 0:
-            raise ScenarioError("scenario key 'servicer.state.v_km_s': the orbit is not bound (escape speed)")
+            raise ScenarioError(f"scenario key '{where}.state.v_km_s': the orbit is not bound (escape speed)")
         if np.linalg.norm(np.cross(r0, v0)) < 1e-6:
-            raise ScenarioError("scenario key 'servicer.state': r and v are parallel (no orbit plane)")
+            raise ScenarioError(f"scenario key '{where}.state': r and v are parallel (no orbit plane)")
     else:
-        raise ScenarioError("scenario key 'servicer': missing 'elements' or 'state'")
+        raise ScenarioError(f"scenario key '{where}': missing 'elements' or 'state'")
     return ServicerSpec(np.asarray(r0, dtype=float), np.asarray(v0, dtype=float),
-                        **_read_section(s, "servicer", "servicer"))
+                        **_read_section(s, "servicer", where))
 
 
 def _targets(raw: dict) -> tuple[TargetSpec, ...]:
@@ -427,17 +479,21 @@ def scenario_from_dict(raw: Any) -> Scenario:
         MissionClock.from_iso(epoch)
     except ValueError as exc:
         raise ScenarioError(f"scenario key 'epoch': {exc}") from None
-    servicer = _servicer(raw)
+    fleet = _fleet(raw) if "servicers" in raw else ()
+    servicer = fleet[0] if fleet else _servicer(raw)
     constraints = _constraints(raw)
-    rp = kepler.perigee_radius(servicer.r0, servicer.v0)
-    if rp < R_EARTH + constraints.perigee_alt_min_km:
-        raise ScenarioError(f"scenario key 'servicer': initial perigee altitude {rp - R_EARTH:.1f} km is below "
-                            f"constraints.perigee_alt_min_km = {constraints.perigee_alt_min_km}")
+    for k, sv in enumerate(fleet or (servicer,)):
+        rp = kepler.perigee_radius(sv.r0, sv.v0)
+        if rp < R_EARTH + constraints.perigee_alt_min_km:
+            key = f"servicers[{k}]" if fleet else "servicer"
+            raise ScenarioError(f"scenario key '{key}': initial perigee altitude {rp - R_EARTH:.1f} km is below "
+                                f"constraints.perigee_alt_min_km = {constraints.perigee_alt_min_km}")
     targets = _targets(raw)
     flyby, constraints = _by_targets(targets, FlybySettings(**_read_section(raw, "flyby")), constraints)
     _check_keep_out(flyby, constraints)
     return Scenario(name, epoch, servicer, targets, constraints, _repair(raw), _optimizer(raw),
-                    DynamicsSettings(**_read_section(raw, "dynamics")), flyby)
+                    DynamicsSettings(**_read_section(raw, "dynamics")), flyby, fleet,
+                    CampaignSettings(**_read_section(raw, "campaign")))
 
 
 def _by_targets(targets, flyby: FlybySettings, c: Constraints):

@@ -23,6 +23,7 @@ from msfi_core.search.base import ALGORITHMS, DEFAULT_ALGORITHM
 MAX_POPULATION = 100_000
 MAX_GENERATIONS = 1_000_000
 MAX_TARGETS = 100
+MAX_SERVICERS = 20          # servicers of one campaign (scenario key servicers)
 MAX_LEG_HOURS = 240.0
 MAX_SEED = 2 ** 63 - 1
 
@@ -39,7 +40,7 @@ UNITS = {
 @dataclass(frozen=True)
 class Setting:
     section: str                    # scenario section: constraints, repair, optimizer, optimizer.penalties,
-                                    # servicer, dynamics, flyby, safety
+                                    # servicer, dynamics, flyby, safety, campaign
     key: str                        # key in that section (file units)
     default: object                 # file units; None: not set
     doc: str
@@ -256,6 +257,15 @@ SETTINGS: tuple[Setting, ...] = (
             lo_open=True, hi=1e5, param="specific_impulse"),
     Setting(_S, "g0_m_s2", G0, "g0 of the propellant formula", "m/s^2", lo=0.0, lo_open=True, hi=100.0,
             param="standard_gravity"),
+    Setting(_S, "dv_budget_m_s", None, "The servicer's dv budget: its plan's total dv may not exceed it (a "
+            "campaign's per-servicer constraint, model/constraints.py MISSION servicer_dv_budget); null: none",
+            "m/s", lo=0.0, lo_open=True, hi=1e6, null=True, null_means=None),
+    # ---- campaign: several servicers (scenario key servicers; campaign.py) ----
+    Setting("campaign", "objective", "total_dv", "What a campaign of several servicers minimises: total_dv (the sum "
+            "over servicers), duration (the last flyby of any servicer) or max_dv (the largest per-servicer dv)",
+            kind="choice", choices=("total_dv", "duration", "max_dv")),
+    Setting("campaign", "assign_width", 12, "The campaign beam (search/assign.py): partial campaigns kept per leg "
+            "while the targets are shared among the servicers", kind="int", lo=1, hi=1000),
 )
 
 BY_PATH = {s.path: s for s in SETTINGS}

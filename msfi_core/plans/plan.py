@@ -227,6 +227,40 @@ def load_plan(source) -> dict:
             raise PlanError(f"plan file {path}: cannot be read ({exc})") from None
     if not isinstance(plan, dict):
         raise PlanError("plan: expected a JSON object")
+    if plan.get("format") == CAMPAIGN_FORMAT:
+        return _checked_campaign(plan)
+    return _checked_plan(plan)
+
+
+#: the format of a campaign plan (several servicers' plans in one file; msfi_core/campaign.py)
+CAMPAIGN_FORMAT = "msfi-campaign-1"
+_CAMPAIGN = {"scenario": str, "epoch": str, "frame": str, "servicers": list, "plans": list,
+             "total_dv_m_s": (int, float), "fuel_kg": (int, float), "mission_time_h": (int, float),
+             "feasible": bool, "violations": list}
+
+
+def _checked_campaign(plan: dict) -> dict:
+    """A campaign plan checked: its own keys, and each servicer's plan as a plan file's."""
+    _check(plan, _CAMPAIGN, "")
+    ids = []
+    for k, sub in enumerate(plan["plans"]):
+        if not isinstance(sub, dict):
+            raise PlanError(f"plan key 'plans[{k}]': expected an object")
+        try:
+            _checked_plan(sub)
+        except PlanError as exc:
+            raise PlanError(f"campaign plan, plans[{k}]: {exc}") from None
+        sid = sub.get("servicer", {}).get("id") if isinstance(sub.get("servicer"), dict) else None
+        if not isinstance(sid, str):
+            raise PlanError(f"plan key 'plans[{k}].servicer.id': expected the servicer's id")
+        ids.append(sid)
+    if len(set(ids)) != len(ids):
+        raise PlanError(f"plan key 'plans': a servicer has more than one plan ({', '.join(ids)})")
+    return plan
+
+
+def _checked_plan(plan: dict) -> dict:
+    """One servicer's plan checked (module docstring of load_plan)."""
     _check(plan, _REQUIRED, "")
     try:
         MissionClock.from_iso(plan["epoch"])

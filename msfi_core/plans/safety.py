@@ -21,6 +21,9 @@ as if it and every later impulse were not executed; the same screen against the 
 the keep-out as its threshold finds every approach inside it: a ``missed_burn`` violation naming
 the impulse (leg, index) and the approach (target, time, distance, relative speed).
 
+The servicer's dv budget (issue 22, ``servicer.dv_budget_m_s``; each servicer's own in a campaign):
+the plan's total dv above it is a ``servicer_dv_budget`` violation (add_budget).
+
 These mission-level checks are the rows of model/constraints.py ``MISSION``.
 """
 from __future__ import annotations
@@ -134,3 +137,16 @@ def add_keep_out(scenario, plan: dict) -> None:
                                    "t_s": a["t_s"], "after": "safety screen"})
     if report["approaches"]:
         plan["feasible"] = False
+
+
+def add_budget(scenario, plan: dict) -> None:
+    """The servicer's dv budget into the plan: a violation (servicer_dv_budget, after "dv budget") and
+    feasible false when the plan's total dv is above it. No budget (None): nothing."""
+    budget = scenario.servicer.dv_budget_m_s
+    if budget is None or not plan.get("legs") or plan["total_dv_m_s"] <= budget:
+        return
+    plan["violations"].append({"leg": None, "constraint": "servicer_dv_budget", "value": plan["total_dv_m_s"],
+                               "limit": budget, "target": None, "after": "dv budget",
+                               "message": f"total dv {plan['total_dv_m_s']:.2f} m/s is above the servicer's "
+                                          f"budget of {budget:.2f} m/s"})
+    plan["feasible"] = False

@@ -297,6 +297,8 @@ def _check_totals(plan, total, sv, fail) -> float:
         fail(0, f"propellant reported {plan['fuel_kg']:.6f} kg, the impulses need {fuel:.6f} kg")
     if plan["legs"] and abs(plan["mission_time_h"] - plan["legs"][-1]["flyby_s"] / 3600.0) > 1e-9:
         fail(0, "mission time does not end at the last flyby")
+    if sv.dv_budget_m_s is not None and total > sv.dv_budget_m_s * (1.0 + TOL["total_m_s"]):
+        fail(0, f"total dv {total:.3f} m/s is above the servicer's dv budget of {sv.dv_budget_m_s:.3f} m/s")
     if not plan.get("feasible", False):
         fail(0, "the plan is marked infeasible")
     return fuel

@@ -13,6 +13,7 @@ from msfi_core.model import layout, legs
 from msfi_core.model.constraints import CONSTRAINTS, VIOLATION_NAMES, holds, limit
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import (
+    CampaignSettings,
     Constraints,
     FlybySettings,
     OptimizerSettings,
@@ -27,7 +28,7 @@ from msfi_core.search.base import ALGORITHMS
 
 EXAMPLE = json.loads((ROOT / "msfi_core" / "data" / "paper_example2.json").read_text())
 SECTIONS = {"constraints": Constraints, "repair": RepairSettings, "optimizer": OptimizerSettings,
-            "optimizer.penalties": Penalties, "flyby": FlybySettings}
+            "optimizer.penalties": Penalties, "flyby": FlybySettings, "campaign": CampaignSettings}
 
 
 def _with(path, value):

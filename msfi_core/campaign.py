@@ -1,0 +1,196 @@
+"""Campaign planning (issue 22): several servicers share the targets, each target flown by exactly one.
+
+``plan_campaign(scenario, ...)`` for a scenario with ``servicers`` (model/scenario.py):
+
+1. the campaign beam (search/assign.py) shares the targets among the servicers, leg by leg, on the
+   campaign objective (``campaign.objective``: total dv, mission duration or the largest
+   per-servicer dv) and the servicers' dv budgets, within ``ASSIGN_SHARE`` of the time limit;
+2. each servicer's targets are planned by the single-servicer pipeline (pipeline.optimize: its
+   optimiser, J2 correction, mission-level checks, its dv budget, verification) on the scenario of
+   that servicer alone (``Scenario.for_servicer``), the rest of the time shared in proportion to
+   the targets each has;
+3. the servicers' keep-out from one another over the whole campaign (plans/separation.py);
+4. the campaign plan holds every servicer's plan, their totals and one verification per servicer.
+
+One servicer: the plan is pipeline.optimize's own (the same plan for a seed as before campaigns).
+A servicer given no target flies nothing and is listed as idle. The time limit is the whole answer.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from msfi_core.model.precheck import impossible_targets
+from msfi_core.model.problem import Problem
+from msfi_core.model.scenario import Scenario
+from msfi_core.pipeline import optimize
+from msfi_core.plans.plan import CAMPAIGN_FORMAT
+from msfi_core.plans.separation import separation_report
+from msfi_core.search import assign
+
+#: the share of the time limit the assignment (the campaign beam) may take
+ASSIGN_SHARE = 0.2
+#: each servicer's candidates in the assignment reach as far as this many times its fair share of
+#: the legs (n / servicers, plus one) of the longest duration: a bound on how unequal the shares
+#: may be, and on the work of the servicers' problems
+HORIZON_SHARE = 1.5
+FORMAT = CAMPAIGN_FORMAT
+
+
+def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, deadline: float | None = None,
+               interrupt=None) -> dict:
+    """The campaign beam on the scenario: {"sequences": per servicer its target ids in the beam's
+    order, "estimate_dv_m_s": per servicer, "evaluations", "stopped", "impossible": [targets no
+    servicer can visit, with why (each servicer's pre-check)]}."""
+    s_count, n = len(scenario.servicers), len(scenario.targets)
+    legs = min(n, math.ceil(HORIZON_SHARE * n / s_count) + 1)
+    problems = [Problem(scenario.for_servicer(k), method=method, sun_at=sun_at, horizon_legs=legs)
+                for k in range(s_count)]
+    ids = problems[0].ids
+    budgets = [None if sv.dv_budget_m_s is None else sv.dv_budget_m_s / 1000.0 for sv in scenario.servicers]
+    nodes, evaluations, stopped, allowed = assign.search(problems, scenario.campaign.assign_width,
+                                                         scenario.campaign.objective, budgets, deadline=deadline,
+                                                         interrupt=interrupt)
+    nobody = [ids[j] for j in np.nonzero(~allowed.any(axis=0))[0]]
+    if nobody:          # said as the pre-check of one servicer alone says it (the bound that stops it)
+        why = {x.target: x for x in impossible_targets(Problem(scenario.for_servicer(0, nobody), method=method,
+                                                                  sun_at=sun_at))}
+        impossible = [why[i].as_dict() if i in why else
+                      {"target": i, "constraint": "ic_repair", "limit": None, "needed": None,
+                       "message": f"target {i}: no servicer has a feasible flyby of it"} for i in nobody]
+        return {"sequences": [[] for _ in problems], "estimate_dv_m_s": [0.0] * s_count, "complete": False,
+                "evaluations": 0, "stopped": "impossible", "impossible": impossible}
+    best = nodes[0]
+    return {"sequences": [[ids[j] for j in seq] for seq in best.sequences()],
+            "estimate_dv_m_s": [float(d * 1000.0) for d in best.dv], "complete": best.mask == (1 << len(ids)) - 1,
+            "evaluations": int(evaluations), "stopped": stopped, "impossible": []}
+
+
+def _share(deadline, left: list[int], k: int) -> float | None:
+    """Servicer k's time limit: what is left until the deadline, in proportion to its targets among
+    the servicers still to plan (left: their target counts, k's first)."""
+    if deadline is None:
+        return None
+    return max(0.01, (deadline - time.perf_counter()) * left[0] / max(1, sum(left)))
+
+
+def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed: int | None = None,
+                  time_limit_s: float | None = None, verify: bool = True, sun_at=None, screen=None) -> dict:
+    """The campaign plan of the module docstring (one servicer: pipeline.optimize's plan)."""
+    if len(scenario.servicers) == 1:
+        return optimize(scenario.for_servicer(0), method=method, runs=runs, seed=seed, time_limit_s=time_limit_s,
+                        verify=verify, sun_at=sun_at, screen=screen)[0]
+    t0 = time.perf_counter()
+    whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
+    deadline = t0 + whole if whole else None
+    share = assignment(scenario, method=method, sun_at=sun_at,
+                       deadline=None if deadline is None else t0 + ASSIGN_SHARE * whole)
+    if share["impossible"] and scenario.optimizer.skip_impossible:
+        gone = {x["target"] for x in share["impossible"]}
+        keep = [i for i in scenario.target_ids() if i not in gone]
+        if keep:
+            skipped = share["impossible"]
+            share = assignment(scenario.with_overrides(target_ids=keep), method=method, sun_at=sun_at,
+                               deadline=None if deadline is None else t0 + ASSIGN_SHARE * whole)
+            share["skipped"] = skipped
+    assign_s = time.perf_counter() - t0
+    plans, idle = [], []
+    counts = [len(s) for s in share["sequences"]]
+    for k, (sv, ids) in enumerate(zip(scenario.servicers, share["sequences"])):
+        if not ids:
+            idle.append(sv.id)
+            continue
+        sub = scenario.for_servicer(k, ids)
+        plan = optimize(sub, method=method, runs=runs, seed=seed, time_limit_s=_share(deadline, counts[k:], k),
+                        verify=verify, sun_at=sun_at, screen=screen)[0]
+        plan["servicer"]["id"] = sv.id
+        plans.append(plan)
+    out = _campaign_plan(scenario, plans, idle, share, assign_s, time.perf_counter() - t0, verify)
+    add_separation(scenario, out)
+    out["stats"]["answer_s"] = time.perf_counter() - t0
+    return out
+
+
+def add_separation(scenario: Scenario, plan: dict) -> None:
+    """The servicers' keep-out from one another (plans/separation.py) into a campaign plan: its
+    "separation" section, a servicer_keep_out violation per approach inside safety.keep_out_km."""
+    keep_out = scenario.constraints.keep_out_km
+    if keep_out <= 0.0 or len(plan["plans"]) < 2:
+        return
+    report = separation_report(plan["plans"], keep_out)
+    plan["separation"] = report
+    for a in report["approaches"]:
+        plan["violations"].append({"leg": None, "constraint": "servicer_keep_out", "value": a["distance_km"],
+                                   "limit": keep_out, "target": None, "servicer": a["servicers"], "t_s": a["t_s"],
+                                   "after": "servicer separation"})
+    if report["approaches"]:
+        plan["feasible"] = False
+
+
+def _campaign_plan(scenario, plans, idle, share, assign_s, answer_s, verified) -> dict:
+    """The campaign plan file's content (docs/spec/FORMATS.md, campaign plans)."""
+    dv = [float(p["total_dv_m_s"]) for p in plans]
+    violations = [dict(v, servicer=p["servicer"]["id"]) for p in plans for v in p["violations"]]
+    violations += [{"leg": None, "constraint": x["constraint"], "value": x.get("needed"), "limit": x.get("limit"),
+                    "target": x["target"], "after": "pre-check", "message": x["message"], "servicer": None}
+                   for x in share["impossible"]]
+    out = {"format": FORMAT, "scenario": scenario.name, "epoch": scenario.epoch, "frame": "GCRF",
+           "objective": scenario.campaign.objective,
+           "servicers": [sv.id for sv in scenario.servicers], "idle_servicers": idle,
+           "assignment": {p["servicer"]["id"]: list(p["sequence"]) for p in plans},
+           "total_dv_m_s": float(sum(dv)), "max_servicer_dv_m_s": float(max(dv, default=0.0)),
+           "fuel_kg": float(sum(p["fuel_kg"] for p in plans)),
+           "mission_time_h": float(max((p["mission_time_h"] for p in plans), default=0.0)),
+           "feasible": bool(plans) and all(p["feasible"] for p in plans) and not share["impossible"],
+           "violations": violations, "plans": plans, "impossible_targets": share["impossible"],
+           "skipped_targets": [x["target"] for x in share.get("skipped", [])],
+           "stats": {"assign_s": assign_s, "answer_s": answer_s, "assign_evaluations": share["evaluations"],
+                     "assign_stopped": share["stopped"], "assign_estimate_dv_m_s": share["estimate_dv_m_s"]}}
+    if verified:
+        out["verification"] = campaign_verification(plans)
+    return out
+
+
+def campaign_verification(plans: list[dict]) -> dict:
+    """The campaign's verification from each servicer plan's own: ok when every one is."""
+    per = [{"servicer": p["servicer"]["id"], "ok": bool(p.get("verification", {}).get("ok", False)),
+            "failures": list(p.get("verification", {}).get("failures", []))} for p in plans]
+    return {"ok": bool(per) and all(x["ok"] for x in per), "servicers": per,
+            "method": plans[0]["verification"]["method"] if plans and "verification" in plans[0] else None}
+
+
+def is_campaign(plan: dict) -> bool:
+    return isinstance(plan, dict) and plan.get("format") == FORMAT
+
+
+def verify_campaign(scenario: Scenario, plan: dict, sun_at=None, dynamics: str | None = None) -> dict:
+    """Each servicer's plan verified independently (plans/verify.py) on the scenario of that servicer
+    and its targets; the campaign's checks besides: every target flown by exactly one servicer, the
+    totals the sum (and largest) of the servicers'."""
+    from msfi_core.plans.verify import verify_plan
+    ids = [sv.id for sv in scenario.servicers]
+    per, failures = [], []
+    flown = [t for p in plan["plans"] for t in p["sequence"]]
+    if sorted(flown) != sorted(set(flown)):
+        failures.append("a target is flown by more than one servicer")
+    for p in plan["plans"]:
+        sid = p["servicer"].get("id")
+        if sid not in ids:
+            failures.append(f"servicer {sid!r} is not one of the scenario's ({', '.join(ids)})")
+            continue
+        sub = scenario.for_servicer(ids.index(sid), list(p["sequence"]))
+        if dynamics:
+            sub = sub.with_overrides(dynamics={"model": dynamics})
+        rep = verify_plan(sub, p, sun_at=sun_at)
+        per.append({"servicer": sid, "ok": rep["ok"], "failures": rep["failures"], "report": rep})
+    keep_out = scenario.constraints.keep_out_km
+    if keep_out > 0.0 and len(plan["plans"]) > 1:
+        for a in separation_report(plan["plans"], keep_out)["approaches"]:
+            failures.append(f"servicers {a['servicers'][0]} and {a['servicers'][1]} pass {a['distance_km']:.3f} km "
+                            f"apart at t = {a['t_s']:.1f} s, inside the keep-out of {keep_out} km")
+    total = sum(float(p["total_dv_m_s"]) for p in plan["plans"])
+    if not np.isclose(total, float(plan["total_dv_m_s"]), rtol=1e-9, atol=1e-9):
+        failures.append(f"total dv reported {plan['total_dv_m_s']:.6f} m/s, the servicers' add to {total:.6f} m/s")
+    return {"ok": not failures and bool(per) and all(x["ok"] for x in per), "servicers": per, "failures": failures}

@@ -1,0 +1,215 @@
+"""Campaigns of several servicers (issue 22): the scenario format, the campaign beam against every
+assignment and order flown, the campaign plan verified per servicer, one servicer unchanged."""
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from msfi_core import campaign
+from msfi_core.model.problem import Problem
+from msfi_core.model.scenario import DATA, ScenarioError, load_scenario, scenario_from_dict
+from msfi_core.pipeline import optimize
+from msfi_core.plans.plan import load_plan, write_plan
+from msfi_core.search import assign, flybys
+
+EX2 = json.loads((DATA / "paper_example2.json").read_text())
+SECOND = {"id": "east", "elements": {"a_km": 6990.0, "e": 0.0, "i_deg": 97.0, "raan_deg": 139.0, "argp_deg": 0.0,
+                                     "nu_deg": 40.0}, "mass_kg": 1500.0, "isp_s": 300.0}
+
+
+def _raw(ids=("1", "2", "3", "4"), **extra):
+    raw = dict(EX2, targets=[t for t in EX2["targets"] if t["id"] in ids],
+               optimizer={"algorithm": "beam", "beam_width": 20, "seed": 1}, repair={"angle_search": True})
+    first = dict(EX2["servicer"], id="west")
+    raw.pop("servicer")
+    raw["servicers"] = [first, SECOND]
+    raw.update(extra)
+    return raw
+
+
+def test_a_scenario_names_several_servicers_and_the_one_servicer_key_still_reads():
+    sc = scenario_from_dict(_raw())
+    assert [s.id for s in sc.servicers] == ["west", "east"]
+    assert sc.servicer is sc.servicers[0] and sc.servicers[1].mass_kg == 1500.0 and sc.servicers[1].isp_s == 300.0
+    one = load_scenario(DATA / "paper_example2.json")
+    assert one.fleet == () and len(one.servicers) == 1 and one.servicers[0] is one.servicer
+    sub = sc.for_servicer(1, ["2", "3"])
+    assert sub.servicer.id == "east" and sub.fleet == () and sub.target_ids() == ["2", "3"]
+    assert np.allclose(sub.servicer.r0, sc.servicers[1].r0)
+
+
+@pytest.mark.parametrize("change, says", [
+    (lambda r: r.update(servicer=EX2["servicer"]), "give one"),
+    (lambda r: r.update(servicers=[]), "non-empty list"),
+    (lambda r: r.update(servicers=[dict(SECOND), dict(SECOND)]), "ids repeat"),
+    (lambda r: r["servicers"].append(7), "servicers[2]"),
+    (lambda r: r["servicers"][1].pop("elements"), "servicers[1]': missing 'elements' or 'state'"),
+    (lambda r: r["servicers"][1].update(isp_s=-3), "servicers[1].isp_s"),
+    (lambda r: r["servicers"][0].update(dv_budget_m_s=0), "servicers[0].dv_budget_m_s"),
+    (lambda r: r.update(campaign={"objective": "fastest"}), "campaign.objective"),
+])
+def test_bad_servicer_lists_are_refused_by_name(change, says):
+    raw = _raw()
+    raw["servicers"] = [dict(s) for s in raw["servicers"]]
+    change(raw)
+    with pytest.raises(ScenarioError, match=says.replace("[", r"\[").replace("]", r"\]")):
+        scenario_from_dict(raw)
+
+
+def _grid_optimum(sc):
+    """Every assignment of the targets to the servicers and every order of each servicer's targets
+    flown on the campaign beam's own grid (each leg's spread candidates and flyby samples, every
+    combination): the least total dv [m/s] of a campaign whose every leg holds the constraints."""
+    problems = [Problem(sc.for_servicer(k)) for k in range(len(sc.servicers))]
+    n = problems[0].n
+    best_of = []                     # per servicer: {frozenset of targets: least dv of a chain over them}
+    for pb in problems:
+        prm = flybys.search_params(pb, assign.T1_SAMPLES)
+        smp = flybys.flyby_samples(pb, prm)
+        best = {frozenset(): 0.0}
+        for order in itertools.chain.from_iterable(itertools.permutations(range(n), k) for k in range(1, n + 1)):
+            states = [(pb.r0, pb.v0, 0.0, 0.0)]              # every chain of this order, leg after leg
+            for j in order:
+                nxt = []
+                for r, v, t, dv in states:
+                    ch = assign._spread(pb.choices(j, t)[smp.count[j, pb.choices(j, t)] > 0], assign.CANDIDATES)
+                    rows = [(c, q) for c in ch for q in assign._spread(np.arange(smp.count[j, c]), assign.SAMPLES)]
+                    if not rows:
+                        continue
+                    c = np.array([x[0] for x in rows])
+                    q = np.array([x[1] for x in rows])
+                    m = c.size
+                    leg = flybys.fly_legs(pb, prm, (np.repeat(r[None], m, 0), np.repeat(v[None], m, 0), np.full(m, t)),
+                                          np.full(m, j), c, smp.gamma[j, c, q], smp.speed[j, c, q])
+                    nxt += [(pb.cand_r[j, c[i]], leg.vfly[i], float(pb.cand_t[j, c[i]]), dv + leg.dv[i])
+                            for i in np.nonzero((leg.pen == 0) & np.isfinite(leg.dv))[0]]
+                states = nxt
+            if states:
+                key = frozenset(order)
+                best[key] = min(best.get(key, np.inf), min(s[3] for s in states))
+        best_of.append(best)
+    total = np.inf
+    for labels in itertools.product(range(len(problems)), repeat=n):
+        parts = [frozenset(j for j in range(n) if labels[j] == s) for s in range(len(problems))]
+        total = min(total, sum(best_of[s].get(parts[s], np.inf) for s in range(len(problems))))
+    return total * 1000.0
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    sc = scenario_from_dict(_raw())
+    return sc, campaign.plan_campaign(sc)
+
+
+def test_the_campaign_is_as_good_as_every_assignment_and_order_flown(tiny):
+    sc, plan = tiny
+    optimum = _grid_optimum(sc)
+    assert np.isfinite(optimum)
+    assert plan["feasible"] and plan["verification"]["ok"], plan["violations"]
+    flown = sorted(t for p in plan["plans"] for t in p["sequence"])
+    assert flown == sorted(sc.target_ids())                      # every target, by exactly one servicer
+    assert plan["total_dv_m_s"] <= optimum + 1e-3, (plan["total_dv_m_s"], optimum)
+    # the campaign beam alone, wide enough to keep every state, reaches the grid's optimum
+    problems = [Problem(sc.for_servicer(k)) for k in range(2)]
+    nodes, _, _, _ = assign.search(problems, 2000)
+    assert nodes[0].mask == 15 and nodes[0].dv.sum() * 1000.0 == pytest.approx(optimum, abs=1e-6)
+
+
+def test_a_campaign_plan_file_verifies_per_servicer_and_a_tampered_one_fails(tiny, tmp_path):
+    sc, plan = tiny
+    path = write_plan(plan, tmp_path / "campaign.json")
+    back = load_plan(path)
+    assert campaign.is_campaign(back)
+    rep = campaign.verify_campaign(sc, back)
+    assert rep["ok"] and len(rep["servicers"]) == len(back["plans"]), rep
+    assert back["total_dv_m_s"] == pytest.approx(sum(p["total_dv_m_s"] for p in back["plans"]))
+    assert back["mission_time_h"] == max(p["mission_time_h"] for p in back["plans"])
+    # the other servicer's state under a plan: its legs no longer fly
+    if len(back["plans"]) == 2:
+        swapped = json.loads(json.dumps(back))
+        swapped["plans"][0]["servicer"]["id"], swapped["plans"][1]["servicer"]["id"] = (
+            swapped["plans"][1]["servicer"]["id"], swapped["plans"][0]["servicer"]["id"])
+        assert not campaign.verify_campaign(sc, swapped)["ok"]
+    twice = json.loads(json.dumps(back))
+    twice["plans"].append(json.loads(json.dumps(back["plans"][0])))
+    rep2 = campaign.verify_campaign(sc, twice)
+    assert not rep2["ok"] and any("more than one servicer" in f for f in rep2["failures"])
+
+
+def test_a_dv_budget_holds_in_the_assignment_and_in_the_plans(tiny):
+    sc, plan = tiny
+    dv = {p["servicer"]["id"]: p["total_dv_m_s"] for p in plan["plans"]}
+    busiest = max(dv, key=dv.get)
+    raw = _raw()
+    k = [s["id"] for s in raw["servicers"]].index(busiest)
+    raw["servicers"][k] = dict(raw["servicers"][k], dv_budget_m_s=0.5 * dv[busiest])
+    tight = campaign.plan_campaign(scenario_from_dict(raw))
+    got = {p["servicer"]["id"]: p for p in tight["plans"]}
+    if busiest in got and got[busiest]["total_dv_m_s"] > 0.5 * dv[busiest]:
+        assert not tight["feasible"]
+        assert any(v["constraint"] == "servicer_dv_budget" and v["servicer"] == busiest for v in tight["violations"])
+    else:
+        assert tight["feasible"], tight["violations"]
+    assert all(p["total_dv_m_s"] <= 0.5 * dv[busiest] + 1e-6 for p in got.values() if p["servicer"]["id"] == busiest
+               and p["feasible"])
+
+
+def test_one_servicer_plans_as_before():
+    raw = _raw(("1", "2", "3"))
+    raw["servicers"] = raw["servicers"][:1]
+    via = campaign.plan_campaign(scenario_from_dict(raw))
+    one = dict(EX2, targets=raw["targets"], optimizer=raw["optimizer"], repair=raw["repair"])
+    plan, _, _ = optimize(scenario_from_dict(one))
+    assert "format" not in via
+    assert via["sequence"] == plan["sequence"] and via["total_dv_m_s"] == plan["total_dv_m_s"]
+
+
+def _brute_closest(plans, t_end):
+    """The two servicers' least distance by brute force: each trajectory flown by Kepler's closed form
+    from its impulses (two-body plans) on a 1 s grid, then a 1 ms grid about the least sample."""
+    from msfi_core.astro import kepler
+
+    def states(plan, ts):
+        r = np.asarray(plan["servicer"]["r_km"], dtype=float)
+        v = np.asarray(plan["servicer"]["v_km_s"], dtype=float)
+        events = sorted((float(i["t_s"]), np.asarray(i["dv_m_s"]) / 1000.0) for leg in plan["legs"]
+                        for i in leg["impulses"])
+        out = np.empty((ts.size, 3))
+        t0 = 0.0
+        for t_ev, dv in events + [(np.inf, None)]:
+            sel = (ts >= t0) & (ts < t_ev)
+            if sel.any():
+                out[sel] = np.asarray(kepler.propagate(r, v, ts[sel] - t0)[0]).reshape(-1, 3)
+            if dv is None:
+                break
+            rr, vv = kepler.propagate(r, v, np.array([t_ev - t0]))
+            r, v = np.asarray(rr).reshape(3), np.asarray(vv).reshape(3) + dv
+            t0 = t_ev
+        return out
+    ts = np.arange(0.0, t_end, 1.0)
+    d = np.linalg.norm(states(plans[0], ts) - states(plans[1], ts), axis=1)
+    k = int(np.argmin(d))
+    fine = np.arange(max(0.0, ts[k] - 1.0), min(t_end, ts[k] + 1.0), 1e-3)
+    return float(np.min(np.linalg.norm(states(plans[0], fine) - states(plans[1], fine), axis=1)))
+
+
+def test_the_servicers_closest_approach_is_the_brute_force_one_and_a_keep_out_breach_is_flagged(tiny):
+    from msfi_core.plans.separation import separation_report
+    sc, plan = tiny
+    if len(plan["plans"]) < 2:
+        pytest.skip("the campaign put every target on one servicer: no pair to separate")
+    t_end = max(p["legs"][-1]["flyby_s"] for p in plan["plans"])
+    rep = separation_report(plan["plans"], 1.0)
+    brute = _brute_closest(plan["plans"], t_end)
+    assert rep["pairs"][0]["closest"]["distance_km"] == pytest.approx(brute, abs=1e-3)
+    # a keep-out wider than their closest approach: listed, a violation, and the verification fails
+    wide = rep["pairs"][0]["closest"]["distance_km"] + 5.0
+    from dataclasses import replace            # past the loader's bounds: only the threshold matters here
+    sc_wide = replace(sc, constraints=replace(sc.constraints, keep_out_km=wide))
+    flagged = json.loads(json.dumps(plan))
+    campaign.add_separation(sc_wide, flagged)
+    assert not flagged["feasible"] and flagged["separation"]["approaches"]
+    assert {v["constraint"] for v in flagged["violations"]} == {"servicer_keep_out"}
+    assert all(a["distance_km"] < wide for a in flagged["separation"]["approaches"])
+    assert any("inside the keep-out" in f for f in campaign.verify_campaign(sc_wide, plan)["failures"])
