@@ -213,3 +213,25 @@ def test_the_servicers_closest_approach_is_the_brute_force_one_and_a_keep_out_br
     assert {v["constraint"] for v in flagged["violations"]} == {"servicer_keep_out"}
     assert all(a["distance_km"] < wide for a in flagged["separation"]["approaches"])
     assert any("inside the keep-out" in f for f in campaign.verify_campaign(sc_wide, plan)["failures"])
+
+
+def test_the_cli_plans_verifies_and_reports_a_campaign(tmp_path, capsys):
+    from msfi_core.cli import main
+    scen = tmp_path / "campaign.json"
+    scen.write_text(json.dumps(_raw(("1", "2", "3"))))
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(scen), "-o", str(out)]) == 0
+    plan = load_plan(out)
+    assert campaign.is_campaign(plan) and plan["verification"]["ok"]
+    assert main(["verify", str(scen), str(out)]) == 0
+    assert "campaign: verified" in capsys.readouterr().out
+    bad = json.loads(out.read_text())
+    leg = bad["plans"][0]["legs"][0]
+    leg["impulses"][0]["dv_m_s"][0] += 5.0                        # one impulse moved by 5 m/s
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    assert main(["verify", str(scen), str(tmp_path / "bad.json")]) == 1
+    assert main(["report", str(out), "--out", str(tmp_path / "fig"), "--scenario", str(scen)]) == 0
+    first = plan["plans"][0]["servicer"]["id"]
+    assert (tmp_path / "fig" / first / "trajectory.png").stat().st_size > 0
+    assert main(["export", str(out), "--servicer", first, "--opm", str(tmp_path / "a.opm")]) == 0
+    assert main(["export", str(out), "--opm", str(tmp_path / "b.opm")]) == 2         # which servicer?
