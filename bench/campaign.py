@@ -3,6 +3,9 @@
     . ./env.sh && python bench/campaign.py [--seeds 1,2] [--cases leo30x1,leo30x2,leo30x3,leo30x5,gen60x5]
                                            [--limit 120] [--limit-60 600] [--json OUT]
 
+A case may name the objective (leo30x3:duration) and the placement (leo30x3p: the catalogue's own
+servicer orbit, the servicers phased evenly in it).
+
 Cases: the 30-target mixed LEO catalogue (msfi_core/data/leo_mixed_30.json) with 1, 2, 3 and 5
 servicers, and a generated 60-target catalogue (five plane families of 12 TLE targets, seeded) with
 5 servicers. The one-servicer case is the catalogue's own scenario, planned by pipeline.optimize
@@ -136,7 +139,12 @@ def case(name: str) -> dict:
 
 
 def run(name: str, seed: int, limit: float) -> dict:
-    sc = scenario_from_dict(case(name)).with_overrides(optimizer={"seed": seed, "time_limit_s": limit})
+    """One case (name[:objective], e.g. leo30x3:duration) planned with one seed within the limit."""
+    base, _, objective = name.partition(":")
+    raw = case(base)
+    if objective:
+        raw["campaign"] = dict(raw.get("campaign", {}), objective=objective)
+    sc = scenario_from_dict(raw).with_overrides(optimizer={"seed": seed, "time_limit_s": limit})
     t0 = time.perf_counter()
     plan = plan_campaign(sc)
     took = time.perf_counter() - t0
@@ -154,32 +162,34 @@ def _fmt(xs, f="{:.1f}"):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--cases", default="leo30x1,leo30x2,leo30x3,leo30x5,gen60x5")
+    ap.add_argument("--cases", default="leo30x1,leo30x2,leo30x3,leo30x3:duration,leo30x3p,leo30x5,gen60x5")
     ap.add_argument("--seeds", default="1,2")
     ap.add_argument("--limit", type=float, default=120.0, help="time limit of the 30-target cases (s)")
     ap.add_argument("--limit-60", type=float, default=600.0, help="time limit of the 60-target case (s)")
+    ap.add_argument("--seeds-60", help="seeds of the 60-target case (default: --seeds)")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
+    seeds_60 = [int(s) for s in args.seeds_60.split(",")] if args.seeds_60 else seeds
     # the kernels compiled (or loaded) before the table, as the node does at start
     plan_campaign(scenario_from_dict(case("leo30x2")).with_overrides(
         target_ids=["L01", "L02", "L03"], optimizer={"algorithm": "beam", "beam_width": 2}), verify=False)
     rows = []
     for name in args.cases.split(","):
         limit = args.limit_60 if name.startswith("gen60") else args.limit
-        for seed in seeds:
+        for seed in (seeds_60 if name.startswith("gen60") else seeds):
             r = run(name, seed, limit)
             rows.append(r)
             print(f"  {name} seed {seed}: total {r['total_dv']:.1f} m/s, max {r['max_dv']:.1f}, "
                   f"{r['duration_h']:.1f} h, {r['answer_s']:.1f} s, feasible {r['feasible']}, "
                   f"verified {r['verified']}, {r['active']} active", flush=True)
-    print(f"\n{'case':<10} {'S':>2} {'n':>3} {'limit s':>7}  {'total dv m/s':>22}  {'max servicer dv':>22}  "
+    print(f"\n{'case':<17} {'S':>2} {'n':>3} {'limit s':>7}  {'total dv m/s':>22}  {'max servicer dv':>22}  "
           f"{'duration h':>20}  {'answer s':>18}  feasible+verified")
     for name in args.cases.split(","):
         rs = [r for r in rows if r["case"] == name]
         limit = args.limit_60 if name.startswith("gen60") else args.limit
         ok = sum(r["feasible"] and r["verified"] for r in rs)
-        print(f"{name:<10} {rs[0]['servicers']:>2} {rs[0]['targets']:>3} {limit:>7.0f}  "
+        print(f"{name:<17} {rs[0]['servicers']:>2} {rs[0]['targets']:>3} {limit:>7.0f}  "
               f"{_fmt([r['total_dv'] for r in rs]):>22}  {_fmt([r['max_dv'] for r in rs]):>22}  "
               f"{_fmt([r['duration_h'] for r in rs]):>20}  {_fmt([r['answer_s'] for r in rs]):>18}  {ok}/{len(rs)}")
     if args.json:
