@@ -197,8 +197,7 @@ def _brute_closest(plans, t_end):
 def test_the_servicers_closest_approach_is_the_brute_force_one_and_a_keep_out_breach_is_flagged(tiny):
     from msfi_core.plans.separation import separation_report
     sc, plan = tiny
-    if len(plan["plans"]) < 2:
-        pytest.skip("the campaign put every target on one servicer: no pair to separate")
+    assert len(plan["plans"]) == 2            # the tiny case uses both servicers (west 3 targets, east 1)
     t_end = max(p["legs"][-1]["flyby_s"] for p in plan["plans"])
     rep = separation_report(plan["plans"], 1.0)
     brute = _brute_closest(plan["plans"], t_end)
