@@ -133,6 +133,13 @@ def _campaign_plan(scenario, plans, idle, share, assign_s, answer_s, verified) -
     """The campaign plan file's content (docs/spec/FORMATS.md, campaign plans)."""
     dv = [float(p["total_dv_m_s"]) for p in plans]
     violations = [dict(v, servicer=p["servicer"]["id"]) for p in plans for v in p["violations"]]
+    flown = {t for p in plans for t in p["sequence"]}
+    gone = {x["target"] for x in share["impossible"] + share.get("skipped", [])}
+    unassigned = [t for t in scenario.target_ids() if t not in flown and t not in gone]
+    violations += [{"leg": None, "constraint": "unassigned", "value": None, "limit": None, "target": t,
+                    "after": "assignment", "servicer": None,
+                    "message": f"target {t}: no servicer was given it (the campaign beam stopped: "
+                               f"{share['stopped']})"} for t in unassigned]
     violations += [{"leg": None, "constraint": x["constraint"], "value": x.get("needed"), "limit": x.get("limit"),
                     "target": x["target"], "after": "pre-check", "message": x["message"], "servicer": None}
                    for x in share["impossible"]]
@@ -143,7 +150,8 @@ def _campaign_plan(scenario, plans, idle, share, assign_s, answer_s, verified) -
            "total_dv_m_s": float(sum(dv)), "max_servicer_dv_m_s": float(max(dv, default=0.0)),
            "fuel_kg": float(sum(p["fuel_kg"] for p in plans)),
            "mission_time_h": float(max((p["mission_time_h"] for p in plans), default=0.0)),
-           "feasible": bool(plans) and all(p["feasible"] for p in plans) and not share["impossible"],
+           "feasible": bool(plans) and all(p["feasible"] for p in plans) and not share["impossible"]
+           and not unassigned,
            "violations": violations, "plans": plans, "impossible_targets": share["impossible"],
            "skipped_targets": [x["target"] for x in share.get("skipped", [])],
            "stats": {"assign_s": assign_s, "answer_s": answer_s, "assign_evaluations": share["evaluations"],

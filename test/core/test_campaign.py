@@ -234,3 +234,22 @@ def test_the_cli_plans_verifies_and_reports_a_campaign(tmp_path, capsys):
     assert (tmp_path / "fig" / first / "trajectory.png").stat().st_size > 0
     assert main(["export", str(out), "--servicer", first, "--opm", str(tmp_path / "a.opm")]) == 0
     assert main(["export", str(out), "--opm", str(tmp_path / "b.opm")]) == 2         # which servicer?
+
+
+def test_a_target_the_assignment_left_out_makes_the_campaign_infeasible(monkeypatch):
+    """A campaign beam that stops before every target is given (cancelled, or no child left) must
+    not answer feasible: the target left out is a violation (unassigned)."""
+    sc = scenario_from_dict(_raw(("1", "2", "3")))
+    real = campaign.assignment
+
+    def partial(*args, **kwargs):
+        out = real(*args, **kwargs)
+        out["sequences"] = [seq[:-1] if seq else seq for seq in out["sequences"]]
+        out["stopped"] = "cancelled"
+        return out
+    monkeypatch.setattr(campaign, "assignment", partial)
+    plan = campaign.plan_campaign(sc)
+    left = [v for v in plan["violations"] if v["constraint"] == "unassigned"]
+    assert not plan["feasible"] and left and all(v["target"] in sc.target_ids() for v in left)
+    flown = {t for p in plan["plans"] for t in p["sequence"]}
+    assert {v["target"] for v in left} == set(sc.target_ids()) - flown
