@@ -36,7 +36,6 @@ ASSIGN_SHARE = 0.2
 #: the legs (n / servicers, plus one) of the longest duration: a bound on how unequal the shares
 #: may be, and on the work of the servicers' problems
 HORIZON_SHARE = 1.5
-FORMAT = CAMPAIGN_FORMAT
 
 
 def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, deadline: float | None = None,
@@ -143,7 +142,7 @@ def _campaign_plan(scenario, plans, idle, share, assign_s, answer_s, verified) -
     violations += [{"leg": None, "constraint": x["constraint"], "value": x.get("needed"), "limit": x.get("limit"),
                     "target": x["target"], "after": "pre-check", "message": x["message"], "servicer": None}
                    for x in share["impossible"]]
-    out = {"format": FORMAT, "scenario": scenario.name, "epoch": scenario.epoch, "frame": "GCRF",
+    out = {"format": CAMPAIGN_FORMAT, "scenario": scenario.name, "epoch": scenario.epoch, "frame": "GCRF",
            "objective": scenario.campaign.objective,
            "servicers": [sv.id for sv in scenario.servicers], "idle_servicers": idle,
            "assignment": {p["servicer"]["id"]: list(p["sequence"]) for p in plans},
@@ -170,7 +169,7 @@ def campaign_verification(plans: list[dict]) -> dict:
 
 
 def is_campaign(plan: dict) -> bool:
-    return isinstance(plan, dict) and plan.get("format") == FORMAT
+    return isinstance(plan, dict) and plan.get("format") == CAMPAIGN_FORMAT
 
 
 def verify_campaign(scenario: Scenario, plan: dict, sun_at=None, dynamics: str | None = None) -> dict:

@@ -290,8 +290,8 @@ def cmd_screen(args) -> int:
 
 def _one_servicer_plan(plan: dict, servicer: str | None) -> dict:
     """The plan itself, or of a campaign plan the plan of --servicer ID (required there)."""
-    from msfi_core.plans.plan import CAMPAIGN_FORMAT
-    if plan.get("format") != CAMPAIGN_FORMAT:
+    from msfi_core.campaign import is_campaign
+    if not is_campaign(plan):
         if servicer:
             raise UsageError("--servicer: the plan is not a campaign plan (it has one servicer)")
         return plan
@@ -302,12 +302,13 @@ def _one_servicer_plan(plan: dict, servicer: str | None) -> dict:
 
 
 def cmd_report(args) -> int:
-    from msfi_core.plans.plan import CAMPAIGN_FORMAT, load_plan
+    from msfi_core.campaign import is_campaign
+    from msfi_core.plans.plan import load_plan
     from msfi_core.plans.report import write_report
 
     plan = load_plan(args.plan)
     sc = _scenario(args.scenario) if args.scenario else None
-    if plan.get("format") == CAMPAIGN_FORMAT:       # one directory of figures per servicer
+    if is_campaign(plan):                           # one directory of figures per servicer
         ids = [s.id for s in sc.servicers] if sc is not None else []
         paths = []
         for p in plan["plans"]:
