@@ -47,6 +47,8 @@ msfi_planner:
     mass: 2000.0  # Servicer initial mass (node: when the request gives 0) [kg]
     specific_impulse: 290.82  # Engine specific impulse (node: when the request gives 0) [s]
     standard_gravity: 9.80665  # g0 of the propellant formula [m/s^2]
+    campaign_objective: "total_dv"  # What a campaign of several servicers minimises: total_dv (the sum over servicers), duration (the last flyby of any servicer) or max_dv (the largest per-servicer dv)
+    campaign_assign_width: 12  # The campaign beam (search/assign.py): partial campaigns kept per leg while the targets are shared among the servicers
     runs: 1  # Independent runs per request, the best is kept
     workers: 0  # Processes for independent runs; 0: one per core
     record_directory: "~/.ros/msfi_runs"  # Directory of the MCAP file written for every plan request (not empty)

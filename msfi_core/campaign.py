@@ -29,6 +29,7 @@ from msfi_core.pipeline import optimize
 from msfi_core.plans.plan import CAMPAIGN_FORMAT
 from msfi_core.plans.separation import separation_report
 from msfi_core.search import assign
+from msfi_core.search.runs import Runs
 
 #: the share of the time limit the assignment (the campaign beam) may take
 ASSIGN_SHARE = 0.2
@@ -84,31 +85,39 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
     t0 = time.perf_counter()
     whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
     deadline = t0 + whole if whole else None
+    interrupt = runs.interrupt if isinstance(runs, Runs) else None
     share = assignment(scenario, method=method, sun_at=sun_at,
-                       deadline=None if deadline is None else t0 + ASSIGN_SHARE * whole)
+                       deadline=None if deadline is None else t0 + ASSIGN_SHARE * whole, interrupt=interrupt)
     if share["impossible"] and scenario.optimizer.skip_impossible:
         gone = {x["target"] for x in share["impossible"]}
         keep = [i for i in scenario.target_ids() if i not in gone]
         if keep:
             skipped = share["impossible"]
             share = assignment(scenario.with_overrides(target_ids=keep), method=method, sun_at=sun_at,
-                               deadline=None if deadline is None else t0 + ASSIGN_SHARE * whole)
+                               deadline=None if deadline is None else t0 + ASSIGN_SHARE * whole,
+                               interrupt=interrupt)
             share["skipped"] = skipped
     assign_s = time.perf_counter() - t0
     plans, idle = [], []
     counts = [len(s) for s in share["sequences"]]
+    stopped = [share["stopped"]]
     for k, (sv, ids) in enumerate(zip(scenario.servicers, share["sequences"])):
         if not ids:
             idle.append(sv.id)
             continue
         sub = scenario.for_servicer(k, ids)
-        plan = optimize(sub, method=method, runs=runs, seed=seed, time_limit_s=_share(deadline, counts[k:], k),
-                        verify=verify, sun_at=sun_at, screen=screen)[0]
+        plan, best, _ = optimize(sub, method=method, runs=runs, seed=seed,
+                                 time_limit_s=_share(deadline, counts[k:], k), verify=verify, sun_at=sun_at,
+                                 screen=screen)
         plan["servicer"]["id"] = sv.id
         plans.append(plan)
+        stopped.append(best.stopped)
     out = _campaign_plan(scenario, plans, idle, share, assign_s, time.perf_counter() - t0, verify)
     add_separation(scenario, out)
     out["stats"]["answer_s"] = time.perf_counter() - t0
+    # how the search ended: cancelled if any part of it was (interrupt), else the servicers' own
+    out["stats"]["stopped"] = "cancelled" if "cancelled" in stopped else \
+        "time_limit" if "time_limit" in stopped else stopped[-1]
     return out
 
 

@@ -8,6 +8,7 @@ holds POSIX seconds (UTC, leap seconds not counted, as ROS does).
 from __future__ import annotations
 
 import math
+import re
 from datetime import datetime, timedelta, timezone
 
 import numpy as np
@@ -17,7 +18,7 @@ from nav_msgs.msg import Path
 from std_msgs.msg import Header
 
 from msfi_core.astro.tle import TleError, parse_tle
-from msfi_core.model.settings import from_param, show
+from msfi_core.model.settings import MAX_SERVICERS, from_param, show
 from msfi_core.plans.plan import plan_to_json
 from msfi_msgs.msg import FlybyReport, Impulse, ImpulseSchedule, TargetTle
 
@@ -100,16 +101,20 @@ def scenario_dict(request, catalogue: dict, params: dict) -> dict:
         raise RequestError(codes.INVALID_REQUEST, "servicer.epoch is not set")
     if not 0 <= sv.epoch.nanosec < 1_000_000_000:
         raise RequestError(codes.INVALID_REQUEST, f"servicer.epoch.nanosec must be below 1e9, got {sv.epoch.nanosec}")
-    pos = np.array([sv.position.x, sv.position.y, sv.position.z]) / 1000.0
-    vel = np.array([sv.velocity.x, sv.velocity.y, sv.velocity.z]) / 1000.0
-    if not _finite(*pos, *vel, sv.mass, sv.specific_impulse):
-        raise RequestError(codes.INVALID_REQUEST, "servicer state has a NaN or infinite value")
-    if sv.mass < 0 or sv.specific_impulse < 0:
-        raise RequestError(codes.INVALID_REQUEST, "servicer mass and specific impulse must not be negative")
-    if sv.mass:
-        _in_range("servicer.mass", sv.mass, "mass")
-    if sv.specific_impulse:
-        _in_range("servicer.specific_impulse", sv.specific_impulse, "specific_impulse")
+    extra = list(getattr(request, "extra_servicers", []) or [])
+    if len(extra) + 1 > MAX_SERVICERS:
+        raise RequestError(codes.INVALID_REQUEST, f"extra_servicers: {len(extra)} servicers, at most "
+                           f"{MAX_SERVICERS - 1} besides servicer")
+    fleet = [_servicer_entry(sv, "servicer", 1)]
+    for k, x in enumerate(extra):
+        where = f"extra_servicers[{k}]"
+        if (x.epoch.sec, x.epoch.nanosec) not in ((0, 0), (sv.epoch.sec, sv.epoch.nanosec)):
+            raise RequestError(codes.INVALID_REQUEST, f"{where}.epoch: a campaign's servicers share the mission "
+                               f"start: leave it unset or give servicer.epoch ({time_to_iso(sv.epoch)})")
+        fleet.append(_servicer_entry(x, where, k + 2))
+    ids = [f["id"] for f in fleet]
+    if len(set(ids)) != len(ids):
+        raise RequestError(codes.INVALID_REQUEST, f"servicer ids repeat: {show(', '.join(ids), 120)}")
     targets = dict(catalogue)
     for t in request.extra_targets:
         try:
@@ -146,7 +151,6 @@ def scenario_dict(request, catalogue: dict, params: dict) -> dict:
                 value = given
         values[name] = value
     out = {"name": "ros-request", "epoch": time_to_iso(sv.epoch),
-           "servicer": {"state": {"r_km": pos.tolist(), "v_km_s": vel.tolist()}},
            "targets": [{"id": i, "name": targets[i].name or i, "tle": [targets[i].line1, targets[i].line2]}
                        for i in ids],
            "runs": int(values["runs"])}
@@ -157,11 +161,50 @@ def scenario_dict(request, catalogue: dict, params: dict) -> dict:
         for part in row.section.split("."):
             section = section.setdefault(part, {})
         section[row.key] = from_param(row, values[name])
-    if sv.mass:
-        out["servicer"]["mass_kg"] = sv.mass
-    if sv.specific_impulse:
-        out["servicer"]["isp_s"] = sv.specific_impulse
+    defaults = out.pop("servicer", {})              # the node's mass, Isp and g0 (its parameters)
+    if extra:
+        out["servicers"] = [{**defaults, **f} for f in fleet]      # a campaign (msfi_core/campaign.py)
+    else:
+        out["servicer"] = {**defaults, **{k: v for k, v in fleet[0].items() if k != "id"}}
     return out
+
+
+def _servicer_entry(sv, where: str, number: int) -> dict:
+    """One ServicerState as a scenario servicer object (FORMATS.md), checked; `number` names it
+    (servicer-N) when its id is empty."""
+    from msfi_msgs.srv import PlanInspection
+    bad = PlanInspection.Response.INVALID_REQUEST
+    pos = np.array([sv.position.x, sv.position.y, sv.position.z]) / 1000.0
+    vel = np.array([sv.velocity.x, sv.velocity.y, sv.velocity.z]) / 1000.0
+    budget = float(getattr(sv, "delta_v_budget", 0.0))
+    if not _finite(*pos, *vel, sv.mass, sv.specific_impulse, budget):
+        raise RequestError(bad, f"{where} state has a NaN or infinite value")
+    if sv.mass < 0 or sv.specific_impulse < 0 or budget < 0:
+        raise RequestError(bad, f"{where}: mass, specific impulse and delta_v_budget must not be negative")
+    if sv.mass:
+        _in_range(f"{where}.mass", sv.mass, "mass")
+    if sv.specific_impulse:
+        _in_range(f"{where}.specific_impulse", sv.specific_impulse, "specific_impulse")
+    sid = str(getattr(sv, "id", "") or f"servicer-{number}")
+    if not sid.strip() or len(sid) > 64 or not sid.isprintable():
+        raise RequestError(bad, f"{where}.id: expected a name of 1 to 64 printable characters, got {show(sid, 80)}")
+    out = {"id": sid, "state": {"r_km": pos.tolist(), "v_km_s": vel.tolist()}}
+    if sv.mass:
+        out["mass_kg"] = sv.mass
+    if sv.specific_impulse:
+        out["isp_s"] = sv.specific_impulse
+    if budget:
+        out["dv_budget_m_s"] = budget
+    return out
+
+
+def request_words(text: str) -> str:
+    """A scenario loader's message in the request's names: "request field", and a campaign's
+    servicers[0] / servicers[k] as servicer / extra_servicers[k - 1]."""
+    def name(m):
+        k = int(m.group(1))
+        return "servicer" if k == 0 else f"extra_servicers[{k - 1}]"
+    return re.sub(r"\bservicers\[(\d+)\]", name, text.replace("scenario key", "request field"))
 
 
 def _unset(name: str, value) -> bool:

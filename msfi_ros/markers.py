@@ -40,14 +40,18 @@ def _marker(prim: Primitive, stamp) -> Marker:
     return m
 
 
-def scene_markers(scene: list[Primitive], stamp) -> MarkerArray:
+def scene_markers(scene: list[Primitive], stamp, prefix: str = "", clear: bool = True) -> MarkerArray:
+    """The scene's markers, a DELETEALL first (clear); prefix goes before every namespace (a
+    campaign's servicers after the first: "servicer-2/trajectory", ...)."""
     out = MarkerArray()
-    clear = Marker(header=Header(stamp=stamp, frame_id=FRAME), action=Marker.DELETEALL)
-    out.markers.append(clear)
+    if clear:
+        out.markers.append(Marker(header=Header(stamp=stamp, frame_id=FRAME), action=Marker.DELETEALL))
     for prim in scene:
-        out.markers.append(_marker(prim, stamp))
+        m = _marker(prim, stamp)
+        m.ns = prefix + prim.ns
+        out.markers.append(m)
         if prim.ns == "target" and prim.label:
-            text = Marker(header=Header(stamp=stamp, frame_id=FRAME), ns="target_label", id=prim.id,
+            text = Marker(header=Header(stamp=stamp, frame_id=FRAME), ns=prefix + "target_label", id=prim.id,
                           type=Marker.TEXT_VIEW_FACING, action=Marker.ADD, text=prim.label)
             text.pose.position = _point(prim.points[0])
             text.pose.position.z += 2.0 * TEXT_M

@@ -39,14 +39,13 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from msfi_core.astro.sun import sun_direction
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError
 from msfi_core.model.scenario import ScenarioError, scenario_from_dict
-from msfi_core.plans import ccsds
-from msfi_core.plans.plan import write_plan
 from msfi_core.plans.scene import plan_scene
 from msfi_core.plans.trajectory import sample_plan
 from msfi_core.search.base import estimate_seconds
@@ -55,7 +54,7 @@ from msfi_msgs.action import PlanInspection as PlanAction
 from msfi_msgs.msg import ImpulseSchedule, TargetTleArray
 from msfi_msgs.srv import PlanInspection
 
-from . import convert
+from . import answer, convert
 from .diagnostics import Health, diagnostics
 from .markers import scene_markers
 from .params import PARAMETERS, check_parameter
@@ -298,7 +297,8 @@ class PlannerBase:
         try:
             goal = goal_handle.request
             request = PlanInspection.Request(servicer=goal.servicer, target_ids=list(goal.target_ids),
-                                             extra_targets=list(goal.extra_targets), settings=goal.settings)
+                                             extra_targets=list(goal.extra_targets), settings=goal.settings,
+                                             extra_servicers=list(goal.extra_servicers))
 
             def feedback(fb):
                 goal_handle.publish_feedback(fb)
@@ -408,7 +408,7 @@ class PlannerBase:
         except convert.RequestError as exc:
             raise _Refusal(exc.code, str(exc)) from None
         except ScenarioError as exc:
-            raise _Refusal(CODES.INVALID_REQUEST, str(exc).replace("scenario key", "request field")) from None
+            raise _Refusal(CODES.INVALID_REQUEST, convert.request_words(str(exc))) from None
         estimate = estimate_seconds(scenario.optimizer, len(scenario.targets), runs)
         if estimate > params["max_plan_time"]:
             raise _Refusal(CODES.INVALID_REQUEST,
@@ -476,12 +476,17 @@ class PlannerBase:
         return outcome, deadline_hit
 
     def _publish(self, outcome, request, scenario, params, log, path, sun_note, deadline_hit, deadline_s) -> dict:
-        """Step 3: the plan as schedule and trajectory (published and logged) and the response."""
-        plan = outcome.plan
-        schedule = convert.plan_to_schedule(plan, request.servicer.epoch)
-        t, r, _ = sample_plan(scenario.servicer.r0, scenario.servicer.v0, plan, step_s=float(params["trajectory_step"]))
-        trajectory = convert.samples_to_path(t, r, request.servicer.epoch)
-        markers = self._markers(plan, scenario, request.servicer.epoch)
+        """Step 3: the plan as schedules and trajectory (the first servicer's published and logged),
+        the files beside the run log and the response (msfi_ros/answer.py: one servicer or a campaign)."""
+        plan, epoch = outcome.plan, request.servicer.epoch
+        ps = answer.parts(plan, scenario, request.servicer.id)
+        schedules = answer.schedules(ps, scenario, epoch)
+        schedule, first = schedules[0], ps[0]
+        trajectory = Path(header=Header(stamp=epoch, frame_id=convert.FRAME))
+        if first.plan is not None and first.plan.get("legs"):
+            t, r, _ = sample_plan(first.spec.r0, first.spec.v0, first.plan, step_s=float(params["trajectory_step"]))
+            trajectory = convert.samples_to_path(t, r, epoch)
+        markers = self._markers(ps, scenario, epoch)
         if not self._stopping.is_set():
             try:
                 self.schedule_pub.publish(schedule)
@@ -494,25 +499,30 @@ class PlannerBase:
         log.write("trajectory", trajectory, LATCHED)
         if markers is not None:
             log.write("plan_markers", markers, LATCHED)
-        products, product_note = _write_products(plan, path, float(params["export_step"]))
-        code, what = _outcome_code(outcome, plan, deadline_hit, deadline_s)
-        verified = "verified" if plan["verification"]["ok"] else "NOT verified"
-        message = (f"{what}: total dv {plan['total_dv_m_s']:.2f} m/s, {plan['fuel_kg']:.2f} kg, "
-                   f"{plan['mission_time_h']:.2f} h, sequence {','.join(plan['sequence'])}, {verified}, "
-                   f"seed {plan['seed']}; {sun_note}{_screen_note(plan)}{product_note}")
+        products, product_note = answer.write_products(plan, ps, path, float(params["export_step"]))
+        code, what = answer.outcome_code(outcome, plan, deadline_hit, deadline_s)
+        message = f"{what}: {answer.summary(plan)}; {sun_note}{answer.screen_note(plan)}{product_note}"
         if product_note:
             self.get_logger().error(product_note.lstrip("; "))
         self.get_logger().info(message + f"; log {path}")
-        return {**_response(code, message, path, schedule, trajectory), **products}
+        return {**_response(code, message, path, schedule, trajectory), **products, "schedules": schedules,
+                "campaign_violations": answer.campaign_violations(plan)}
 
-    def _markers(self, plan, scenario, epoch):
-        """The plan's scene as a MarkerArray (None for a plan without legs, or if it cannot be
-        drawn: the answer never waits on a picture)."""
-        if not plan.get("legs"):
+    def _markers(self, ps, scenario, epoch):
+        """The plan's scene as a MarkerArray, every servicer's (those after the first with their id
+        before each namespace); None for a plan without legs, or if it cannot be drawn: the answer
+        never waits on a picture."""
+        flying = [(k, p) for k, p in enumerate(ps) if p.plan is not None and p.plan.get("legs")]
+        if not flying:
             return None
         try:
-            targets = {t.id: t for t in scenario.build_targets(list(plan["sequence"]))}
-            return scene_markers(plan_scene(plan, scenario.servicer.r0, scenario.servicer.v0, targets), epoch)
+            out = MarkerArray()
+            for k, p in flying:
+                targets = {t.id: t for t in scenario.build_targets(list(p.plan["sequence"]))}
+                scene = plan_scene(p.plan, p.spec.r0, p.spec.v0, targets)
+                out.markers += scene_markers(scene, epoch, prefix="" if k == 0 else f"{p.id}/",
+                                             clear=not out.markers).markers
+            return out
         except Exception as exc:           # noqa: BLE001 - a figure must not cost the answer
             self.get_logger().error(f"plan markers not drawn: {exc}")
             return None
@@ -590,35 +600,6 @@ def _exit_text(code) -> str:
     return f"exit code {code}"
 
 
-def _write_products(plan: dict, record_path: FsPath, step_s: float) -> tuple[dict, str]:
-    """The plan file, its CCSDS OEM (every step_s) and OPM beside the run log (RUN.plan.json,
-    RUN.oem, RUN.opm): their paths as response fields, and a note for the message when one could
-    not be written (the answer never waits on them). None for a plan without legs or step 0."""
-    if not plan.get("legs"):
-        return {}, ""
-    stem = record_path.with_suffix("")
-    out = {}
-    try:
-        out["plan_path"] = str(write_plan(plan, stem.with_suffix(".plan.json")))
-        if step_s > 0:
-            out["oem_path"] = str(ccsds.write_oem(plan, stem.with_suffix(".oem"), step_s))
-            out["opm_path"] = str(ccsds.write_opm(plan, stem.with_suffix(".opm")))
-    except (OSError, ccsds.ExportError) as exc:
-        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-        return out, f"; CCSDS products FAILED ({why})"
-    return out, ""
-
-
-def _screen_note(plan: dict) -> str:
-    """What the conjunction screen of the held catalogue found (plans/safety.py), for the message."""
-    sc = (plan.get("safety") or {}).get("screen")
-    if sc is None:
-        return ""
-    n = len(sc["approaches"])
-    return (f"; screened {sc['screened']} other catalogue objects: {n} approach{'es' if n != 1 else ''} "
-            f"under {sc['threshold_km']:g} km")
-
-
 def _workers(param: int, runs: int) -> int:
     """Processes for the runs of a request: the `workers` parameter (0: one per core), at most runs."""
     return max(1, min(runs, param or os.cpu_count() or 1))
@@ -638,24 +619,6 @@ def _sun_model(request, sun, scenario):
     used.header.frame_id = convert.FRAME
     used.vector.x, used.vector.y, used.vector.z = (float(x) for x in s)
     return None, "sun: analytic ephemeris (no sun_vector received)", used
-
-
-def _outcome_code(outcome, plan, deadline_hit, deadline_s):
-    """The response code and the first words of its message for a finished run."""
-    if outcome.stopped == "cancelled" and deadline_hit:
-        return (CODES.SUCCESS if plan["feasible"] else CODES.NO_FEASIBLE_PLAN,
-                f"stopped at the service deadline ({deadline_s:g} s), the best plan so far is "
-                f"{'feasible' if plan['feasible'] else 'not feasible'}")
-    if outcome.stopped == "cancelled":
-        return CODES.CANCELED, "cancelled: the best plan so far"
-    if plan.get("impossible_targets") and not plan["legs"]:
-        return CODES.NO_FEASIBLE_PLAN, ("no plan can exist, found before searching: "
-                                        + "; ".join(x["message"] for x in plan["impossible_targets"]))
-    if plan["feasible"]:
-        skipped = plan.get("skipped_targets") or []
-        return CODES.SUCCESS, "feasible plan" + (f" without the impossible target(s) {', '.join(skipped)}"
-                                                 if skipped else "")
-    return CODES.NO_FEASIBLE_PLAN, f"no feasible plan found ({len(plan['violations'])} violations)"
 
 
 def _spin_while(executor, condition, limit_s: float) -> None:

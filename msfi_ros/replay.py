@@ -74,6 +74,11 @@ def replay(path, timeout: float = 300.0, node_name: str = "msfi_replay"):
         if new.error_code != recorded.error_code:
             diffs.append(f"error code {new.error_code} != recorded {recorded.error_code}")
         diffs += compare_schedules(recorded.schedule, new.schedule)
+        if len(recorded.schedules) > 1 or len(new.schedules) > 1:       # a campaign: every servicer's
+            if len(recorded.schedules) != len(new.schedules):
+                diffs.append(f"{len(new.schedules)} servicer schedules != recorded {len(recorded.schedules)}")
+            for a, b in zip(recorded.schedules, new.schedules):
+                diffs += [f"servicer {a.servicer_id}: {d}" for d in compare_schedules(a, b)]
         note = ("" if compiled == "generic" else
                 "note: the log was recorded with kernels compiled for its host CPU: the same plan is "
                 "expected only on the same CPU model (portable_kernels makes logs portable)\n")

@@ -44,6 +44,7 @@ def run_job(job: Job, progress, cancel, result) -> None:
     parent = os.getppid()
     try:
         from msfi_core.astro.sun import AnchoredSun
+        from msfi_core.campaign import plan_campaign
         from msfi_core.model.scenario import ScenarioError, scenario_from_dict
         from msfi_core.pipeline import optimize
         from msfi_core.search.runs import Runs
@@ -65,9 +66,12 @@ def run_job(job: Job, progress, cancel, result) -> None:
         def interrupt():
             return cancel.is_set() or os.getppid() != parent
 
-        plan, best, _ = optimize(sc, runs=Runs(job.runs, workers=job.workers, callback=callback,
-                                                 inline=job.workers <= 1, interrupt=interrupt), sun_at=sun,
-                                 screen=screen)
+        runs = Runs(job.runs, workers=job.workers, callback=callback, inline=job.workers <= 1, interrupt=interrupt)
+        if len(sc.servicers) > 1:               # a campaign (issue 22): every servicer's plan in one file
+            plan = plan_campaign(sc, runs=runs, sun_at=sun, screen=screen)
+            result.put(Outcome(plan=plan, stopped=plan["stats"]["stopped"]))
+            return
+        plan, best, _ = optimize(sc, runs=runs, sun_at=sun, screen=screen)
         result.put(Outcome(plan=plan, stopped=best.stopped))
     except Exception as exc:        # noqa: BLE001 - reported to the caller as INTERNAL_ERROR
         result.put(Outcome(error="internal", message=f"{type(exc).__name__}: {exc}", details=traceback.format_exc()))

@@ -263,9 +263,9 @@ SETTINGS: tuple[Setting, ...] = (
     # ---- campaign: several servicers (scenario key servicers; campaign.py) ----
     Setting("campaign", "objective", "total_dv", "What a campaign of several servicers minimises: total_dv (the sum "
             "over servicers), duration (the last flyby of any servicer) or max_dv (the largest per-servicer dv)",
-            kind="choice", choices=("total_dv", "duration", "max_dv")),
+            kind="choice", choices=("total_dv", "duration", "max_dv"), param="campaign_objective", request=True),
     Setting("campaign", "assign_width", 12, "The campaign beam (search/assign.py): partial campaigns kept per leg "
-            "while the targets are shared among the servicers", kind="int", lo=1, hi=1000),
+            "while the targets are shared among the servicers", kind="int", lo=1, hi=1000, param="campaign_assign_width"),
 )
 
 BY_PATH = {s.path: s for s in SETTINGS}

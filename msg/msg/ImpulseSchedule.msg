@@ -14,3 +14,5 @@ string dynamics                           # "two_body" or "j2" (docs/spec/MODEL.
 bool corrected                            # the search's two-body impulses corrected in `dynamics`
 float64 two_body_delta_v                  # m/s, the search's total (= total_delta_v when not corrected)
 string plan_json                          # the plan file (docs/spec/FORMATS.md) as text
+# Added (issue 22; appended): the servicer that flies this schedule (ServicerState id or its default).
+string servicer_id

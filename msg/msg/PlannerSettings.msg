@@ -13,3 +13,4 @@ string algorithm               # added: optimiser, "hega" (msfi_core/search/base
 string dynamics                # added: "two_body" or "j2" (docs/spec/MODEL.md); "": the node parameter
 float64 standoff               # added: m, the flyby's aim point from its target (docs/spec/MODEL.md)
 float64 keep_out               # added: m, keep-out sphere about each target
+string campaign_objective      # added (issue 22): "total_dv" | "duration" | "max_dv", with extra servicers

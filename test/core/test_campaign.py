@@ -253,3 +253,19 @@ def test_a_target_the_assignment_left_out_makes_the_campaign_infeasible(monkeypa
     assert not plan["feasible"] and left and all(v["target"] in sc.target_ids() for v in left)
     flown = {t for p in plan["plans"] for t in p["sequence"]}
     assert {v["target"] for v in left} == set(sc.target_ids()) - flown
+
+
+def test_a_cancelled_campaign_says_so_and_is_not_feasible_unless_whole():
+    """The node's cancel reaches the campaign (issue 22 on the wire): interrupt() true from the
+    start stops the campaign beam and every servicer's search; the plan says "cancelled", holds no
+    target the beam did not give, and is not answered feasible unless every target was flown."""
+    from msfi_core.search.runs import Runs
+    sc = scenario_from_dict(_raw())
+    plan = campaign.plan_campaign(sc, runs=Runs(1, inline=True, interrupt=lambda: True))
+    assert plan["stats"]["stopped"] == "cancelled" and plan["stats"]["assign_stopped"] == "cancelled"
+    flown = sorted(t for p in plan["plans"] for t in p["sequence"])
+    assert len(flown) == len(set(flown))
+    assert plan["feasible"] == (flown == sorted(sc.target_ids()) and all(p["feasible"] for p in plan["plans"]))
+    # not cancelled: how the servicers' own searches ended
+    whole = campaign.plan_campaign(sc, runs=Runs(1, inline=True, interrupt=lambda: False))
+    assert whole["stats"]["stopped"] != "cancelled" and whole["stats"]["assign_stopped"] != "cancelled"

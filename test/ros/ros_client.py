@@ -104,5 +104,18 @@ def example_request(ids=("1", "2", "3"), population=120, generations=40, seed=7,
     return req
 
 
+def extra_servicer(req, **over):
+    """A second servicer for a campaign request (issue 22): the request's servicer turned 40 deg
+    about z (another plane's node), 1500 kg, 300 s; `over` sets its other fields."""
+    c, s = math.cos(math.radians(40.0)), math.sin(math.radians(40.0))
+    p, v = req.servicer.position, req.servicer.velocity
+    x = ServicerState(mass=1500.0, specific_impulse=300.0)
+    x.position.x, x.position.y, x.position.z = c * p.x - s * p.y, s * p.x + c * p.y, p.z
+    x.velocity.x, x.velocity.y, x.velocity.z = c * v.x - s * v.y, s * v.x + c * v.y, v.z
+    for k, val in over.items():
+        setattr(x, k, val)
+    return x
+
+
 def example_tles():
     return example_targets()[1]

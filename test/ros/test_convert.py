@@ -3,7 +3,7 @@ parameters (converted to the file's units), set ones are checked against the par
 import math
 
 import pytest
-from ros_client import example_request, example_tles
+from ros_client import example_request, example_tles, extra_servicer
 
 from msfi_core.model.scenario import scenario_from_dict
 from msfi_core.model.settings import SETTINGS
@@ -101,3 +101,58 @@ def test_the_catalogue_takes_only_tles_with_an_epoch_a_real_one_can_have():
         assert convert.check_tle(TargetTle(id="x", name="x", line1=l1, line2=l2), now_jd=now_jd)
     with pytest.raises(ValueError, match="longer than"):
         convert.check_tle(TargetTle(id="x" * 300, name="x", line1=l1, line2=l2), now_jd=now_jd)
+
+
+def test_extra_servicers_make_a_campaign_scenario_with_the_node_defaults():
+    """Issue 22: a request with extra servicers is a campaign: every servicer an entry of
+    `servicers`, unset mass and Isp the node's parameters, ids by position, budgets as scenario keys."""
+    req = example_request(ids=("1", "2", "3", "4"))
+    req.servicer.delta_v_budget = 900.0
+    req.extra_servicers = [extra_servicer(req, id="north")]
+    req.settings.campaign_objective = "duration"
+    d = convert.scenario_dict(req, _catalogue(), _params(mass=2500.0))
+    assert "servicer" not in d and [s["id"] for s in d["servicers"]] == ["servicer-1", "north"]
+    assert d["servicers"][0]["mass_kg"] == 2500.0 and d["servicers"][1]["mass_kg"] == 1500.0
+    assert d["servicers"][0]["dv_budget_m_s"] == 900.0 and "dv_budget_m_s" not in d["servicers"][1]
+    assert d["campaign"]["objective"] == "duration"
+    sc = scenario_from_dict({k: v for k, v in d.items() if k != "runs"})
+    assert [sv.id for sv in sc.servicers] == ["servicer-1", "north"]
+    assert sc.servicers[1].isp_s == 300.0 and sc.servicers[0].dv_budget_m_s == 900.0
+    assert sc.campaign.objective == "duration"
+    # one servicer: the scenario as before (key servicer), its budget kept
+    one = convert.scenario_dict(example_request(), _catalogue(), _params())
+    assert "servicers" not in one and one["servicer"]["mass_kg"] == 2000.0 and "id" not in one["servicer"]
+
+
+@pytest.mark.parametrize("over, needle", [
+    ({"epoch": None}, r"extra_servicers\[0\]\.epoch"),
+    ({"velocity": None}, r"extra_servicers\[0\] state has a NaN"),
+    ({"delta_v_budget": -1.0}, r"extra_servicers\[0\]: mass, specific impulse and delta_v_budget"),
+    ({"id": "servicer-1"}, "servicer ids repeat"),
+    ({"id": "x" * 65}, r"extra_servicers\[0\]\.id"),
+    ({"mass": 1e12}, r"extra_servicers\[0\]\.mass"),
+])
+def test_bad_extra_servicers_are_refused_by_name(over, needle):
+    from builtin_interfaces.msg import Time
+    req = example_request()
+    if "epoch" in over:
+        over = {"epoch": Time(sec=req.servicer.epoch.sec + 60)}
+    if "velocity" in over:
+        x = extra_servicer(req)
+        x.velocity.y = math.nan
+        req.extra_servicers = [x]
+    else:
+        req.extra_servicers = [extra_servicer(req, **over)]
+    with pytest.raises(convert.RequestError, match=needle) as err:
+        convert.scenario_dict(req, _catalogue(), _params())
+    assert err.value.code == 1                      # INVALID_REQUEST
+    too_many = example_request()
+    too_many.extra_servicers = [extra_servicer(too_many, id=f"s{k}") for k in range(20)]
+    with pytest.raises(convert.RequestError, match="at most 19"):
+        convert.scenario_dict(too_many, _catalogue(), _params())
+
+
+def test_the_loaders_words_become_the_requests():
+    assert convert.request_words("scenario key 'servicers[2].state.r_km': bad") == \
+        "request field 'extra_servicers[1].state.r_km': bad"
+    assert convert.request_words("scenario key 'servicers[0].isp_s'") == "request field 'servicer.isp_s'"

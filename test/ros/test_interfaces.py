@@ -25,16 +25,20 @@ from msfi_msgs.srv import PlanInspection
 REQUEST_FIELDS = {
     "servicer": "msfi_msgs/ServicerState", "target_ids": "sequence<string>",
     "extra_targets": "sequence<msfi_msgs/TargetTle>", "settings": "msfi_msgs/PlannerSettings",
+    "extra_servicers": "sequence<msfi_msgs/ServicerState>",                       # appended, issue 22
 }
 RESPONSE_FIELDS = {
     "error_code": "uint16", "message": "string", "schedule": "msfi_msgs/ImpulseSchedule",
     "trajectory": "nav_msgs/Path", "record_path": "string",
+    "schedules": "sequence<msfi_msgs/ImpulseSchedule>", "oem_paths": "sequence<string>",   # appended, issue 22
+    "opm_paths": "sequence<string>", "campaign_violations": "sequence<string>",
 }
 CONTRACT = {
     TargetTle: {"id": "string", "name": "string", "line1": "string", "line2": "string"},
     TargetTleArray: {"header": "std_msgs/Header", "targets": "sequence<msfi_msgs/TargetTle>"},
     ServicerState: {"epoch": "builtin_interfaces/Time", "position": "geometry_msgs/Point",
-                    "velocity": "geometry_msgs/Vector3", "mass": "double", "specific_impulse": "double"},
+                    "velocity": "geometry_msgs/Vector3", "mass": "double", "specific_impulse": "double",
+                    "id": "string", "delta_v_budget": "double"},
     Impulse: {"stamp": "builtin_interfaces/Time", "target_id": "string", "index": "uint8",
               "delta_v": "geometry_msgs/Vector3"},
     FlybyReport: {"target_id": "string", "stamp": "builtin_interfaces/Time",
@@ -44,12 +48,13 @@ CONTRACT = {
     ImpulseSchedule: {"header": "std_msgs/Header", "sequence": "sequence<string>",
                       "impulses": "sequence<msfi_msgs/Impulse>", "flybys": "sequence<msfi_msgs/FlybyReport>",
                       "total_delta_v": "double", "propellant_mass": "double", "mission_duration": "double",
-                      "feasible": "boolean", "violations": "sequence<string>", "verified": "boolean"},
+                      "feasible": "boolean", "violations": "sequence<string>", "verified": "boolean",
+                      "servicer_id": "string"},
     PlannerSettings: {"method": "string", "population": "uint32", "generations": "uint32", "seed": "int64",
                       "time_limit": "double", "runs": "uint32", "asl_min": "double",
                       "relative_speed_max": "double", "delta_v_max": "double",
                       "perigee_altitude_min": "double", "algorithm": "string", "dynamics": "string",
-                      "standoff": "double", "keep_out": "double"},
+                      "standoff": "double", "keep_out": "double", "campaign_objective": "string"},
     PlanInspection.Request: REQUEST_FIELDS,
     PlanInspection.Response: RESPONSE_FIELDS,
     PlanAction.Goal: REQUEST_FIELDS,
@@ -84,18 +89,19 @@ def schedule():
                             sun_exclusion_angle=0.9165, relative_speed=10450.0,
                             min_perigee_altitude=6.1e5, repaired=True)],
         total_delta_v=2668.6, propellant_mass=1215.89, mission_duration=61.29 * 3600.0,
-        feasible=False, violations=["leg 2: asl 49.1 deg < 50 deg"], verified=True)
+        feasible=False, violations=["leg 2: asl 49.1 deg < 50 deg"], verified=True, servicer_id="north")
 
 
 def settings():
     return PlannerSettings(method="nonrepair", population=600, generations=700, seed=-1, time_limit=60.0,
                            runs=20, asl_min=math.radians(50.0), relative_speed_max=math.inf,
-                           delta_v_max=1000.0, perigee_altitude_min=2.0e5)
+                           delta_v_max=1000.0, perigee_altitude_min=2.0e5, campaign_objective="max_dv")
 
 
 def servicer():
     return ServicerState(epoch=t(1627761600), position=Point(x=7078140.0, y=0.0, z=0.0),
-                         velocity=Vector3(x=0.0, y=-1067.1, z=7430.0), mass=2000.0, specific_impulse=290.82)
+                         velocity=Vector3(x=0.0, y=-1067.1, z=7430.0), mass=2000.0, specific_impulse=290.82,
+                         id="west", delta_v_budget=1500.0)
 
 
 def path():
@@ -104,12 +110,15 @@ def path():
 
 
 def request_like(cls):
-    return cls(servicer=servicer(), target_ids=["1", "2"], extra_targets=[tle()], settings=settings())
+    return cls(servicer=servicer(), target_ids=["1", "2"], extra_targets=[tle()], settings=settings(),
+               extra_servicers=[servicer(), servicer()])
 
 
 def response_like(cls):
     return cls(error_code=cls.NO_FEASIBLE_PLAN, message="no feasible plan", schedule=schedule(),
-               trajectory=path(), record_path="/tmp/run.mcap")
+               trajectory=path(), record_path="/tmp/run.mcap", schedules=[schedule(), schedule()],
+               oem_paths=["/tmp/run.oem", ""], opm_paths=["/tmp/run.opm", ""],
+               campaign_violations=["assignment: target 3: no servicer was given it"])
 
 
 SAMPLES = {

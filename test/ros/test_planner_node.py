@@ -13,7 +13,7 @@ import yaml
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from rclpy.serialization import deserialize_message
-from ros_client import Client, example_request, example_tles, start_planner, stop_planner
+from ros_client import Client, example_request, example_tles, extra_servicer, start_planner, stop_planner
 
 from msfi_msgs.srv import PlanInspection
 from msfi_ros import convert
@@ -114,6 +114,62 @@ def test_the_answer_carries_its_model_its_plan_file_and_ccsds_products(planner):
     man = NdmIo().from_path(resp.opm_path).body.segment.data.maneuver_parameters
     assert len(man) == len(s.impulses) and abs(sum(-m.man_delta_mass.value for m in man) - s.propellant_mass) < 1e-3
     _check_markers(resp, plan)
+
+
+def test_a_campaign_request_gets_one_verified_schedule_per_servicer(planner):
+    """Issue 22 on the wire: a request with an extra servicer is answered with one schedule per
+    servicer (the first also in `schedule`), every target flown by exactly one; the campaign file
+    beside the log verifies here, outside the node, from the request; each servicer's OEM and OPM
+    read back with the `oem` package and ccsds-ndm; the markers hold both servicers' scenes."""
+    import json
+    from pathlib import Path
+
+    from ccsds_ndm.ndm_io import NdmIo
+    from oem import OrbitEphemerisMessage
+
+    from msfi_core.campaign import is_campaign, verify_campaign
+    from msfi_core.model.scenario import scenario_from_dict
+    from msfi_msgs.msg import TargetTle
+    from msfi_ros.params import PARAMETERS
+
+    proc, client, rec = planner
+    req = example_request(ids=("1", "2", "3", "4"), population=40, generations=4, seed=21)
+    req.extra_servicers = [extra_servicer(req, id="north")]
+    req.settings.campaign_objective = "duration"          # shares the targets: both servicers fly
+    resp = client.call(req)
+    assert resp.error_code == CODES.SUCCESS, resp.message
+    assert "2 servicers" in resp.message and "north" in resp.message
+    assert [s.servicer_id for s in resp.schedules] == ["servicer-1", "north"]
+    assert resp.schedule == resp.schedules[0] and resp.campaign_violations == []
+    flown = [t for s in resp.schedules for t in s.sequence]
+    assert sorted(flown) == ["1", "2", "3", "4"]
+    assert all(s.feasible and s.verified and s.dynamics == "j2" for s in resp.schedules)
+    campaign = json.loads(Path(resp.plan_path).read_text())
+    assert is_campaign(campaign) and campaign["feasible"]
+    assert sum(s.total_delta_v for s in resp.schedules) == pytest.approx(campaign["total_dv_m_s"])
+    catalogue = {i: TargetTle(id=i, name=n, line1=a, line2=b) for i, n, a, b in example_tles()}
+    d = convert.scenario_dict(req, catalogue, {n: v for n, (v, _, _) in PARAMETERS.items()})
+    d.pop("runs")
+    report = verify_campaign(scenario_from_dict(d), campaign)
+    assert report["ok"], report
+    stem = Path(resp.record_path).with_suffix("")
+    assert all(s.sequence for s in resp.schedules), resp.message
+    assert resp.oem_paths[0] == resp.oem_path == str(stem.with_suffix(".oem"))
+    assert resp.opm_paths[1] == str(stem.with_suffix("")) + ".north.opm"
+    for k, s in enumerate(resp.schedules):
+        plan = json.loads(s.plan_json)
+        assert plan == campaign["plans"][[p["servicer"]["id"] for p in campaign["plans"]].index(s.servicer_id)]
+        first = next(iter(OrbitEphemerisMessage.open(resp.oem_paths[k]).states))
+        assert np.allclose(first.position, np.asarray(plan["servicer"]["r_km"]), atol=1e-9, rtol=0)
+        man = NdmIo().from_path(resp.opm_paths[k]).body.segment.data.maneuver_parameters
+        assert len(man) == len(s.impulses)
+    msgs = read_log(resp.record_path)
+    markers = [m for t, m, _ in msgs if t == "/plan_markers"][-1].markers
+    spaces = {m.ns for m in markers}
+    assert {"trajectory", "target", "north/trajectory", "north/target", "north/target_label"} <= spaces
+    assert sum(m.action == m.DELETEALL for m in markers) == 1
+    logged = [m for t, m, _ in msgs if t == "/plan_inspection/request"][-1]
+    assert [x.id for x in logged.extra_servicers] == ["north"]
 
 
 def _check_markers(resp, plan):
