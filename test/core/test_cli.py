@@ -120,7 +120,7 @@ def test_plan_then_verify_and_a_tampered_plan_fails(tmp_path, capsys):
 def test_infeasible_result_exits_zero_and_says_so(tmp_path, capsys):
     out = tmp_path / "plan.json"
     code, stdout, err = run_cli(["plan", "paper_example2", "--method", "nonrepair", "--population", "8",
-                                 "--generations", "1", "--seed", "1", "-o", str(out)], capsys)
+                                 "--generations", "1", "--seed", "1", "--algorithm", "hega", "-o", str(out)], capsys)
     assert code == 0
     plan = json.loads(out.read_text())
     assert plan["feasible"] is False and plan["violations"]

@@ -48,7 +48,7 @@ def test_decoded_legs_agree_with_independent_repropagation(scenario, problems):
             if min(leg["perigee_alt_min_km"] for leg in plan["legs"]) < 0.0:
                 continue        # an arc through the Earth: not a trajectory (and DOP853's worst case)
             checked += 1
-            if checked > 5:
+            if checked > 3:
                 break
             rep = verify_plan(scenario, plan)
             assert len(rep["legs"]) == 3

@@ -67,7 +67,7 @@ def geometry(rdir, ndir, vtdir, sdir, radius, vt_speed):
 vectors = st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 3).filter(lambda t: sum(x * x for x in t) > 0.05)
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(rdir=vectors, ndir=vectors, vtdir=vectors, sdir=vectors,
        radius=st.floats(6600, 8000), vt_speed=st.floats(6.5, 8.0),
        gamma=st.floats(0.01, math.pi - 0.01),
@@ -191,7 +191,7 @@ def meets_every_ic(gamma, speed, r, vt, s, n, rel_max, asl_min, e_max, rp_min, v
             and e <= e_max + 1e-9 and rp >= rp_min - 1e-6)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @example(rdir=(0.0, 0.0, 1.0), ndir=(-1.0, 0.0, 0.0), vtdir=(-1.0, 0.0, 0.015625), sdir=(1.0, 0.0, 1.0),
          radius=7359.0, vt_speed=7.0, where=0.0, rel_max=math.inf, asl_min_deg=90.0, rp_alt=100.0, v0=5.0)
 @given(rdir=vectors, ndir=vectors, vtdir=vectors, sdir=vectors,

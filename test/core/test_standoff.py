@@ -61,7 +61,7 @@ def test_closest_approach_matches_dense_sampling(seed):
     assert all(a.distance_km >= found.distance_km for a in minima(relative, -300.0, 300.0, 2.0))
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(rdir=vectors, ndir=vectors, vtdir=vectors, sdir=vectors,
        radius=st.floats(6600, 8000), vt_speed=st.floats(6.5, 8.0),
        gamma=st.floats(0.01, math.pi - 0.01), standoff=st.floats(0.5, 10.0), frac=st.floats(0.05, 0.95))

@@ -83,7 +83,7 @@ def test_every_transition_through_the_lifecycle_services(tmp_path):
         assert inactive.error_code == CODES.BUSY and "not active" in inactive.message
         ok, activate_s = lc.transition(Transition.TRANSITION_ACTIVATE)
         assert ok and lc.state() == State.PRIMARY_STATE_ACTIVE
-        resp = lc.wait(lc.plan.call_async(example_request(population=40, generations=4, seed=5)))
+        resp = lc.wait(lc.plan.call_async(example_request(population=40, generations=4, seed=5, algorithm="hega")))
         assert resp.error_code == CODES.SUCCESS and resp.schedule.verified, resp.message
         # a deactivate in the middle of a plan: the plan is answered first
         long = lc.plan.call_async(example_request(population=400, generations=400, seed=6))
@@ -94,7 +94,7 @@ def test_every_transition_through_the_lifecycle_services(tmp_path):
         assert long.result().error_code == CODES.CANCELED and len(long.result().schedule.impulses) == 6
         assert lc.state() == State.PRIMARY_STATE_INACTIVE
         ok, _ = lc.transition(Transition.TRANSITION_ACTIVATE)
-        again = lc.wait(lc.plan.call_async(example_request(population=40, generations=4, seed=7)))
+        again = lc.wait(lc.plan.call_async(example_request(population=40, generations=4, seed=7, algorithm="hega")))
         assert ok and again.error_code == CODES.SUCCESS, again.message
         assert lc.transition(Transition.TRANSITION_DEACTIVATE)[0]
         assert lc.transition(Transition.TRANSITION_CLEANUP)[0] and lc.state() == State.PRIMARY_STATE_UNCONFIGURED

@@ -43,7 +43,7 @@ def test_a_full_disk_costs_the_log_not_the_answer(tiny_fs):
     try:
         client.publish_tles(example_tles())
         for seed in (1, 2):                                  # and the node keeps serving
-            resp = client.call(example_request(generations=20, seed=seed), timeout=120)
+            resp = client.call(example_request(population=40, generations=4, seed=seed, algorithm="hega"), timeout=120)
             assert resp.error_code in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN), resp.message
             assert "run log FAILED" in resp.message and "No space left" in resp.message, resp.message
             assert len(resp.schedule.impulses) == 6
@@ -108,7 +108,7 @@ def test_unbounded_requests_are_refused_up_front(tmp_path):
             assert resp.error_code == CODES.INVALID_REQUEST, (needle, resp.error_code, resp.message[:300])
             assert needle in resp.message and len(resp.message) < 400, resp.message[:400]
             assert time.monotonic() - t0 < 30
-        ok = client.call(example_request(generations=2), timeout=120)
+        ok = client.call(example_request(population=40, generations=2, algorithm="hega"), timeout=120)
         assert ok.error_code in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN), ok.message
     finally:
         client.close()
@@ -223,7 +223,7 @@ def test_an_empty_record_directory_is_refused(tmp_path):
         assert client.spin_until(fut.done, 10)
         assert not fut.result().results[0].successful
         client.publish_tles(example_tles())
-        resp = client.call(example_request(generations=2), timeout=120)
+        resp = client.call(example_request(population=40, generations=2, algorithm="hega"), timeout=120)
         assert resp.record_path.startswith(str(env_home / ".ros" / "msfi_runs")), resp.record_path
         assert os.path.isfile(resp.record_path)
     finally:

@@ -74,7 +74,7 @@ def test_a_killed_worker_is_answered_reported_and_the_next_call_plans(tmp_path):
         assert "died without answering (killed by SIGKILL)" in resp.message, resp.message
         assert client.spin_until(lambda: _status(arrays, "worker").level == DiagnosticStatus.ERROR, 5.0)
         assert _status(arrays, "planner").level == DiagnosticStatus.ERROR
-        ok = client.call(example_request(population=40, generations=4, seed=4), timeout=120)
+        ok = client.call(example_request(population=40, generations=4, seed=4, algorithm="hega"), timeout=120)
         assert ok.error_code == CODES.SUCCESS, ok.message
         assert client.spin_until(lambda: _status(arrays, "worker").level == DiagnosticStatus.OK, 5.0)
         # the plan's outcome is noted once its answer is complete (after the worker's end): wait for it

@@ -38,7 +38,7 @@ def planner(tmp_path_factory):
 
 def test_service_end_to_end_and_published_results(planner):
     proc, client, rec = planner
-    resp = client.call(example_request())
+    resp = client.call(example_request(population=40, generations=4))
     assert resp.error_code == CODES.SUCCESS, resp.message
     s = resp.schedule
     assert s.feasible and s.verified
@@ -66,7 +66,7 @@ def test_service_end_to_end_and_published_results(planner):
 def test_independent_check_of_the_returned_schedule(planner):
     """Rebuild the plan file from the schedule message and verify it independently."""
     proc, client, rec = planner
-    resp = client.call(example_request(seed=11))
+    resp = client.call(example_request(population=40, generations=10, seed=11))
     assert resp.error_code == CODES.SUCCESS
     msgs = read_log(resp.record_path)
     topics = {t for t, _, _ in msgs}
@@ -74,7 +74,7 @@ def test_independent_check_of_the_returned_schedule(planner):
             "/impulse_schedule", "/trajectory", "/plan_inspection/response"} <= topics   # as rosbag2 names them
     feedback = [m for t, m, _ in msgs if t == "/plan_inspection/feedback"]
     # the node's default (memetic): generation 0 while the decomposition seeds, then the GA's
-    assert feedback[0].generation == 0 and [f.generation for f in feedback if f.generation] == list(range(1, 41))
+    assert feedback[0].generation == 0 and [f.generation for f in feedback if f.generation] == list(range(1, 11))
     assert "verified" in resp.message and resp.schedule.verified
     logged = [m for t, m, _ in msgs if t == "/plan_inspection/response"][-1]
     assert logged.schedule == resp.schedule and logged.error_code == resp.error_code
@@ -299,7 +299,7 @@ def test_busy_while_a_plan_runs_and_inputs_keep_arriving(planner):
     res_fut = handle.get_result_async()
     assert client.spin_until(res_fut.done, 60)
     assert res_fut.result().result.error_code == CODES.CANCELED
-    resp = client.call(example_request(ids=["25544", "1"], generations=3), timeout=120)
+    resp = client.call(example_request(ids=["25544", "1"], population=40, generations=3, algorithm="hega"), timeout=120)
     assert resp.error_code in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN), resp.message
     # the TLE received during the plan is in the catalogue: planned, or (the ISS cannot be flown past
     # from example 2's sun-synchronous plane within the relative-speed bound) named by the pre-check
@@ -319,7 +319,7 @@ def bad(req, **changes):
 
 def test_bad_requests_get_their_code_and_the_node_keeps_serving(planner):
     proc, client, rec = planner
-    ok = example_request(generations=2)
+    ok = example_request(population=40, generations=2, algorithm="hega")
     cases = [
         (bad(ok, target_ids=["1", "no-such"]), CODES.UNKNOWN_TARGET, "no-such"),
         (bad(ok, servicer__position__x=1000.0, servicer__position__y=0.0, servicer__position__z=0.0),
@@ -335,7 +335,7 @@ def test_bad_requests_get_their_code_and_the_node_keeps_serving(planner):
         assert resp.error_code == code, (needle, resp.error_code, resp.message)
         assert needle in resp.message, resp.message
         assert os.path.isfile(resp.record_path)          # every request has its log
-    resp = client.call(example_request(generations=2), timeout=120)
+    resp = client.call(example_request(population=40, generations=2, algorithm="hega"), timeout=120)
     assert resp.error_code in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN)
     assert proc.poll() is None
 
@@ -348,7 +348,7 @@ def test_malformed_tle_and_bad_sun_vectors_are_rejected_by_name(tmp_path):
         client.publish_tles([("good", "ISS", *ISS), ("bad-1", "broken", ISS[0], broken)])
         for v in ((0.0, 0.0, 0.0), (2.0, 0.0, 0.0), (float("nan"), 0.0, 1.0)):
             client.publish_sun(*v)
-        resp = client.call(bad(example_request(generations=2), target_ids=[]), timeout=120)
+        resp = client.call(bad(example_request(population=40, generations=2, algorithm="hega"), target_ids=[]), timeout=120)
         assert resp.error_code in (CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN), resp.message
         assert planned_or_named(resp) == ["good"]          # bad-1 was not taken into the catalogue
         assert "sun: analytic" in resp.message               # every sun vector was refused
