@@ -7,8 +7,8 @@
    per-servicer dv) and the servicers' dv budgets, within ``ASSIGN_SHARE`` of the time limit;
 2. each servicer's targets are planned by the single-servicer pipeline (pipeline.optimize: its
    optimiser, J2 correction, mission-level checks, its dv budget, verification) on the scenario of
-   that servicer alone (``Scenario.for_servicer``), the rest of the time shared in proportion to
-   the targets each has;
+   that servicer alone (``Scenario.for_servicer``), the rest of the time but ``RESERVE_SHARE``
+   shared in proportion to the targets each has;
 3. the servicers' keep-out from one another over the whole campaign (plans/separation.py);
 4. the campaign plan holds every servicer's plan, their totals and one verification per servicer.
 
@@ -33,6 +33,10 @@ from msfi_core.search.runs import Runs
 
 #: the share of the time limit the assignment (the campaign beam) may take
 ASSIGN_SHARE = 0.2
+#: the share of the time limit kept after the servicers' plans: the servicers' separation check, and
+#: each servicer's answer running a little past its own limit (its last verification); without it a
+#: campaign answered up to 0.8 % past its limit (bench/campaign.py)
+RESERVE_SHARE = 0.03
 #: each servicer's candidates in the assignment reach as far as this many times its fair share of
 #: the legs (n / servicers, plus one) of the longest duration: a bound on how unequal the shares
 #: may be, and on the work of the servicers' problems
@@ -98,6 +102,7 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
                                interrupt=interrupt)
             share["skipped"] = skipped
     assign_s = time.perf_counter() - t0
+    plans_deadline = None if deadline is None else deadline - RESERVE_SHARE * whole
     plans, idle = [], []
     counts = [len(s) for s in share["sequences"]]
     stopped = [share["stopped"]]
@@ -107,13 +112,15 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
             continue
         sub = scenario.for_servicer(k, ids)
         plan, best, _ = optimize(sub, method=method, runs=runs, seed=seed,
-                                 time_limit_s=_share(deadline, counts[k:], k), verify=verify, sun_at=sun_at,
+                                 time_limit_s=_share(plans_deadline, counts[k:], k), verify=verify, sun_at=sun_at,
                                  screen=screen)
         plan["servicer"]["id"] = sv.id
         plans.append(plan)
         stopped.append(best.stopped)
     out = _campaign_plan(scenario, plans, idle, share, assign_s, time.perf_counter() - t0, verify)
+    t_sep = time.perf_counter()
     add_separation(scenario, out)
+    out["stats"]["separation_s"] = time.perf_counter() - t_sep
     out["stats"]["answer_s"] = time.perf_counter() - t0
     # how the search ended: cancelled if any part of it was (interrupt), else the servicers' own
     out["stats"]["stopped"] = "cancelled" if "cancelled" in stopped else \
