@@ -198,6 +198,14 @@ def _servicer_entry(sv, where: str, number: int) -> dict:
     return out
 
 
+def goal_to_request(goal):
+    """The action's goal as the service's request: every request field copied by name (the goal has
+    the request's fields, docs/spec/ROS.md), so a field appended to both is never left behind."""
+    from msfi_msgs.srv import PlanInspection
+    fields = PlanInspection.Request.get_fields_and_field_types()
+    return PlanInspection.Request(**{name: getattr(goal, name) for name in fields})
+
+
 def request_words(text: str) -> str:
     """A scenario loader's message in the request's names: "request field", and a campaign's
     servicers[0] / servicers[k] as servicer / extra_servicers[k - 1]."""

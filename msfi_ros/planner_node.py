@@ -296,9 +296,7 @@ class PlannerBase:
         self._enter()
         try:
             goal = goal_handle.request
-            request = PlanInspection.Request(servicer=goal.servicer, target_ids=list(goal.target_ids),
-                                             extra_targets=list(goal.extra_targets), settings=goal.settings,
-                                             extra_servicers=list(goal.extra_servicers))
+            request = convert.goal_to_request(goal)
 
             def feedback(fb):
                 goal_handle.publish_feedback(fb)

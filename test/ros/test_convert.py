@@ -156,3 +156,18 @@ def test_the_loaders_words_become_the_requests():
     assert convert.request_words("scenario key 'servicers[2].state.r_km': bad") == \
         "request field 'extra_servicers[1].state.r_km': bad"
     assert convert.request_words("scenario key 'servicers[0].isp_s'") == "request field 'servicer.isp_s'"
+
+
+def test_an_action_goal_becomes_the_same_request_with_every_field():
+    """The action path plans what the service path plans: the goal's every field, the appended
+    extra_servicers included, reaches the request (msfi_ros/convert.py goal_to_request)."""
+    from rclpy.serialization import serialize_message
+
+    from msfi_msgs.action import PlanInspection as PlanAction
+    req = example_request(ids=("1", "2"))
+    req.extra_servicers = [extra_servicer(req, id="north", delta_v_budget=700.0)]
+    req.settings.campaign_objective = "max_dv"
+    goal = PlanAction.Goal(**{f: getattr(req, f) for f in PlanAction.Goal.get_fields_and_field_types()})
+    back = convert.goal_to_request(goal)
+    assert serialize_message(back) == serialize_message(req)          # (== fails on the NaN settings)
+    assert [x.id for x in back.extra_servicers] == ["north"] and back.extra_servicers[0].delta_v_budget == 700.0
