@@ -99,8 +99,9 @@ def write_products(plan: dict, ps: list[Part], record_path: FsPath, step_s: floa
                     continue
                 base = stem if k == 0 else stem.with_name(f"{stem.name}.{_safe(p.id)}")
                 out["oem_paths"][k] = str(ccsds.write_oem(p.plan, base.with_name(base.name + ".oem"), step_s))
+                out["oem_path"] = out["oem_paths"][0]          # the first servicer's (each as soon as written)
                 out["opm_paths"][k] = str(ccsds.write_opm(p.plan, base.with_name(base.name + ".opm")))
-            out["oem_path"], out["opm_path"] = out["oem_paths"][0], out["opm_paths"][0]
+                out["opm_path"] = out["opm_paths"][0]
     except (OSError, ccsds.ExportError) as exc:
         why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         return out, f"; CCSDS products FAILED ({why})"

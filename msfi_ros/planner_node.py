@@ -336,7 +336,7 @@ class PlannerBase:
         never costs the answer: the message says so."""
         path = self._record_path()
         log = _RunLog(RunRecorder(path, kernels=self.kernels), self.topic)
-        out = None
+        out, logged = None, False
         try:
             if self._stopping.is_set() or not self._active or not self._busy.acquire(blocking=False):
                 why = ("the planner is shutting down" if self._stopping.is_set() else
@@ -351,25 +351,37 @@ class PlannerBase:
             except _Refusal as exc:
                 out = _response(exc.code, str(exc), path)
             finally:
-                self._busy.release()
-                end = time.time()
-                self._note(state="shutting down" if self._stopping.is_set() else "idle", plan_started=None,
-                           last_end=end, last_duration_s=end - started, plans=self.health.plans + 1,
-                           last_outcome=CODE_NAMES.get(out["error_code"], "") if out else "INTERNAL_ERROR",
-                           last_message=out["message"] if out else "")
+                # the log finished and the outcome noted in one step, before the next plan may start:
+                # /diagnostics never shows a plan counted whose log is not counted yet
+                logged = True
+                try:
+                    health = self._finish_log(log, request, out, path)
+                    end = time.time()
+                    self._note(state="shutting down" if self._stopping.is_set() else "idle", plan_started=None,
+                               last_end=end, last_duration_s=end - started, plans=self.health.plans + 1,
+                               last_outcome=CODE_NAMES.get(out["error_code"], "") if out else "INTERNAL_ERROR",
+                               last_message=out["message"] if out else "", **health)
+                finally:
+                    self._busy.release()
             return out
         finally:
-            log.finish(request, out)
-            failed = log.recorder.error is not None
-            if failed and out is not None:
-                note = (f"run log FAILED ({log.recorder.error.strerror or log.recorder.error}): {path} is "
-                        f"incomplete or missing")
-                out["message"] = f"{out['message']}; {note}"
-                self.get_logger().error(note)
-            self._note(logs_written=self.health.logs_written + (not failed),
-                       logs_failed=self.health.logs_failed + failed, last_log_failed=failed,
-                       last_log_error=str(log.recorder.error.strerror or log.recorder.error) if failed
-                       else self.health.last_log_error)
+            if not logged:
+                self._note(**self._finish_log(log, request, out, path))
+
+    def _finish_log(self, log, request, out, path) -> dict:
+        """The run log closed with the request and the response; its failure said in the message.
+        Returns the run-log fields of the health snapshot."""
+        log.finish(request, out)
+        failed = log.recorder.error is not None
+        if failed and out is not None:
+            note = (f"run log FAILED ({log.recorder.error.strerror or log.recorder.error}): {path} is "
+                    f"incomplete or missing")
+            out["message"] = f"{out['message']}; {note}"
+            self.get_logger().error(note)
+        return dict(logs_written=self.health.logs_written + (not failed),
+                    logs_failed=self.health.logs_failed + failed, last_log_failed=failed,
+                    last_log_error=str(log.recorder.error.strerror or log.recorder.error) if failed
+                    else self.health.last_log_error)
 
     def _plan_locked(self, request, feedback, cancelled, log, path, deadline_s=None) -> dict:
         t_start = time.monotonic()
