@@ -184,6 +184,13 @@ def campaign_verification(plans: list[dict]) -> dict:
             "method": plans[0]["verification"]["method"] if plans and "verification" in plans[0] else None}
 
 
+def file_name(servicer_id: str) -> str:
+    """A servicer id as a file or directory name (anything but letters, digits, '-', '_' and '.' as
+    '_'): `msfi report`'s directory per servicer, the node's RUN.<id>.oem beside its log."""
+    out = "".join(c if c.isalnum() or c in "-_." else "_" for c in servicer_id).strip(".")
+    return out or "servicer"
+
+
 def is_campaign(plan: dict) -> bool:
     return isinstance(plan, dict) and plan.get("format") == CAMPAIGN_FORMAT
 

@@ -302,7 +302,7 @@ def _one_servicer_plan(plan: dict, servicer: str | None) -> dict:
 
 
 def cmd_report(args) -> int:
-    from msfi_core.campaign import is_campaign
+    from msfi_core.campaign import file_name, is_campaign
     from msfi_core.plans.plan import load_plan
     from msfi_core.plans.report import write_report
 
@@ -314,18 +314,12 @@ def cmd_report(args) -> int:
         for p in plan["plans"]:
             sid = p["servicer"]["id"]
             sub = sc.for_servicer(ids.index(sid), list(p["sequence"])) if sid in ids else None
-            paths += write_report(p, Path(args.out) / _safe_name(sid), scenario=sub)
+            paths += write_report(p, Path(args.out) / file_name(sid), scenario=sub)
     else:
         paths = write_report(plan, Path(args.out), scenario=sc)
     for p in paths:
         print(p)
     return 0
-
-
-def _safe_name(text: str) -> str:
-    """A servicer id as a directory name (anything but letters, digits, '-', '_' and '.' as '_')."""
-    out = "".join(c if c.isalnum() or c in "-_." else "_" for c in text).strip(".")
-    return out or "servicer"
 
 
 def cmd_export(args) -> int:

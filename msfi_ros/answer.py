@@ -8,13 +8,12 @@ flies; the answer has one entry per servicer of the request (``servicer`` first,
 before campaigns reads the answer as before."""
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from pathlib import Path as FsPath
 
 from std_msgs.msg import Header
 
-from msfi_core.campaign import is_campaign
+from msfi_core.campaign import file_name, is_campaign
 from msfi_core.plans import ccsds
 from msfi_core.plans.plan import write_plan
 from msfi_msgs.msg import ImpulseSchedule
@@ -77,10 +76,6 @@ def campaign_violations(plan: dict) -> list[str]:
     return out
 
 
-def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]", "_", name)
-
-
 def write_products(plan: dict, ps: list[Part], record_path: FsPath, step_s: float) -> tuple[dict, str]:
     """The plan file and each servicer's CCSDS OEM (every step_s) and OPM beside the run log
     (RUN.plan.json, RUN.oem, RUN.opm; a campaign's servicers after the first RUN.<id>.oem and
@@ -97,7 +92,7 @@ def write_products(plan: dict, ps: list[Part], record_path: FsPath, step_s: floa
             for k, p in enumerate(ps):
                 if p.plan is None or not p.plan.get("legs"):
                     continue
-                base = stem if k == 0 else stem.with_name(f"{stem.name}.{_safe(p.id)}")
+                base = stem if k == 0 else stem.with_name(f"{stem.name}.{file_name(p.id)}")
                 out["oem_paths"][k] = str(ccsds.write_oem(p.plan, base.with_name(base.name + ".oem"), step_s))
                 out["oem_path"] = out["oem_paths"][0]          # the first servicer's (each as soon as written)
                 out["opm_paths"][k] = str(ccsds.write_opm(p.plan, base.with_name(base.name + ".opm")))
