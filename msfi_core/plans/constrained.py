@@ -31,10 +31,14 @@ from scipy.optimize import minimize
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.kepler import perigee_radius_one
 from msfi_core.model.constraints import limit, sun_angle_deg
+from msfi_core.plans.correct import MAX_ITER as MAX_NEWTON
 
 MAX_ITER = 40
 FD_STEP_KM_S = 1e-5            #: forward-difference step of v_f for the rows through the inner solve
 BAD = 1e3                      #: objective (km/s) where the inner solve fails
+PREDICT = True                 #: each step of the walk starts from predict's first-order impulses (bench/constrained.py
+                               #: measures it against starting from the last solution, False)
+WALK_ITER = 5                  #: Newton iterations per step of the walk; more: the step is halved instead
 JUMP = 20.0                    #: an inner solve moving the impulses by more than this x the change of v_f is
                                #: another branch of the leg (a different number of revolutions), refused
 
@@ -84,18 +88,35 @@ class _FlybyVelocity:
         self.best = None
         self.late = False
         self.memo: dict = {}
+        self.jac: list = []            # [the last Newton Jacobian of the leg] (walk, predict)
+
+    def predict(self, x, dv):
+        """The impulses for the flyby velocity moved by dv, to first order: x moved along the leg's
+        sensitivity to its flyby velocity (the last Newton Jacobian); None without one."""
+        from msfi_core.plans.correct import V_WEIGHT_S
+        if not self.jac:
+            return None
+        try:
+            dx = np.linalg.solve(self.jac[0], np.concatenate([np.zeros(3), dv * V_WEIGHT_S]))
+        except np.linalg.LinAlgError:
+            return None
+        return x + dx if np.all(np.isfinite(dx)) else None
 
     def walk(self, v):
         """State-mode Newton to (target, v) from the last solution, walking v there from the last
         solved v in steps halved (down to 1/32) while Newton does not converge or lands on another
-        branch (impulses moved by more than JUMP x the step of v, plus 20 m/s)."""
+        branch (impulses moved by more than JUMP x the step of v, plus 20 m/s). Each Newton starts
+        from the first-order prediction of its impulses (predict): a step of v as small as SLSQP's
+        difference step is then solved in one flight instead of a Jacobian's seven and more."""
         from msfi_core.plans.correct import _newton
         v_from, x = self.v, self.x
         frac, step = 0.0, 1.0
         while frac < 1.0:
             nxt = min(1.0, frac + step)
             goal = np.concatenate([self.lg.r_t, v_from + nxt * (v - v_from)])
-            xn, ok, _ = _newton(self.y0, self.lg.times, x, goal, self.pole, 1.0, 6, self.w)
+            guess = self.predict(x, (nxt - frac) * (v - v_from)) if PREDICT else None
+            xn, ok, _ = _newton(self.y0, self.lg.times, x if guess is None else guess, goal, self.pole, 1.0, 6,
+                                self.w, jac_out=self.jac, max_iter=WALK_ITER if PREDICT else MAX_NEWTON)
             ok = ok and np.linalg.norm(xn - x) <= JUMP * (nxt - frac) * np.linalg.norm(v - v_from) + 0.02
             if ok:
                 x, frac = xn, nxt
@@ -165,6 +186,7 @@ class _FlybyVelocity:
         """What breaks at v_start (the flyby velocity nearest the planned one that holds ASL and
         speed), solved afresh from the corrected leg."""
         self.memo.clear()
+        self.jac.clear()
         self.v, self.x = v_end.copy(), np.asarray(x0, dtype=float).copy()
         x, ok, rows_in = self.inner(v_start)
         if not ok:

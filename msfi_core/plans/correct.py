@@ -96,8 +96,9 @@ def _fly(y0, t0, t1, t2, te, xs, pole, lam, w=np.zeros(3), after=False):
     return (out, mid) if after else out
 
 
-def _newton(y0, times, x, goal, pole, lam, n_eq, w):
-    """Newton's method at one lambda. Returns (x, converged, iterations)."""
+def _newton(y0, times, x, goal, pole, lam, n_eq, w, jac_out=None, max_iter=MAX_ITER):
+    """Newton's method at one lambda. Returns (x, converged, iterations). jac_out (a list): set to
+    [the Jacobian of the weighted residual (n_eq, 6)] of the last iteration that computed one."""
     weight = np.array([1.0, 1.0, 1.0, V_WEIGHT_S, V_WEIGHT_S, V_WEIGHT_S])[:n_eq]
 
     def residual(states):
@@ -107,12 +108,12 @@ def _newton(y0, times, x, goal, pole, lam, n_eq, w):
         return np.linalg.norm(f[:3]) < POS_TOL_KM and (n_eq == 3 or np.linalg.norm(f[3:]) / V_WEIGHT_S < VEL_TOL_KM_S)
 
     f = residual(_fly(y0, *times, x[None], pole, lam, w))[0]
-    for it in range(MAX_ITER + 1):
+    for it in range(max_iter + 1):
         if not np.all(np.isfinite(f)):
             return x, False, it
         if converged(f):
             return x, True, it
-        if it == MAX_ITER:
+        if it == max_iter:
             break
         xs = np.repeat(x[None], 7, axis=0)
         xs[1:] += np.eye(6) * EPS_KM_S
@@ -120,6 +121,8 @@ def _newton(y0, times, x, goal, pole, lam, n_eq, w):
         jac = ((fs[1:] - fs[0]) / EPS_KM_S).T                 # (n_eq, 6)
         if not np.all(np.isfinite(jac)):
             return x, False, it
+        if jac_out is not None:
+            jac_out[:] = [jac]
         try:
             step = np.linalg.solve(jac, -f) if n_eq == 6 else np.linalg.lstsq(jac, -f, rcond=None)[0]
         except np.linalg.LinAlgError:
@@ -140,7 +143,7 @@ def _newton(y0, times, x, goal, pole, lam, n_eq, w):
             return x, False, it
         x = x + a * step
         f = fn
-    return x, False, MAX_ITER
+    return x, False, max_iter
 
 
 def _continuation(y0, times, x0, goal, pole, n_eq, w):

@@ -247,6 +247,39 @@ def test_constrained_correction_holds_a_bound_the_chain_breaks(demo_search_plan,
     assert not before["feasible"] and {v["constraint"] for v in before["violations"]} == {"asl"}
 
 
+def test_the_constrained_walk_solves_a_difference_step_in_one_flight(demo_search_plan, monkeypatch):
+    """SLSQP's forward-difference points move the flyby velocity by FD_STEP_KM_S; the walk starts
+    each Newton from the first-order prediction of the impulses (constrained.PREDICT), so most such
+    points cost one flown trajectory (the residual already within tolerance) instead of a Newton
+    iteration's nine (a residual, a Jacobian's seven, a step). Measured: 182 of 261 in one; without
+    the prediction 10 of 66."""
+    from msfi_core.plans import constrained, correct
+    flights, walking = [], []
+    fly, walk = correct._fly, constrained._FlybyVelocity.walk
+
+    def counted_fly(*a, **kw):
+        if walking:
+            flights[-1][1] += len(a[5])                  # the trajectories flown (xs: (K, 6))
+        return fly(*a, **kw)
+
+    def counted_walk(self, v):
+        flights.append([float(np.linalg.norm(np.asarray(v) - self.v)), 0])
+        walking.append(1)
+        try:
+            return walk(self, v)
+        finally:
+            walking.pop()
+
+    monkeypatch.setattr(correct, "_fly", counted_fly)
+    monkeypatch.setattr(constrained._FlybyVelocity, "walk", counted_walk)
+    sc2, raw = _raised_asl(demo_search_plan, 0.2)
+    plan = correct.correct_plan(sc2, raw)
+    assert plan["feasible"] and plan["dynamics"]["legs_by_mode"]["constrained"] >= 1
+    small = [n for dv, n in flights if 0.0 < dv <= 2.0 * constrained.FD_STEP_KM_S]
+    assert len(small) >= 10, flights
+    assert sum(n == 1 for n in small) >= 0.5 * len(small), small
+
+
 def test_constrained_correction_says_why_it_cannot(demo_search_plan):
     from msfi_core.plans import correct
     sc2, raw = _raised_asl(demo_search_plan, 1.0)
