@@ -6,4 +6,4 @@ cd "$ROOT"
 bash scripts/setup.sh
 # shellcheck disable=SC1091
 . ./env.sh
-exec python test/ros/fuzz_tle.py "${1:-10000}"
+exec python test/ros/fuzz_tle.py "${1:-10000}" "${2:-0}"

@@ -7,6 +7,10 @@ cd "$ROOT"
 bash scripts/setup.sh
 # shellcheck disable=SC1091
 . ./env.sh
+# the tests' own process computes with the node's (and the CLI's) default portable kernels, which
+# setup.sh compiled: otherwise pytest compiles the host's kernels again in-process (measured: a 55 s
+# first test against 8 s). The tests that are about host kernels set or drop the variable themselves.
+export NUMBA_CPU_NAME="${NUMBA_CPU_NAME:-generic}"
 set +e
 python -m pytest -p no:cacheprovider -q test "$@"
 rc=$?
