@@ -7,9 +7,10 @@ Unknowns: the servicer's velocity at the flyby, v_f (3, km/s). For each v_f the 
 are solved by the state-mode Newton of plans/correct.py (the flyby position on the target and the
 velocity v_f: six equations, six unknowns, warm-started from the last solution moved to first
 order along the leg's last Newton Jacobian), flown from where the verifier starts the leg.
-Objective: |dv1| + |dv2|. Inequalities, each the bound moved inside by its margin: the sun exclusion angle and the relative speed (explicit in v_f: exact gradients), both
-impulses within the cap and the osculating perigee of both arcs after an impulse (through the inner
-solve, forward differences). Impulse and flyby times stay where the search placed them: moving a
+Objective: |dv1| + |dv2|. Inequalities, each the bound moved inside by its margin: the sun exclusion
+angle and the relative speed (explicit in v_f: exact gradients), both impulses within the cap and
+the osculating perigee of both arcs after an impulse (through the inner solve, forward differences).
+Impulse and flyby times stay where the search placed them: moving a
 flyby to another crossing is the candidates' work (msfi_core/pipeline.py). The start point is v_f
 projected onto the sun-angle cone and the relative-speed ball (the smallest change of v_f that holds
 both); the best point that holds every row, of all SLSQP evaluated, is kept.
