@@ -26,6 +26,10 @@ NODE_SETTINGS: tuple[Setting, ...] = (
             "plan file are written with it); 0: no CCSDS products", "s", lo=0.0, hi=3600.0, param="export_step"),
     Setting(_N, "max_catalogue", 100000, "Most TLEs the catalogue holds: TLEs of new ids past it are refused (the "
             "public catalogue has about 50,000 tracked objects)", kind="int", lo=1, hi=10_000_000, param="max_catalogue"),
+    Setting(_N, "tle_queue_depth", 1000, "Depth of the targets/tle subscription's queue: a burst of up to this many "
+            "messages arrives whole, past it DDS drops the oldest not yet taken; memory held at most this many times "
+            "the largest message; read when the subscription is made (start, configure)", kind="int", lo=10,
+            hi=100_000, param="tle_queue_depth"),
     Setting(_N, "tle_age_warn", 259200.0, "Diagnostics: the catalogue status is WARN when its oldest TLE is older "
             "than this (wall clock; 3 days)", "s", lo=0.0, hi=1e9, param="tle_age_warn"),
     Setting(_N, "tle_age_error", 1209600.0, "Diagnostics: the catalogue status is ERROR when its oldest TLE is older "

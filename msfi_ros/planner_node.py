@@ -58,7 +58,7 @@ from . import answer, convert
 from .diagnostics import Health, diagnostics
 from .markers import scene_markers
 from .params import PARAMETERS, check_parameter
-from .qos import LATCHED, SERVICE, STREAM
+from .qos import LATCHED, SERVICE, STREAM, tle_input
 from .recorder import RunRecorder
 from .worker import Job, Outcome, SunAnchor, run_job
 
@@ -134,7 +134,8 @@ class PlannerBase:
         """The graph interfaces: subscriptions, result publishers, service, action, diagnostics."""
         subs, work = self._subs_group, self._work_group
         self._opened = [
-            self.create_subscription(TargetTleArray, "targets/tle", self._on_tles, LATCHED, callback_group=subs),
+            self.create_subscription(TargetTleArray, "targets/tle", self._on_tles,
+                                     tle_input(int(self.get_parameter("tle_queue_depth").value)), callback_group=subs),
             self.create_subscription(Vector3Stamped, "sun_vector", self._on_sun, STREAM, callback_group=subs)]
         self.schedule_pub = self._publisher(ImpulseSchedule, "impulse_schedule", LATCHED)
         self.path_pub = self._publisher(Path, "trajectory", LATCHED)

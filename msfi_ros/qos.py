@@ -10,6 +10,17 @@ def _reliable(depth: int, durability: DurabilityPolicy) -> QoSProfile:
 #: targets/tle, impulse_schedule, trajectory: late joiners still get the last batch.
 LATCHED = _reliable(10, DurabilityPolicy.TRANSIENT_LOCAL)
 
+
+
+def tle_input(depth: int) -> QoSProfile:
+    """The planner's own targets/tle subscription: LATCHED (it matches every LATCHED publisher)
+    with a deeper reader queue (parameter tle_queue_depth). A reliable reader acknowledges a
+    message once it is in this queue, not once the node has taken it; a burst of up to `depth`
+    messages waits there whole while the node takes them, past it DDS drops the oldest not yet
+    taken. The queue holds at most `depth` messages (memory: depth x the largest message)."""
+    return _reliable(depth, DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 #: sun_vector: a stream; the newest sample is what counts.
 STREAM = _reliable(10, DurabilityPolicy.VOLATILE)
 

@@ -3,6 +3,7 @@ SIGKILL mid-plan (issue 21 item 6): the call is answered INTERNAL_ERROR saying s
 turns ERROR, and the next call plans as usual."""
 import os
 import signal
+import tempfile
 import time
 from pathlib import Path
 
@@ -95,15 +96,56 @@ def test_a_killed_worker_is_answered_reported_and_the_next_call_plans(tmp_path):
     assert "Traceback" not in out
 
 
+def test_a_catalogue_published_one_tle_a_message_arrives_whole():
+    """1,000 valid TLEs published one a message as fast as the client can (about 1,500 a second,
+    faster than the node takes them): every one is in the catalogue. The node's reader queue
+    (tle_queue_depth, 1000) holds the burst while the node works through it; with a queue of 10 (the
+    publishers' depth, the node's before) it held under 200 of them."""
+    from fuzz_tle import EL, _catalogue_values
+
+    from msfi_core.astro.tle import elements_to_tle
+    from msfi_msgs.msg import TargetTle, TargetTleArray
+
+    n = 1000
+    msgs = []
+    for j in range(n):
+        el = dict(EL, raan_deg=(7.0 * j) % 360.0, nu_deg=(13.0 * j) % 360.0)
+        l1, l2 = elements_to_tle(20000 + j, "b", el, "2026-11-01T00:00:00Z")
+        msgs.append(TargetTleArray(targets=[TargetTle(id=f"burst-{j}", name=f"burst {j}", line1=l1, line2=l2)]))
+    with tempfile.TemporaryDirectory() as tmp:
+        proc, env, _ = start_planner(Path(tmp))
+        client = Client(int(env["ROS_DOMAIN_ID"]), name="burst_client")
+        arrays: list = []
+        client.node.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, 10)
+        try:
+            assert client.spin_until(lambda: client.tle_pub.get_subscription_count() > 0, 10.0)
+            t0 = time.monotonic()
+            for m in msgs:
+                client.tle_pub.publish(m)
+            sent_s = time.monotonic() - t0
+            held = lambda: int(_catalogue_values(arrays).get("targets", -1))      # noqa: E731
+            client.spin_until(lambda: held() == n, 30.0)
+            values = _catalogue_values(arrays)
+        finally:
+            client.close()
+            code, out = stop_planner(proc)
+    assert sent_s < n / 500.0, f"the burst took {sent_s:.2f} s: not a burst"
+    assert int(values.get("targets", -1)) == n and int(values.get("messages", -1)) == n, values
+    assert int(values.get("tles rejected", -1)) == 0, values
+    assert code == 0 and "Traceback" not in out
+
+
 def test_a_fuzzed_tle_topic_leaves_a_valid_catalogue_and_a_planner_that_plans():
-    """2,000 hostile targets/tle messages at 150 a second (test/ros/fuzz_tle.py: malformed by
+    """2,000 hostile targets/tle messages at 150 a second (nearly every one taken) (test/ros/fuzz_tle.py: malformed by
     construction, the last two of 10 MB; scripts/fuzz.sh runs 10,000), then the valid catalogue:
     every hostile TLE that reached the node was rejected, the node holds exactly the valid ids,
     plans them, keeps its log bounded and exits cleanly."""
     from fuzz_tle import run
 
     r = run(2_000, seed=2, rate=150.0)
-    assert r["drained"] and r["received"] >= 200, r
+    # every one arrives (measured 2,000 of 2,000, also beside two busy processes); 1,800 leaves room
+    # for DDS's own drops under a stall. With the reader queue of 10 the node took a fraction.
+    assert r["drained"] and r["received"] >= 1_800, r
     assert r["rejected"] >= r["received"], r
     assert r["fuzz_targets"] == 0 and r["targets"] == r["n_valid"], r
     assert r["error_code"] == CODES.SUCCESS and r["verified"], r["message"]
