@@ -59,6 +59,7 @@ from .diagnostics import Health, diagnostics
 from .markers import scene_markers
 from .params import PARAMETERS, check_parameter
 from .qos import LATCHED, SERVICE, STREAM, tle_input
+from .throttle import Throttle, held_note
 from .recorder import RunRecorder
 from .worker import Job, Outcome, SunAnchor, run_job
 
@@ -111,6 +112,7 @@ class PlannerBase:
         self._action = None
         self.health = Health()
         self._health_lock = threading.Lock()
+        self._throttle = Throttle(1.0)         # the targets/tle callback's log lines
         self.add_on_set_parameters_callback(self._check_parameters)
         if not self.get_parameter("record_directory").value.strip():
             self.get_logger().error("record_directory is empty: using the default "
@@ -230,18 +232,19 @@ class PlannerBase:
             self.health.tle_messages += 1
             self.health.tles_accepted += accepted
             self.health.tles_rejected += len(rejected) + full
-        # at most one line a second each: a flood of bad batches must not flood the log (the
-        # diagnostics count every TLE rejected)
-        if rejected:
+        # at most one line a second each (Throttle: rclpy's own throttle costs 0.9 ms a call): a
+        # flood of bad batches must not flood the log; the diagnostics count every TLE rejected
+        log = self.get_logger()
+        if rejected and (held := self._throttle.due("rejected", len(rejected))) is not None:
             more = f" and {len(rejected) - MAX_NAMED_REJECTIONS} more" if len(rejected) > MAX_NAMED_REJECTIONS else ""
-            self.get_logger().warning(f"rejected {len(rejected)} TLE(s): " + "; ".join(rejected[:MAX_NAMED_REJECTIONS])
-                                      + more, throttle_duration_sec=1.0)
-        if full:
-            self.get_logger().warning(f"catalogue full (max_catalogue = {limit}): {full} new id(s) refused",
-                                      throttle_duration_sec=1.0)
-        if accepted:
-            self.get_logger().info(f"catalogue: {accepted} of {len(msg.targets)} TLEs accepted, "
-                                   f"{len(self.catalogue)} targets known", throttle_duration_sec=1.0)
+            log.warning(f"rejected {len(rejected)} TLE(s): " + "; ".join(rejected[:MAX_NAMED_REJECTIONS]) + more
+                        + held_note(held, "rejected"))
+        if full and (held := self._throttle.due("full", full)) is not None:
+            log.warning(f"catalogue full (max_catalogue = {limit}): {full} new id(s) refused"
+                        + held_note(held, "refused"))
+        if accepted and (held := self._throttle.due("accepted", accepted)) is not None:
+            log.info(f"catalogue: {accepted} of {len(msg.targets)} TLEs accepted, {len(self.catalogue)} targets known"
+                     + held_note(held, "accepted"))
 
     def _on_sun(self, msg: Vector3Stamped) -> None:
         v = (msg.vector.x, msg.vector.y, msg.vector.z)
