@@ -18,8 +18,9 @@ normals) at the group's median semi-major axis, at the ascending node at the epo
 Every run is one in-process ``plan_campaign`` with the time limit as the whole answer (the
 assignment, every servicer's search, J2 correction, checks and verification). Reported per case and
 seed: total dv, largest per-servicer dv, mission duration (the last flyby of any servicer), answer
-time, feasible and verified (each servicer's plan by plans/verify.py in j2), and per case the
-median and range over the seeds.
+time, feasible and verified (each servicer's plan by plans/verify.py in j2), the servicers planned
+again without targets their first plan's violations named (campaign.py, stats.moves), and per case
+the median and range over the seeds.
 """
 from __future__ import annotations
 
@@ -153,7 +154,8 @@ def run(name: str, seed: int, limit: float) -> dict:
     return {"case": name, "seed": seed, "servicers": len(sc.servicers), "targets": len(sc.targets),
             "active": len(plans), "total_dv": sum(dv), "max_dv": max(dv), "duration_h": plan["mission_time_h"],
             "answer_s": took, "feasible": bool(plan["feasible"]), "verified": bool(plan["verification"]["ok"]),
-            "assignment": plan.get("assignment", {"1": plan.get("sequence")})}
+            "assignment": plan.get("assignment", {"1": plan.get("sequence")}),
+            "moves": plan.get("stats", {}).get("moves", [])}
 
 
 def _fmt(xs, f="{:.1f}"):
@@ -182,7 +184,8 @@ def main(argv=None) -> int:
             rows.append(r)
             print(f"  {name} seed {seed}: total {r['total_dv']:.1f} m/s, max {r['max_dv']:.1f}, "
                   f"{r['duration_h']:.1f} h, {r['answer_s']:.1f} s, feasible {r['feasible']}, "
-                  f"verified {r['verified']}, {r['active']} active", flush=True)
+                  f"verified {r['verified']}, {r['active']} active"
+                  + "".join(f"; {m['from']} planned again without {m['moved']}" for m in r["moves"]), flush=True)
     print(f"\n{'case':<17} {'S':>2} {'n':>3} {'limit s':>7}  {'total dv m/s':>22}  {'max servicer dv':>22}  "
           f"{'duration h':>20}  {'answer s':>18}  feasible+verified")
     for name in args.cases.split(","):

@@ -9,6 +9,9 @@
    optimiser, J2 correction, mission-level checks, its dv budget, verification) on the scenario of
    that servicer alone (``Scenario.for_servicer``), the rest of the time but ``RESERVE_SHARE``
    shared in proportion to the targets each has;
+   the servicers with the most targets first; a servicer's plan that breaks a constraint is made
+   again once without the targets its violations name (``offending_targets``, at most half of its
+   own), which go to the servicers still to plan (``_move_offending``); ``stats.moves`` says so;
 3. the servicers' keep-out from one another over the whole campaign (plans/separation.py);
 4. the campaign plan holds every servicer's plan, their totals and one verification per servicer.
 
@@ -103,29 +106,75 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
             share["skipped"] = skipped
     assign_s = time.perf_counter() - t0
     plans_deadline = None if deadline is None else deadline - RESERVE_SHARE * whole
-    plans, idle = [], []
-    counts = [len(s) for s in share["sequences"]]
-    stopped = [share["stopped"]]
-    for k, (sv, ids) in enumerate(zip(scenario.servicers, share["sequences"])):
-        if not ids:
-            idle.append(sv.id)
-            continue
-        sub = scenario.for_servicer(k, ids)
-        plan, best, _ = optimize(sub, method=method, runs=runs, seed=seed,
-                                 time_limit_s=_share(plans_deadline, counts[k:], k), verify=verify, sun_at=sun_at,
-                                 screen=screen)
+    assigned = {k: list(ids) for k, ids in enumerate(share["sequences"])}
+    # the servicers with the most targets first: the likeliest to break a check, and then the others
+    # are still to plan and can take what it gives up
+    queue = sorted((k for k in assigned if assigned[k]), key=lambda k: (-len(assigned[k]), k))
+    by_servicer, stopped, moves = {}, [share["stopped"]], []
+    while queue:
+        k = queue.pop(0)
+        sv = scenario.servicers[k]
+        plan, best, _ = optimize(scenario.for_servicer(k, assigned[k]), method=method, runs=runs, seed=seed,
+                                 time_limit_s=_share(plans_deadline, [len(assigned[q]) for q in [k, *queue]], k),
+                                 verify=verify, sun_at=sun_at, screen=screen)
         plan["servicer"]["id"] = sv.id
-        plans.append(plan)
         stopped.append(best.stopped)
+        moved = None if plan["feasible"] or sv.id in {m["from"] for m in moves} or best.stopped == "cancelled" \
+            else _move_offending(scenario, plan, assigned, k, queue, method, sun_at)
+        if moved:                  # planned again without them (next), the receivers with them
+            moves.append({"from": sv.id, "moved": moved, "infeasible_plan_dv_m_s": float(plan["total_dv_m_s"]),
+                          "violations": [v["constraint"] for v in plan["violations"]]})
+            queue.insert(0, k)
+            continue
+        by_servicer[k] = plan
+    plans = [by_servicer[k] for k in sorted(by_servicer)]
+    idle = [sv.id for k, sv in enumerate(scenario.servicers) if k not in by_servicer]
     out = _campaign_plan(scenario, plans, idle, share, assign_s, time.perf_counter() - t0, verify)
     t_sep = time.perf_counter()
     add_separation(scenario, out)
     out["stats"]["separation_s"] = time.perf_counter() - t_sep
+    out["stats"]["moves"] = [dict(m, moved={scenario.servicers[r].id: ts for r, ts in m["moved"].items()})
+                             for m in moves]
     out["stats"]["answer_s"] = time.perf_counter() - t0
     # how the search ended: cancelled if any part of it was (interrupt), else the servicers' own
     out["stats"]["stopped"] = "cancelled" if "cancelled" in stopped else \
         "time_limit" if "time_limit" in stopped else stopped[-1]
     return out
+
+
+def offending_targets(plan: dict) -> list[str]:
+    """The targets of a servicer plan that its violations name (the target a violation names if it
+    is the plan's, else its leg's target), in the plan's order."""
+    seq = list(plan["sequence"])
+    named = set()
+    for v in plan["violations"]:
+        if v.get("target") in seq:
+            named.add(v["target"])
+        elif isinstance(v.get("leg"), int) and 1 <= v["leg"] <= len(seq):
+            named.add(seq[v["leg"] - 1])
+    return [t for t in seq if t in named]
+
+
+def _move_offending(scenario: Scenario, plan: dict, assigned: dict, k: int, queue: list[int], method, sun_at):
+    """Re-planning an infeasible servicer plan: the targets its violations name go to servicers still
+    to plan or idle (each to the one of them with the fewest targets whose pre-check admits it), at
+    most half of k's targets; `assigned` and `queue` changed in place (an idle receiver joins the
+    queue). Returns {receiver: [targets]} (empty: nothing moved, the plan stays)."""
+    bad = offending_targets(plan)[:len(assigned[k]) // 2]
+    others = queue + [q for q in assigned if not assigned[q] and q != k and q not in queue]
+    moved: dict[int, list[str]] = {}
+    for t in bad:
+        admits = [q for q in others
+                  if not impossible_targets(Problem(scenario.for_servicer(q, [t]), method=method, sun_at=sun_at))]
+        if not admits:
+            continue
+        r = min(admits, key=lambda q: (len(assigned[q]), q))
+        assigned[r].append(t)
+        assigned[k].remove(t)
+        moved.setdefault(r, []).append(t)
+        if r not in queue:
+            queue.append(r)
+    return moved
 
 
 def add_separation(scenario: Scenario, plan: dict) -> None:

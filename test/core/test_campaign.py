@@ -269,3 +269,50 @@ def test_a_cancelled_campaign_says_so_and_is_not_feasible_unless_whole():
     # not cancelled: how the servicers' own searches ended
     whole = campaign.plan_campaign(sc, runs=Runs(1, inline=True, interrupt=lambda: False))
     assert whole["stats"]["stopped"] != "cancelled" and whole["stats"]["assign_stopped"] != "cancelled"
+
+
+def test_offending_targets_are_those_the_violations_name_in_the_plans_order():
+    plan = {"sequence": ["a", "b", "c", "d"],
+            "violations": [{"leg": 3, "constraint": "asl", "target": None},          # leg 3: c
+                           {"leg": 1, "constraint": "missed_burn", "target": "b"},    # named: b
+                           {"leg": None, "constraint": "keep_out", "target": "other"},
+                           {"leg": None, "constraint": "dv_budget", "target": None}]}
+    assert campaign.offending_targets(plan) == ["b", "c"]
+    assert campaign.offending_targets({"sequence": ["a"], "violations": []}) == []
+
+
+def test_a_servicer_plan_that_breaks_a_check_is_made_again_without_the_targets_it_names(monkeypatch):
+    """The first plan of the servicer with the most targets breaks a check naming its first target
+    (a mission-level check the search does not see, made to fail here): the campaign plans that
+    servicer again without it, gives it to the other servicer (still to plan), says so in
+    stats.moves, and ends feasible with every target flown once."""
+    sc = scenario_from_dict(_raw(optimizer={"algorithm": "beam", "beam_width": 10, "seed": 1}))
+    share = campaign.assignment(sc)
+    first = max(range(2), key=lambda k: (len(share["sequences"][k]), -k))
+    big = sc.servicers[first].id
+    assert len(share["sequences"][first]) >= 2, share["sequences"]
+    calls, named = [], []
+    real = campaign.optimize
+
+    def failing_once(sub, **kw):
+        plan, best, runs = real(sub, **kw)
+        calls.append((sub.servicer.id, sub.target_ids()))
+        if sub.servicer.id == big and len(calls) == 1:
+            plan["feasible"] = False
+            named.append(plan["sequence"][0])
+            plan["violations"].append({"leg": 1, "constraint": "missed_burn", "value": 0.5, "limit": 1.0,
+                                       "target": plan["sequence"][0], "after": "missed-burn drift"})
+        return plan, best, runs
+
+    monkeypatch.setattr(campaign, "optimize", failing_once)
+    plan = campaign.plan_campaign(sc)
+    assert calls[0][0] == big                                     # the most targets first
+    moves = plan["stats"]["moves"]
+    assert len(moves) == 1 and moves[0]["from"] == big and moves[0]["violations"] == ["missed_burn"], moves
+    (receiver, moved), = moves[0]["moved"].items()
+    assert receiver != big and moved == named
+    assert moved[0] in plan["assignment"][receiver] and moved[0] not in plan["assignment"][big]
+    assert [c for c in calls if c[0] == big][-1][1] == [t for t in calls[0][1] if t != moved[0]]
+    flown = sorted(t for p in plan["plans"] for t in p["sequence"])
+    assert flown == sorted(sc.target_ids()) and plan["feasible"], plan["violations"]
+    assert plan["verification"]["ok"]
