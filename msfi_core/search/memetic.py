@@ -7,9 +7,10 @@ its best individual polished (a memetic GA). The node's default optimiser.
 2. HEGA (search/hega.py, the scenario's method, population and generations) from a population
    whose first individuals are those seeds, the rest random as in the paper.
 3. The polish of the GA's best individual.
-The decomposition's best mission (the first seed, polished) is returned as an alternative: in the
-j2 model the pipeline corrects both and keeps the cheaper corrected plan (a lower search cost does
-not always correct to a lower J2 cost).
+The polished seeds (the decomposition's best missions, best first) are returned as alternatives:
+in the j2 model the pipeline corrects them after the GA's plan while its deadline allows and keeps
+the cheapest corrected plan that holds every check (a lower search cost does not always correct to
+a lower J2 cost, and the missed-burn drift is seen only after the correction).
 
 With a time limit the phases end at shares of it (``phase_ends``): the beam search by 60 %, as
 in ``beam`` alone (its width cut to what ends by then; the 9-target cases need under 15 %), the
@@ -58,6 +59,17 @@ def phase_ends(beam_end: float) -> tuple[float, float, float]:
     return max(SEED_POLISH, min(GA_END, beam_end + 0.15)), GA_END, FINAL_END
 
 
+def _alternatives(seeds: list, perm: np.ndarray, genes: np.ndarray) -> list:
+    """The polished seeds, best first, each once and not the result itself: the pipeline corrects
+    them in turn while its deadline allows and keeps the cheapest that holds every check."""
+    out: list = []
+    for p, g in seeds:
+        same = [(q, h) for q, h in [(perm, genes), *out] if np.array_equal(p, q) and np.array_equal(g, h)]
+        if not same:
+            out.append((p, g))
+    return out
+
+
 def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=None,
         time_limit_s: float | None = None, interrupt=None) -> Result:
     t0 = time.perf_counter()
@@ -101,8 +113,7 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
     ev = problem.evaluate(perm[None], genes[None])
     cost = float(ev.cost[0])
     history = list(res.history) + ([cost] if cost < (res.history[-1] if res.history else np.inf) else [])
-    alternatives = [seeds[0]] if seeds and not (np.array_equal(seeds[0][0], perm)
-                                                 and np.array_equal(seeds[0][1], genes)) else []
+    alternatives = _alternatives(seeds[:POLISHED_SEEDS], perm, genes)
     return Result(perm=perm, genes=genes, cost=cost, dv_m_s=float(ev.dv[0] * 1000.0), feasible=bool(ev.feasible[0]),
                   generations=res.generations, evaluations=evaluations, wall_s=time.perf_counter() - t0,
                   first_feasible_generation=res.first_feasible_generation, history=history,

@@ -97,3 +97,21 @@ def test_every_optimizer_row_has_a_reader():
 def test_unknown_algorithm_is_named():
     with pytest.raises(ValueError, match="choose one of"):
         base.module("simplex")
+
+
+def test_memetic_offers_every_distinct_polished_seed_as_an_alternative_best_first():
+    """The pipeline corrects the alternatives in turn and keeps the cheapest that holds every check
+    (the missed-burn drift is seen only after the correction): every polished seed is offered, each
+    once, in its order, never the result itself."""
+    import numpy as np
+
+    from msfi_core.search.memetic import _alternatives
+
+    def chrom(k):
+        return np.array([k, 0, 1]), np.full((3, 5), float(k))
+
+    seeds = [chrom(1), chrom(2), chrom(1), chrom(3), chrom(4)]
+    result = chrom(3)
+    out = _alternatives(seeds, *result)
+    assert [int(p[0]) for p, _ in out] == [1, 2, 4]
+    assert _alternatives([], *result) == []
