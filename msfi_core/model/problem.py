@@ -79,6 +79,7 @@ class Evaluation:
     feasible: np.ndarray
     repaired_genes: np.ndarray | None   # (P, n, 5): Lamarckian genes (NaN where not repaired)
     details: LegDetails | None = None
+    t_end: np.ndarray | None = None     # (P,) s since the epoch: the last flyby flown (0: none)
 
 
 class Problem:
@@ -219,19 +220,23 @@ class Problem:
             rt[sel_ok] = self.cand_rt[tj, ix]
         return te, rf, vt, sun, has, rt
 
-    def evaluate(self, perm: np.ndarray, genes: np.ndarray, detail: bool = False) -> Evaluation:
-        """Evaluate P chromosomes: perm (P, n) ints, genes (P, n, 5) in [0, 1]."""
+    def evaluate(self, perm: np.ndarray, genes: np.ndarray, detail: bool = False, lengths=None) -> Evaluation:
+        """Evaluate P chromosomes: perm (P, L) ints (L <= n legs), genes (P, n, 5) in [0, 1] (per
+        target). lengths (P,) ints, optional: row p flies only its first lengths[p] legs (a campaign's
+        servicer, search/campaign_ga.py; the entries of perm past it are not read, its missing legs add
+        no penalty); None: every row flies all L."""
         perm = np.ascontiguousarray(perm, dtype=np.int64)
         genes = np.asarray(genes, dtype=float)
         p, n = perm.shape
         rows = np.arange(p)
+        lengths = np.full(p, n) if lengths is None else np.asarray(lengths, dtype=np.int64)
         rs = np.broadcast_to(self.r0, (p, 3)).copy()
         vs = np.broadcast_to(self.v0, (p, 3)).copy()
         ts = np.zeros(p)
         alive = np.ones(p, dtype=bool)
         dv_total = np.zeros(p)
         pen_total = np.zeros(p)
-        lam = np.full((p, n, N_GENES), np.nan)
+        lam = np.full((p, self.n, N_GENES), np.nan)          # per target, as genes
         scale = np.array([1.0, self.prm[layout.P_DVMAX], 2.0 * math.pi, 1.0, 1.0])
         out = np.zeros((p, layout.N_OUT))
         col = {name: layout.output(out, name) for name, _, _ in layout.OUTPUTS}     # views of out, by name
@@ -240,10 +245,11 @@ class Problem:
             det = LegDetails(**{f.name: _detail_array(f.name, p, n) for f in fields(LegDetails)})
             det.target[:] = perm
         for k in range(n):
-            j = perm[:, k]
+            flies = k < lengths
+            j = np.where(flies, perm[:, k], 0)
             g = genes[rows, j]                                        # (p, 5)
-            te, rf, vt, sun, has, rt = self._flybys(j, g, alive, ts)
-            active = alive & has
+            te, rf, vt, sun, has, rt = self._flybys(j, g, alive & flies, ts)
+            active = alive & flies & has
             phys = g[:, 1:] * scale[1:]
             # inactive rows still need finite inputs
             te[~active] = ts[~active] + self.t_min
@@ -257,7 +263,7 @@ class Problem:
             dv1, dv2 = np.ascontiguousarray(col["DV1"]), np.ascontiguousarray(col["DV2"])   # faster norms
             dv_leg = np.linalg.norm(dv1, axis=1) + np.linalg.norm(dv2, axis=1)
             dv_total[ok] += dv_leg[ok]
-            pen_total += np.where(ok, col["PEN"], legs.BIG)
+            pen_total += np.where(ok, col["PEN"], np.where(flies, legs.BIG, 0.0))
             rep = ok & (col["REPAIRED"] != 0.0)
             if rep.any():
                 gl = col["GENES"][rep] / scale[1:]
@@ -277,14 +283,14 @@ class Problem:
                 det.sun[:, k] = sun
                 det.con[:, k] = col["CON"]
                 det.rp_first[:, k] = col["RP_FIRST"]
-                det.pen[:, k] = np.where(ok, col["PEN"], legs.BIG)
+                det.pen[:, k] = np.where(ok, col["PEN"], np.where(flies, legs.BIG, 0.0))
                 det.bits[:, k] = np.where(ok, col["BITS"].astype(np.int64), legs.V_FAILED)
                 det.status[:, k] = np.where(active, status, legs.LEG_SKIPPED)
                 det.repaired[:, k] = rep
             rs[ok] = rf[ok]
             vs[ok] = col["VFLY"][ok]
             ts[ok] = te[ok]
-            alive = ok
+            alive = ok | (alive & ~flies)
         fuel = self.fuel(dv_total)
         feasible = alive & (pen_total == 0.0)
-        return Evaluation(fuel + pen_total, fuel, dv_total, pen_total, feasible, lam, det)
+        return Evaluation(fuel + pen_total, fuel, dv_total, pen_total, feasible, lam, det, ts)

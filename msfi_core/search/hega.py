@@ -191,14 +191,16 @@ def run(problem: Problem, settings: OptimizerSettings, seed: int, *, callback=No
                   history=history, stopped=stopped)
 
 
-def _offspring(rng, settings: OptimizerSettings, perm, genes, cost):
-    """One generation's children (perm, genes): tournament selection, then with probability
+def _offspring(rng, settings: OptimizerSettings, perm, genes, cost, parents=None):
+    """One generation's children (perm, genes): tournament selection (or the given parents: the
+    campaign GA, search/campaign_ga.py, draws them to pair its own genes alike), then with probability
     p_crossover per pair order crossover of the orders and SBX of the genes, then with probability
     p_mutation per child polynomial mutation of at least one gene and, for half of those, a swap
     in the order. The draws come from rng in a fixed order (seeded runs repeat)."""
     pop, n = perm.shape
     n_genes = n * N_GENES
-    parents = _tournament(rng, cost, pop, settings.tournament)
+    if parents is None:
+        parents = _tournament(rng, cost, pop, settings.tournament)
     half = pop // 2
     a, b = parents[:half], parents[half:2 * half]
     c_perm = perm[parents].copy()
