@@ -49,6 +49,8 @@ msfi_planner:
     standard_gravity: 9.80665  # g0 of the propellant formula [m/s^2]
     campaign_objective: "total_dv"  # What a campaign of several servicers minimises: total_dv (the sum over servicers), duration (the last flyby of any servicer) or max_dv (the largest per-servicer dv)
     campaign_assign_width: 12  # The campaign beam (search/assign.py): partial campaigns kept per leg while the targets are shared among the servicers
+    campaign_assign_ga: False  # The campaign GA (search/campaign_ga.py: a servicer gene per target) after the campaign beam, in a time share of its own (half the beam's); false: the beam's assignment alone (measured better: docs/RESULTS.md)
+    campaign_assign_exact: False  # The exact assignment step (search/partition.py, scipy's milp): the best combination of one chain per servicer among those the campaign beam flew; false: the beam's best campaign (it bettered the beam in none of the measured runs: docs/RESULTS.md)
     runs: 1  # Independent runs per request, the best is kept
     workers: 0  # Processes for independent runs; 0: one per core
     record_directory: "~/.ros/msfi_runs"  # Directory of the MCAP file written for every plan request (not empty)

@@ -4,7 +4,8 @@
 
 1. the campaign beam (search/assign.py) shares the targets among the servicers, leg by leg, on the
    campaign objective (``campaign.objective``: total dv, mission duration or the largest
-   per-servicer dv) and the servicers' dv budgets, within ``ASSIGN_SHARE`` of the time limit;
+   per-servicer dv) and the servicers' dv budgets, its legs within ``ASSIGN_SHARE`` of the time
+   limit after its setup, the whole by ``ASSIGN_LATEST_SHARE``;
 2. each servicer's targets are planned by the single-servicer pipeline (pipeline.optimize: its
    optimiser, J2 correction, mission-level checks, its dv budget, verification) on the scenario of
    that servicer alone (``Scenario.for_servicer``), the rest of the time but ``RESERVE_SHARE``
@@ -31,11 +32,17 @@ from msfi_core.model.scenario import Scenario
 from msfi_core.pipeline import optimize
 from msfi_core.plans.plan import CAMPAIGN_FORMAT
 from msfi_core.plans.separation import separation_report
-from msfi_core.search import assign
-from msfi_core.search.runs import Runs
+from msfi_core.search import assign, campaign_ga, partition
+from msfi_core.search.runs import Runs, resolve_seed
 
-#: the share of the time limit the assignment (the campaign beam) may take
+#: the share of the time limit the campaign beam's legs may take, counted after its setup (the
+#: servicers' problems and flyby samples: 20 s of 3 x 30's 120 s on this project's 2-core machine,
+#: which a share counted from the start left the beam 4 s of its 24, cut to width 1: bench/campaign.py)
 ASSIGN_SHARE = 0.2
+#: the share of the time limit by which the assignment ends whatever its setup took
+ASSIGN_LATEST_SHARE = 0.4
+#: of the assignment's share, the campaign beam's (the rest the campaign GA's, campaign.assign_ga)
+BEAM_SHARE = 2.0 / 3.0
 #: the share of the time limit kept after the servicers' plans: the servicers' separation check, and
 #: each servicer's answer running a little past its own limit (its last verification); without it a
 #: campaign answered up to 0.8 % past its limit (bench/campaign.py)
@@ -47,19 +54,32 @@ HORIZON_SHARE = 1.5
 
 
 def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, deadline: float | None = None,
-               interrupt=None) -> dict:
-    """The campaign beam on the scenario: {"sequences": per servicer its target ids in the beam's
-    order, "estimate_dv_m_s": per servicer, "evaluations", "stopped", "impossible": [targets no
-    servicer can visit, with why (each servicer's pre-check)]}."""
+               interrupt=None, seed: int | None = None, search_s: float | None = None) -> dict:
+    """The campaign beam on the scenario, then (campaign.assign_exact) the exact choice among the
+    chains it flew (search/partition.py), then (campaign.assign_ga) the campaign GA seeded with its
+    last beam (search/campaign_ga.py); each step's assignment replaces the one before only when it
+    covers every target within the budgets and is strictly better on the objective. Returns
+    {"sequences": per servicer its target ids in the order found, "estimate_dv_m_s": per servicer,
+    "evaluations", "stopped", "impossible": [targets no servicer can visit, with why (each
+    servicer's pre-check)], "exact" and "ga": each step's figures, or None when it did not run}.
+    search_s: the seconds the beam's legs may take after its setup (assign.search), deadline: the
+    assignment's latest end; with the GA (campaign.assign_ga), the beam ends at ``BEAM_SHARE`` of the
+    time to the deadline (or after search_s), the GA at the deadline (or search_s / 2 after the beam)."""
+    t0 = time.perf_counter()
     s_count, n = len(scenario.servicers), len(scenario.targets)
     legs = min(n, math.ceil(HORIZON_SHARE * n / s_count) + 1)
     problems = [Problem(scenario.for_servicer(k), method=method, sun_at=sun_at, horizon_legs=legs)
                 for k in range(s_count)]
     ids = problems[0].ids
+    objective = scenario.campaign.objective
     budgets = [None if sv.dv_budget_m_s is None else sv.dv_budget_m_s / 1000.0 for sv in scenario.servicers]
-    nodes, evaluations, stopped, allowed = assign.search(problems, scenario.campaign.assign_width,
-                                                         scenario.campaign.objective, budgets, deadline=deadline,
-                                                         interrupt=interrupt)
+    use_ga = scenario.campaign.assign_ga and s_count > 1
+    columns = partition.Columns() if scenario.campaign.assign_exact and s_count > 1 else None
+    beam_deadline = None if deadline is None or not use_ga or search_s is not None \
+        else t0 + BEAM_SHARE * (deadline - t0)
+    nodes, evaluations, stopped, allowed = assign.search(problems, scenario.campaign.assign_width, objective, budgets,
+                                                         deadline=deadline if beam_deadline is None else beam_deadline,
+                                                         interrupt=interrupt, columns=columns, search_s=search_s)
     nobody = [ids[j] for j in np.nonzero(~allowed.any(axis=0))[0]]
     if nobody:          # said as the pre-check of one servicer alone says it (the bound that stops it)
         why = {x.target: x for x in impossible_targets(Problem(scenario.for_servicer(0, nobody), method=method,
@@ -68,11 +88,47 @@ def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, de
                       {"target": i, "constraint": "ic_repair", "limit": None, "needed": None,
                        "message": f"target {i}: no servicer has a feasible flyby of it"} for i in nobody]
         return {"sequences": [[] for _ in problems], "estimate_dv_m_s": [0.0] * s_count, "complete": False,
-                "evaluations": 0, "stopped": "impossible", "impossible": impossible}
+                "evaluations": 0, "stopped": "impossible", "impossible": impossible, "exact": None, "ga": None}
     best = nodes[0]
-    return {"sequences": [[ids[j] for j in seq] for seq in best.sequences()],
-            "estimate_dv_m_s": [float(d * 1000.0) for d in best.dv], "complete": best.mask == (1 << len(ids)) - 1,
-            "evaluations": int(evaluations), "stopped": stopped, "impossible": []}
+    complete = best.mask == (1 << len(ids)) - 1
+    out = {"sequences": [[ids[j] for j in seq] for seq in best.sequences()],
+           "estimate_dv_m_s": [float(d * 1000.0) for d in best.dv], "complete": complete,
+           "evaluations": int(evaluations), "stopped": stopped, "impossible": [], "exact": None, "ga": None}
+    over = any(b is not None and d > b for d, b in zip(best.dv, budgets))
+    cost = float(assign.rank_of(objective, best.dv[None], best.t[None], np.array([False]))[0]) \
+        if complete and best.pen == 0.0 and not over else math.inf
+    if stopped == "cancelled":
+        return out
+    if columns is not None:
+        t_x = time.perf_counter()
+        got = partition.select(columns, n, s_count, objective, budgets)
+        out["exact"] = {"columns": len(columns), "s": time.perf_counter() - t_x, "beam_cost": cost,
+                        "cost": None if got is None else got[2], "used": False}
+        if got is not None and got[2] < cost - 1e-9:
+            cost = got[2]
+            out["exact"]["used"] = True
+            out.update(sequences=[[ids[j] for j in ch] for ch in got[0]],
+                       estimate_dv_m_s=[float(d * 1000.0) for d in got[1]], complete=True)
+    if not use_ga:
+        return out
+    ga_seed = resolve_seed(seed if seed is not None else scenario.optimizer.seed)
+    t_ga = time.perf_counter()
+    initial = campaign_ga.seeds_from_beam(problems, nodes, allowed, np.random.default_rng(ga_seed))
+    ga_deadline = deadline if search_s is None else \
+        min(math.inf if deadline is None else deadline, time.perf_counter() + search_s * (1.0 / BEAM_SHARE - 1.0))
+    res = campaign_ga.run(problems, scenario.optimizer, ga_seed, objective, budgets,
+                          allowed=allowed, initial=initial, deadline=ga_deadline, interrupt=interrupt)
+    out["ga"] = {"seed": ga_seed, "generations": res.generations, "evaluations": res.evaluations,
+                 "stopped": res.stopped, "s": time.perf_counter() - t_ga, "feasible": res.feasible,
+                 "beam_cost": res.seed_cost, "cost": res.cost, "estimate_dv_m_s": [float(d * 1000.0) for d in res.dv],
+                 "used": False}
+    if res.stopped == "cancelled":
+        out["stopped"] = "cancelled"
+    if res.feasible and res.cost < cost - 1e-9:
+        out["ga"]["used"] = True
+        out.update(sequences=[[ids[j] for j in seq] for seq in res.sequences()],
+                   estimate_dv_m_s=out["ga"]["estimate_dv_m_s"], complete=True)
+    return out
 
 
 def _share(deadline, left: list[int], k: int) -> float | None:
@@ -93,16 +149,17 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
     whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
     deadline = t0 + whole if whole else None
     interrupt = runs.interrupt if isinstance(runs, Runs) else None
-    share = assignment(scenario, method=method, sun_at=sun_at,
-                       deadline=None if deadline is None else t0 + ASSIGN_SHARE * whole, interrupt=interrupt)
+    assign_end = None if deadline is None else t0 + ASSIGN_LATEST_SHARE * whole
+    search_s = None if deadline is None else ASSIGN_SHARE * whole
+    share = assignment(scenario, method=method, sun_at=sun_at, deadline=assign_end, interrupt=interrupt, seed=seed,
+                       search_s=search_s)
     if share["impossible"] and scenario.optimizer.skip_impossible:
         gone = {x["target"] for x in share["impossible"]}
         keep = [i for i in scenario.target_ids() if i not in gone]
         if keep:
             skipped = share["impossible"]
             share = assignment(scenario.with_overrides(target_ids=keep), method=method, sun_at=sun_at,
-                               deadline=None if deadline is None else t0 + ASSIGN_SHARE * whole,
-                               interrupt=interrupt)
+                               deadline=assign_end, interrupt=interrupt, seed=seed, search_s=search_s)
             share["skipped"] = skipped
     assign_s = time.perf_counter() - t0
     plans_deadline = None if deadline is None else deadline - RESERVE_SHARE * whole
@@ -219,7 +276,8 @@ def _campaign_plan(scenario, plans, idle, share, assign_s, answer_s, verified) -
            "violations": violations, "plans": plans, "impossible_targets": share["impossible"],
            "skipped_targets": [x["target"] for x in share.get("skipped", [])],
            "stats": {"assign_s": assign_s, "answer_s": answer_s, "assign_evaluations": share["evaluations"],
-                     "assign_stopped": share["stopped"], "assign_estimate_dv_m_s": share["estimate_dv_m_s"]}}
+                     "assign_stopped": share["stopped"], "assign_estimate_dv_m_s": share["estimate_dv_m_s"],
+                     "assign_exact": share.get("exact"), "assign_ga": share.get("ga")}}
     if verified:
         out["verification"] = campaign_verification(plans)
     return out

@@ -122,6 +122,8 @@ class ServicerSpec:
 class CampaignSettings:
     objective: str = _d("campaign.objective")          # total_dv | duration | max_dv (campaign.py)
     assign_width: int = _d("campaign.assign_width")    # the campaign beam's width (search/assign.py)
+    assign_ga: bool = _d("campaign.assign_ga")         # the campaign GA after the beam (search/campaign_ga.py)
+    assign_exact: bool = _d("campaign.assign_exact")   # the exact step after the beam (search/partition.py)
 
 
 @dataclass(frozen=True)

@@ -266,6 +266,13 @@ SETTINGS: tuple[Setting, ...] = (
             kind="choice", choices=("total_dv", "duration", "max_dv"), param="campaign_objective", request=True),
     Setting("campaign", "assign_width", 12, "The campaign beam (search/assign.py): partial campaigns kept per leg "
             "while the targets are shared among the servicers", kind="int", lo=1, hi=1000, param="campaign_assign_width"),
+    Setting("campaign", "assign_ga", False, "The campaign GA (search/campaign_ga.py: a servicer gene per target) "
+            "after the campaign beam, in a time share of its own (half the beam's); false: the beam's assignment "
+            "alone (measured better: docs/RESULTS.md)", kind="bool", param="campaign_assign_ga"),
+    Setting("campaign", "assign_exact", False, "The exact assignment step (search/partition.py, scipy's milp): the "
+            "best combination of one chain per servicer among those the campaign beam flew; false: the beam's best "
+            "campaign (it bettered the beam in none of the measured runs: docs/RESULTS.md)", kind="bool",
+            param="campaign_assign_exact"),
 )
 
 BY_PATH = {s.path: s for s in SETTINGS}

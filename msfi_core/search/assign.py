@@ -161,15 +161,22 @@ def _state_codes(nodes, fleet: _Fleet, rows) -> np.ndarray:
 
 
 def search(problems: list[Problem], width: int, objective: str = "total_dv", budgets_km_s=None, *,
-           allowed=None, deadline: float | None = None, interrupt=None, clock=time.perf_counter):
+           allowed=None, deadline: float | None = None, interrupt=None, clock=time.perf_counter, columns=None,
+           search_s: float | None = None):
     """The campaign beam over the servicers' problems (the same targets, in the same order, in each).
     budgets_km_s: per servicer its dv budget (None or inf: none); allowed: (S, n) whether servicer s
     may fly by target j (None: all). Returns (the last beam, best first: complete campaigns when the
     search ran to the end; legs evaluated; stopped; the (S, n) allowed matrix, a target none of whose
-    candidates has a feasible flyby velocity for a servicer ruled out for it)."""
+    candidates has a feasible flyby velocity for a servicer ruled out for it). columns (a
+    search/partition.py Columns, optional) receives every chain a kept child's servicer flew, when
+    the child's legs all hold (the exact assignment step's columns). search_s: the seconds its legs
+    may take after its setup (the servicers' flyby samples, which no width cut can shorten), the
+    earlier of it and ``deadline`` is the end (None: ``deadline`` alone)."""
     if objective not in OBJECTIVES:
         raise ValueError(f"campaign objective {objective!r}: expected one of {', '.join(OBJECTIVES)}")
     fleet = _Fleet(problems, allowed)
+    if search_s is not None:
+        deadline = clock() + search_s if deadline is None else min(deadline, clock() + search_s)
     S, n = len(problems), problems[0].n
     budgets = np.array([np.inf if b is None else b for b in (budgets_km_s or [None] * S)], dtype=float)
     nodes = [Campaign(0, [[] for _ in range(S)], np.zeros(S), 0.0, np.stack([p.r0 for p in problems]),
@@ -200,7 +207,7 @@ def search(problems: list[Problem], width: int, objective: str = "total_dv", bud
         rank = rank_of(objective, child_dv, child_t, broken)
         rank[~np.isfinite(dv)] = np.inf
         now = clock()
-        pair_s = (now - t_level) / (len(nodes) * S * (n - level))
+        pair_s = (now - t_level) / (len(nodes) * (n - level))      # per parent and target, every servicer
         w = beam.width_for(width, None if deadline is None or level == 0 else deadline - now, pair_s, n - level - 1)
         keep = beam._select(rank, masks, _state_codes(nodes, fleet, rows), np.zeros_like(cj), w)
         if keep.size == 0:
@@ -217,6 +224,8 @@ def search(problems: list[Problem], width: int, objective: str = "total_dv", bud
             v[s] = vfly[i]
             new.append(Campaign(int(masks[i]), legs, child_dv[i].copy(), float(nd.pen + pen[i]), r, v,
                                 child_t[i].copy()))
+            if columns is not None and nd.pen + pen[i] == 0.0:
+                columns.add(s, [leg[0] for leg in legs[s]], float(child_dv[i, s]), float(child_t[i, s]))
         nodes = new
     complete = [nd for nd in nodes if nd.mask == (1 << n) - 1]
     return (complete or nodes), evaluations, stopped, fleet.allowed

@@ -2,6 +2,7 @@
 assignment and order flown, the campaign plan verified per servicer, one servicer unchanged."""
 import itertools
 import json
+import time
 
 import numpy as np
 import pytest
@@ -114,6 +115,51 @@ def test_the_campaign_is_as_good_as_every_assignment_and_order_flown(tiny):
     problems = [Problem(sc.for_servicer(k)) for k in range(2)]
     nodes, _, _, _ = assign.search(problems, 2000)
     assert nodes[0].mask == 15 and nodes[0].dv.sum() * 1000.0 == pytest.approx(optimum, abs=1e-6)
+
+
+class _SlowSetupClock:
+    """time.perf_counter, but the campaign beam's setup (its flyby samples) takes 100 s more."""
+
+    def __init__(self, monkeypatch):
+        self.offset = 0.0
+        fleet = assign._Fleet.__init__
+
+        def slow(fleet_self, *a, **k):
+            fleet(fleet_self, *a, **k)
+            self.offset += 100.0
+        monkeypatch.setattr(assign._Fleet, "__init__", slow)
+
+    def __call__(self):
+        return time.perf_counter() + self.offset
+
+
+def test_the_campaign_beams_time_counts_after_its_setup(monkeypatch):
+    # a beam given 50 s for its legs runs as wide as one with no limit however long its setup took;
+    # a deadline 50 s from its start (how plan_campaign gave the assignment its share before) is
+    # spent by the setup, and the legs after the first keep one partial campaign each
+    problems = [Problem(scenario_from_dict(_raw()).for_servicer(k)) for k in range(2)]
+    free, evaluations, _, _ = assign.search(problems, 12)
+    clock = _SlowSetupClock(monkeypatch)
+    got, got_evaluations, _, _ = assign.search(problems, 12, search_s=50.0, clock=clock)
+    assert got_evaluations == evaluations and [nd.dv.sum() for nd in got] == [nd.dv.sum() for nd in free]
+    clock = _SlowSetupClock(monkeypatch)
+    cut, cut_evaluations, _, _ = assign.search(problems, 12, deadline=clock() + 50.0, clock=clock)
+    assert cut_evaluations < evaluations / 1.5
+    # and plan_campaign gives the beam's legs their share so, the assignment's end a bound on the whole
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def capture(scenario, **kw):
+        seen.update(kw, t=time.perf_counter())
+        raise Stop
+    monkeypatch.setattr(campaign, "assignment", capture)
+    t0 = time.perf_counter()
+    with pytest.raises(Stop):
+        campaign.plan_campaign(scenario_from_dict(_raw()), time_limit_s=60.0)
+    assert seen["search_s"] == pytest.approx(campaign.ASSIGN_SHARE * 60.0)
+    assert t0 + campaign.ASSIGN_LATEST_SHARE * 60.0 <= seen["deadline"] <= seen["t"] + campaign.ASSIGN_LATEST_SHARE * 60.0
 
 
 def test_a_campaign_plan_file_verifies_per_servicer_and_a_tampered_one_fails(tiny, tmp_path):
