@@ -3,8 +3,10 @@
     . ./env.sh && python bench/campaign.py [--seeds 1,2] [--cases leo30x1,leo30x2,leo30x3,leo30x5,gen60x5]
                                            [--limit 120] [--limit-60 600] [--json OUT]
 
-A case may name the objective (leo30x3:duration) and the placement (leo30x3p: the catalogue's own
-servicer orbit, the servicers phased evenly in it).
+A case may name the objective (leo30x3:duration), the placement (leo30x3p: the catalogue's own
+servicer orbit, the servicers phased evenly in it) and the assignment steps (campaign.py): leo30x3/beam
+the campaign beam's alone, /exact with the exact step after it (search/partition.py), /ga with the
+campaign GA after it (search/campaign_ga.py); none: the scenario's defaults.
 
 Cases: the 30-target mixed LEO catalogue (msfi_core/data/leo_mixed_30.json) with 1, 2, 3 and 5
 servicers, and a generated 60-target catalogue (five plane families of 12 TLE targets, seeded) with
@@ -139,10 +141,21 @@ def case(name: str) -> dict:
     return raw
 
 
+#: a case's assignment steps after '/' (campaign.py): the beam alone, with the exact step, with the GA
+ASSIGN_BY = {"beam": {"assign_exact": False, "assign_ga": False}, "exact": {"assign_exact": True, "assign_ga": False},
+             "ga": {"assign_exact": False, "assign_ga": True}}
+
+
 def run(name: str, seed: int, limit: float) -> dict:
-    """One case (name[:objective], e.g. leo30x3:duration) planned with one seed within the limit."""
-    base, _, objective = name.partition(":")
+    """One case (name[:objective][/beam|/exact|/ga], e.g. leo30x3:duration, leo30x3/exact: ASSIGN_BY)
+    planned with one seed within the limit."""
+    name_, _, assign_by = name.partition("/")
+    base, _, objective = name_.partition(":")
     raw = case(base)
+    if assign_by:
+        if assign_by not in ASSIGN_BY:
+            raise SystemExit(f"case {name!r}: after '/' expected one of {', '.join(ASSIGN_BY)}")
+        raw["campaign"] = dict(raw.get("campaign", {}), **ASSIGN_BY[assign_by])
     if objective:
         raw["campaign"] = dict(raw.get("campaign", {}), objective=objective)
     sc = scenario_from_dict(raw).with_overrides(optimizer={"seed": seed, "time_limit_s": limit})
@@ -155,7 +168,15 @@ def run(name: str, seed: int, limit: float) -> dict:
             "active": len(plans), "total_dv": sum(dv), "max_dv": max(dv), "duration_h": plan["mission_time_h"],
             "answer_s": took, "feasible": bool(plan["feasible"]), "verified": bool(plan["verification"]["ok"]),
             "assignment": plan.get("assignment", {"1": plan.get("sequence")}),
-            "moves": plan.get("stats", {}).get("moves", [])}
+            "moves": plan.get("stats", {}).get("moves", []),
+            "beam_estimate": _beam_estimate(plan), "ga": plan.get("stats", {}).get("assign_ga"),
+            "exact": plan.get("stats", {}).get("assign_exact")}
+
+
+def _beam_estimate(plan: dict):
+    """The assignment's estimate of the total dv (m/s): the last assignment step's that bettered it."""
+    st = plan.get("stats", {})
+    return sum(st["assign_estimate_dv_m_s"]) if "assign_estimate_dv_m_s" in st else None
 
 
 def _fmt(xs, f="{:.1f}"):
@@ -185,6 +206,12 @@ def main(argv=None) -> int:
             print(f"  {name} seed {seed}: total {r['total_dv']:.1f} m/s, max {r['max_dv']:.1f}, "
                   f"{r['duration_h']:.1f} h, {r['answer_s']:.1f} s, feasible {r['feasible']}, "
                   f"verified {r['verified']}, {r['active']} active"
+                  + (f"; estimate {r['beam_estimate']:.1f} m/s" if r["beam_estimate"] is not None else "")
+                  + (f" (GA: {r['ga']['generations']} generations, cost {r['ga']['cost']:.4g} from the beam's "
+                     f"{r['ga']['beam_cost']:.4g})" if r["ga"] else "")
+                  + (f" (exact: {r['exact']['columns']} columns, {r['exact']['s']:.2f} s, cost "
+                     f"{r['exact']['cost']:.4g} from the beam's {r['exact']['beam_cost']:.4g})"
+                     if r.get("exact") and r["exact"]["cost"] is not None else "")
                   + "".join(f"; {m['from']} planned again without {m['moved']}" for m in r["moves"]), flush=True)
     print(f"\n{'case':<17} {'S':>2} {'n':>3} {'limit s':>7}  {'total dv m/s':>22}  {'max servicer dv':>22}  "
           f"{'duration h':>20}  {'answer s':>18}  feasible+verified")
