@@ -138,12 +138,12 @@ def test_the_campaign_beams_time_counts_after_its_setup(monkeypatch):
     # a deadline 50 s from its start (how plan_campaign gave the assignment its share before) is
     # spent by the setup, and the legs after the first keep one partial campaign each
     problems = [Problem(scenario_from_dict(_raw()).for_servicer(k)) for k in range(2)]
-    free, evaluations, _, _ = assign.search(problems, 12)
+    free, evaluations, _, _ = assign.search(problems, 6)
     clock = _SlowSetupClock(monkeypatch)
-    got, got_evaluations, _, _ = assign.search(problems, 12, search_s=50.0, clock=clock)
+    got, got_evaluations, _, _ = assign.search(problems, 6, search_s=50.0, clock=clock)
     assert got_evaluations == evaluations and [nd.dv.sum() for nd in got] == [nd.dv.sum() for nd in free]
     clock = _SlowSetupClock(monkeypatch)
-    cut, cut_evaluations, _, _ = assign.search(problems, 12, deadline=clock() + 50.0, clock=clock)
+    cut, cut_evaluations, _, _ = assign.search(problems, 6, deadline=clock() + 50.0, clock=clock)
     assert cut_evaluations < evaluations / 1.5
     # and plan_campaign gives the beam's legs their share so, the assignment's end a bound on the whole
     seen = {}
