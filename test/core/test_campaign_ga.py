@@ -67,8 +67,9 @@ def test_the_ga_from_random_servicer_genes_is_as_good_as_every_assignment_and_or
     optimum = _grid_optimum(sc)
     res = campaign_ga.run(problems, sc.optimizer, 7)           # no seeds: random owners, orders and genes
     assert res.feasible and res.generations == campaign_ga.UNTIMED_GENERATIONS
-    # within 0.5 % of it: the portable and this CPU's kernels round differently, and a GA's path
-    # follows (492.53 against the optimum's 492.44 m/s on a clean clone's kernels, 0.02 %)
+    # within 0.5 % of it: the same code and seed gave 492.53 against the optimum's 492.44 m/s (0.02 %)
+    # on a clean clone's freshly compiled kernels and the optimum itself in this checkout (a GA's path
+    # follows any difference in the last bits; not traced further)
     assert res.dv.sum() * 1000.0 <= optimum * 1.005, (res.dv.sum() * 1000.0, optimum)
     # its missions flown again, each on a problem of its servicer and only its targets, cost the same
     for s, seq in enumerate(res.sequences()):
