@@ -13,6 +13,8 @@
    the servicers with the most targets first; a servicer's plan that breaks a constraint is made
    again once without the targets its violations name (``offending_targets``, at most half of its
    own), which go to the servicers still to plan (``_move_offending``); ``stats.moves`` says so;
+   only the plans kept are verified (pipeline.add_verification): a plan made again leaves its
+   verification's time to the second one;
 3. the servicers' keep-out from one another over the whole campaign (plans/separation.py);
 4. the campaign plan holds every servicer's plan, their totals and one verification per servicer.
 
@@ -29,7 +31,7 @@ import numpy as np
 from msfi_core.model.precheck import impossible_targets
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
-from msfi_core.pipeline import optimize
+from msfi_core.pipeline import add_verification, optimize
 from msfi_core.plans.plan import CAMPAIGN_FORMAT
 from msfi_core.plans.separation import separation_report
 from msfi_core.search import assign, campaign_ga, partition
@@ -171,9 +173,12 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
     while queue:
         k = queue.pop(0)
         sv = scenario.servicers[k]
-        plan, best, _ = optimize(scenario.for_servicer(k, assigned[k]), method=method, runs=runs, seed=seed,
+        own = scenario.for_servicer(k, assigned[k])
+        # verified only once kept: a plan made again is not (its limit still holds the verification's
+        # time: pipeline.search_limit keeps it)
+        plan, best, _ = optimize(own, method=method, runs=runs, seed=seed,
                                  time_limit_s=_share(plans_deadline, [len(assigned[q]) for q in [k, *queue]], k),
-                                 verify=verify, sun_at=sun_at, screen=screen)
+                                 verify=False, sun_at=sun_at, screen=screen)
         plan["servicer"]["id"] = sv.id
         stopped.append(best.stopped)
         moved = None if plan["feasible"] or sv.id in {m["from"] for m in moves} or best.stopped == "cancelled" \
@@ -183,6 +188,8 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
                           "violations": [v["constraint"] for v in plan["violations"]]})
             queue.insert(0, k)
             continue
+        if verify:
+            add_verification(own, plan, sun_at=sun_at)
         by_servicer[k] = plan
     plans = [by_servicer[k] for k in sorted(by_servicer)]
     idle = [sv.id for k, sv in enumerate(scenario.servicers) if k not in by_servicer]

@@ -35,8 +35,11 @@ from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_a
 
 #: the share of a time limit kept for what follows the search (correction of the candidates and the
 #: verification), and its estimate per leg and model: in j2 two candidates' correction at 0.1-0.25 s
-#: per leg each (30 legs about 7 s each, #11's note) and the DOP853 verification about 0.1 s per leg
-RESERVE_MIN_SHARE, RESERVE_MAX_SHARE = 0.05, 0.4
+#: per leg each (30 legs about 7 s each, #11's note) and the DOP853 verification about 0.1 s per leg;
+#: at most 0.75 of the limit (the search gets at least a quarter): capped at 0.4, a campaign's
+#: 18-19-target servicer given 19-23 s (a second plan, campaign.py) answered in 39-43 s, its work
+#: after the search 26-31 s (1.4-1.5 s per leg with the drift: the estimate below is 1.35)
+RESERVE_MIN_SHARE, RESERVE_MAX_SHARE = 0.05, 0.75
 VERIFY_S_PER_LEG = 0.1
 #: and, when the missed-burn drift is checked (plans/safety.py, plans/drift.py), its cost per leg:
 #: two drifts of a day against each TLE target, by the verifier (DOP853, ~0.18 s each on the TLE
@@ -159,10 +162,24 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
         v.setdefault("after", "search")
     plan["impossible_targets"] = [x.as_dict() for x in impossible]
     plan["skipped_targets"] = skipped
-    if verify:
-        plan["verification"] = verify_plan(scenario, plan, sun_at=sun_at)
     plan["stats"]["answer_s"] = time.perf_counter() - t0
+    if verify:
+        add_verification(scenario, plan, sun_at=sun_at)
     return plan, best, results
+
+
+def add_verification(scenario: Scenario, plan: dict, sun_at=None) -> dict:
+    """The plan's independent verification (plans/verify.py) into its ``verification`` section, on
+    the scenario it was planned on (without the targets the pre-check skipped), and its time added
+    to ``stats.answer_s``. optimize calls it when asked to verify; campaign.py calls it for the
+    servicer plans it keeps (a plan it will make again is not verified)."""
+    t0 = time.perf_counter()
+    skipped = set(plan.get("skipped_targets") or ())
+    if skipped:
+        scenario = scenario.with_overrides(target_ids=[i for i in scenario.target_ids() if i not in skipped])
+    plan["verification"] = verify_plan(scenario, plan, sun_at=sun_at)
+    plan["stats"]["answer_s"] = plan["stats"].get("answer_s", 0.0) + time.perf_counter() - t0
+    return plan
 
 
 def _impossible_plan(problem, impossible, method, seed, algorithm, t0):

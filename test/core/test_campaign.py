@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from msfi_core import campaign
+from msfi_core import campaign, pipeline
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import DATA, ScenarioError, load_scenario, scenario_from_dict
 from msfi_core.pipeline import optimize
@@ -350,9 +350,19 @@ def test_a_servicer_plan_that_breaks_a_check_is_made_again_without_the_targets_i
                                        "target": plan["sequence"][0], "after": "missed-burn drift"})
         return plan, best, runs
 
+    verified = []
+    real_verify = pipeline.verify_plan
+
+    def counting(sub, p, **kw):
+        verified.append((sub.servicer.id, list(p["sequence"])))
+        return real_verify(sub, p, **kw)
+
     monkeypatch.setattr(campaign, "optimize", failing_once)
+    monkeypatch.setattr(pipeline, "verify_plan", counting)
     plan = campaign.plan_campaign(sc)
     assert calls[0][0] == big                                     # the most targets first
+    # only the plans kept are verified, not the one made again (its time goes to the second plan)
+    assert len(calls) == 3 and sorted(verified) == sorted((p["servicer"]["id"], p["sequence"]) for p in plan["plans"])
     moves = plan["stats"]["moves"]
     assert len(moves) == 1 and moves[0]["from"] == big and moves[0]["violations"] == ["missed_burn"], moves
     (receiver, moved), = moves[0]["moved"].items()
