@@ -38,7 +38,7 @@ from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_a
 #: per leg each (30 legs about 7 s each, #11's note) and the DOP853 verification about 0.1 s per leg;
 #: at most 0.75 of the limit (the search gets at least a quarter): capped at 0.4, a campaign's
 #: 18-19-target servicer given 19-23 s (a second plan, campaign.py) answered in 39-43 s, its work
-#: after the search 26-31 s (1.4-1.5 s per leg with the drift: the estimate below was 1.35, now 1.65)
+#: after the search 26-31 s (1.4-1.5 s per leg with the drift: the estimate below is 1.35)
 RESERVE_MIN_SHARE, RESERVE_MAX_SHARE = 0.05, 0.75
 VERIFY_S_PER_LEG = 0.1
 #: and, when the missed-burn drift is checked (plans/safety.py, plans/drift.py), its cost per leg:
@@ -47,12 +47,9 @@ VERIFY_S_PER_LEG = 0.1
 #: the keep-out screen ~0.1 s per candidate and leg): DRIFT_S_PER_LEG in all, kept from the search;
 #: both with 0.15 s per leg kept for the verifier's own whole-mission keep-out (every coast's DOP853
 #: dense output against every TLE target: 1.5 s on the 9-leg TLE demo when it integrated the coasts
-#: again, 0.4 s since it reads the verification's own integration). Measured again on the slower
-#: machine of 2026-12-20 (18-19-target servicers of bench/campaign.py): the verification 0.67-0.84 s
-#: per leg with the drift, the whole work after the search 1.38-1.54 s per leg, and leo30 x1 answered
-#: in 121.6-124.6 s of 120 with 0.55 and 0.75: now 0.85 and 1.05
-DRIFT_VERIFY_S_PER_LEG = 0.85
-DRIFT_S_PER_LEG = 1.05
+#: again, 0.4 s since it reads the verification's own integration)
+DRIFT_VERIFY_S_PER_LEG = 0.55
+DRIFT_S_PER_LEG = 0.75
 
 
 def search_limit(time_limit_s: float | None, n_targets: int, model: str = dynamics.J2.name,

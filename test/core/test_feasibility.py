@@ -191,7 +191,7 @@ def test_search_share_of_the_limit():
     assert search_limit(60.0, 9, "j2") == pytest.approx(60.0 * (1 - 5.4 / 60.0))
     assert search_limit(60.0, 1, "two_body") == pytest.approx(57.0)             # at least 5 % kept
     assert search_limit(60.0, 100, "j2") == pytest.approx(15.0)                 # at most 75 % kept
-    assert search_limit(60.0, 25, "j2", drift=True) == pytest.approx(60.0 - 1.65 * 25)   # was 36 at 0.4
+    assert search_limit(60.0, 30, "j2", drift=True) == pytest.approx(60.0 - 1.35 * 30)   # was 36 at 0.4
 
 
 def test_time_limit_is_the_whole_answer():
