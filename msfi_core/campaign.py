@@ -219,11 +219,24 @@ def offending_targets(plan: dict) -> list[str]:
     return [t for t in seq if t in named]
 
 
+def _plane_angles(scenario: Scenario, target: str, servicers: list[int]) -> list[float]:
+    """The angle (rad) between target's orbit plane and each servicer's, at the epoch."""
+    r, v = scenario.build_targets([target])[0].states(np.array([0.0]))
+    h = np.cross(r[0], v[0])
+    out = []
+    for q in servicers:
+        sv = scenario.servicers[q]
+        g = np.cross(sv.r0, sv.v0)
+        out.append(float(np.arccos(np.clip(h @ g / (np.linalg.norm(h) * np.linalg.norm(g)), -1.0, 1.0))))
+    return out
+
+
 def _move_offending(scenario: Scenario, plan: dict, assigned: dict, k: int, queue: list[int], method, sun_at):
     """Re-planning an infeasible servicer plan: the targets its violations name go to servicers still
-    to plan or idle (each to the one of them with the fewest targets whose pre-check admits it), at
-    most half of k's targets; `assigned` and `queue` changed in place (an idle receiver joins the
-    queue). Returns {receiver: [targets]} (empty: nothing moved, the plan stays)."""
+    to plan or idle (each to the one of them whose pre-check admits it and whose orbit plane is the
+    nearest the target's, then the fewest targets), at most half of k's targets; `assigned` and
+    `queue` changed in place (an idle receiver joins the queue). Returns {receiver: [targets]}
+    (empty: nothing moved, the plan stays)."""
     bad = offending_targets(plan)[:len(assigned[k]) // 2]
     others = queue + [q for q in assigned if not assigned[q] and q != k and q not in queue]
     moved: dict[int, list[str]] = {}
@@ -232,7 +245,11 @@ def _move_offending(scenario: Scenario, plan: dict, assigned: dict, k: int, queu
                   if not impossible_targets(Problem(scenario.for_servicer(q, [t]), method=method, sun_at=sun_at))]
         if not admits:
             continue
-        r = min(admits, key=lambda q: (len(assigned[q]), q))
+        # the nearest plane: a flyby's relative speed grows with the angle between the planes (2 v
+        # sin(angle / 2)); the fewest targets alone sent them to servicers in other planes, whose
+        # plans then cost the most (bench/campaign.py leo30 x5: every move to S5, 1,846.6 m/s)
+        angle = dict(zip(admits, _plane_angles(scenario, t, admits)))
+        r = min(admits, key=lambda q: (round(angle[q], 3), len(assigned[q]), q))
         assigned[r].append(t)
         assigned[k].remove(t)
         moved.setdefault(r, []).append(t)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from msfi_core import campaign, pipeline
+from msfi_core.model.precheck import impossible_targets
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import DATA, ScenarioError, load_scenario, scenario_from_dict
 from msfi_core.pipeline import optimize
@@ -325,6 +326,29 @@ def test_offending_targets_are_those_the_violations_name_in_the_plans_order():
                            {"leg": None, "constraint": "dv_budget", "target": None}]}
     assert campaign.offending_targets(plan) == ["b", "c"]
     assert campaign.offending_targets({"sequence": ["a"], "violations": []}) == []
+
+
+def test_a_moved_target_goes_to_the_servicer_in_the_nearest_plane_then_the_one_with_fewest():
+    """_move_offending: of the servicers still to plan whose pre-check admits the target, the one whose
+    orbit plane is nearest the target's, not the one with the fewest targets; equal planes: the fewest."""
+    t1 = next(t for t in EX2["targets"] if t["id"] == "1")["elements"]
+    near = {"id": "near", "elements": {"a_km": 6990.0, "e": 0.0, "i_deg": t1["i_deg"], "raan_deg": t1["raan_deg"],
+                                       "argp_deg": 0.0, "nu_deg": 200.0}, "mass_kg": 1500.0, "isp_s": 300.0}
+    far = dict(near, id="far", elements=dict(near["elements"], raan_deg=t1["raan_deg"] - 40.0))
+    sc = scenario_from_dict(dict(_raw(), servicers=[dict(EX2["servicer"], id="big"), far, near]))
+    angles = campaign._plane_angles(sc, "1", [1, 2])
+    assert angles[1] < 1e-6 < 0.3 < angles[0]
+    assert not impossible_targets(Problem(sc.for_servicer(1, ["1"])))          # "far" would take it too
+    plan = {"sequence": ["1", "2", "3", "4"],
+            "violations": [{"leg": 1, "constraint": "missed_burn", "target": "1"}]}
+    assigned, queue = {0: ["1", "2", "3", "4"], 1: [], 2: ["x", "y"]}, [2]
+    moved = campaign._move_offending(sc, plan, assigned, 0, queue, None, None)
+    assert moved == {2: ["1"]} and assigned == {0: ["2", "3", "4"], 1: [], 2: ["x", "y", "1"]}, (moved, assigned)
+    # two servicers in the same plane: the one with the fewer targets
+    twin = dict(near, id="twin", elements=dict(near["elements"], nu_deg=20.0))
+    sc2 = scenario_from_dict(dict(_raw(), servicers=[dict(EX2["servicer"], id="big"), near, twin]))
+    assigned, queue = {0: ["1", "2", "3", "4"], 1: ["x", "y"], 2: ["z"]}, [1, 2]
+    assert campaign._move_offending(sc2, plan, assigned, 0, queue, None, None) == {2: ["1"]}
 
 
 def test_a_servicer_plan_that_breaks_a_check_is_made_again_without_the_targets_it_names(monkeypatch):
