@@ -188,7 +188,7 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
                           "violations": [v["constraint"] for v in plan["violations"]]})
             queue.insert(0, k)
             continue
-        if verify:
+        if verify and "verification" not in plan:        # (the pre-check's answer carries its own)
             add_verification(own, plan, sun_at=sun_at)
         by_servicer[k] = plan
     plans = [by_servicer[k] for k in sorted(by_servicer)]

@@ -337,7 +337,7 @@ def test_a_moved_target_goes_to_the_servicer_in_the_nearest_plane_then_the_one_w
     far = dict(near, id="far", elements=dict(near["elements"], raan_deg=t1["raan_deg"] - 40.0))
     sc = scenario_from_dict(dict(_raw(), servicers=[dict(EX2["servicer"], id="big"), far, near]))
     angles = campaign._plane_angles(sc, "1", [1, 2])
-    assert angles[1] < 1e-6 < 0.3 < angles[0]
+    assert angles[1] < 1e-6 and angles[0] > 0.3
     assert not impossible_targets(Problem(sc.for_servicer(1, ["1"])))          # "far" would take it too
     plan = {"sequence": ["1", "2", "3", "4"],
             "violations": [{"leg": 1, "constraint": "missed_burn", "target": "1"}]}
