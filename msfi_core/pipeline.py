@@ -42,13 +42,17 @@ from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_a
 RESERVE_MIN_SHARE, RESERVE_MAX_SHARE = 0.05, 0.75
 VERIFY_S_PER_LEG = 0.1
 #: and, when the missed-burn drift is checked (plans/safety.py, plans/drift.py), its cost per leg:
-#: two drifts of a day against each TLE target, by the verifier (DOP853, ~0.18 s each on the TLE
-#: demo: DRIFT_VERIFY_S_PER_LEG) and by the planner for every candidate corrected (~0.04 s each, with
-#: the keep-out screen ~0.1 s per candidate and leg): DRIFT_S_PER_LEG in all, kept from the search;
-#: both with 0.15 s per leg kept for the verifier's own whole-mission keep-out (every coast's DOP853
-#: dense output against every TLE target: 1.5 s on the 9-leg TLE demo when it integrated the coasts
-#: again, 0.4 s since it reads the verification's own integration)
-DRIFT_VERIFY_S_PER_LEG = 0.55
+#: two drifts of a day against each TLE target, by the verifier (DOP853) and by the planner for
+#: every candidate corrected (~0.04 s each, with the keep-out screen ~0.1 s per candidate and leg):
+#: DRIFT_S_PER_LEG in all, kept from the search; DRIFT_VERIFY_S_PER_LEG of it kept from the
+#: candidates' correction for the verifier's drifts and its whole-mission keep-out (every coast's
+#: DOP853 dense output against every TLE target). The verification of a 30-leg plan of the
+#: 30-target LEO catalogue took 25.8-30.4 s (0.86-1.0 s per leg) when each drift was its own
+#: integration and each target its own SGP4 call; 11.5 s (0.38 s per leg, 0.1 of it the legs'
+#: checks) since the drifts fly together and the targets are sampled together (plans/verify.py
+#: _drifts, plans/drift.py TleSet). DRIFT_S_PER_LEG stays at what the answers measured before
+#: (1.35 s per leg kept in j2: 30 targets answered in 121.6-124.6 s of 120 then, 109.7-113.2 s now)
+DRIFT_VERIFY_S_PER_LEG = 0.35
 DRIFT_S_PER_LEG = 0.75
 
 

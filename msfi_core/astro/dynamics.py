@@ -12,7 +12,10 @@ A model says:
   move by SGP4);
 - ``propagate(r, v, dt, pole)``: coast states (the trajectory samples, plans/trajectory.py);
 - ``rhs(pole)``: the verifier's right-hand side f(t, y) for scipy (plans/verify.py), its own numpy
-  expression, independent of the compiled propagation;
+  expression, independent of the compiled propagation; y is one state (6) or several stacked
+  (6 n), each moved on its own;
+- ``autonomous``: f does not depend on t, so states that start at different times may be
+  integrated together in a time shifted for each (the verifier's missed-burn drifts);
 - ``verify_miss_km``: the verifier's tolerance on each flyby position; ``reserve_s_per_leg``: the
   time per leg the pipeline keeps for what follows the search.
 """
@@ -32,6 +35,7 @@ class TwoBody:
     doc = "the paper's: Kepler orbits, the reference plane fixed in GCRF"
     corrected = False
     needs_pole = False
+    autonomous = True
     verify_miss_km = 1.0
     reserve_s_per_leg = 0.1
 
@@ -48,8 +52,13 @@ class TwoBody:
 
     def rhs(self, pole):
         def f(_, y):
-            r = y[:3]
-            return np.concatenate([y[3:], -MU_EARTH * r / np.linalg.norm(r) ** 3])
+            if y.size == 6:
+                r = y[:3]
+                return np.concatenate([y[3:], -MU_EARTH * r / np.linalg.norm(r) ** 3])
+            s = y.reshape(-1, 6)
+            r = s[:, :3]
+            return np.concatenate([s[:, 3:], -MU_EARTH * r / np.linalg.norm(r, axis=1, keepdims=True) ** 3],
+                                  axis=1).ravel()
         return f
 
 
@@ -60,6 +69,7 @@ class J2Model:
            "the initial orbit's secular node rate, every leg is corrected to hit its target under J2")
     corrected = True
     needs_pole = True
+    autonomous = True
     verify_miss_km = 0.1
     #: two candidates' correction at 0.1-0.25 s per leg each (30 legs about 7 s each, #11's note)
     #: and the DOP853 verification about 0.1 s per leg
@@ -82,7 +92,10 @@ class J2Model:
         accel = j2.accel_array
 
         def f(_, y):
-            return np.concatenate([y[3:], accel(y[:3], pole)])
+            if y.size == 6:
+                return np.concatenate([y[3:], accel(y[:3], pole)])
+            s = y.reshape(-1, 6)
+            return np.concatenate([s[:, 3:], accel(s[:, :3], pole)], axis=1).ravel()
         return f
 
 

@@ -52,10 +52,20 @@ def accel(r, pole, mu, j2, re, out):
 
 
 def accel_array(r, pole, mu: float = MU_EARTH, j2: float = J2, re: float = R_EARTH) -> np.ndarray:
-    """accel for one position (numpy in, numpy out)."""
-    out = np.empty(3)
-    accel(np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(pole, dtype=float), mu, j2, re, out)
+    """accel for one position (3,) or for each row of (n, 3) (numpy in, numpy out of r's shape)."""
+    r = np.ascontiguousarray(r, dtype=float)
+    out = np.empty(r.shape)
+    if r.ndim == 1:
+        accel(r, np.ascontiguousarray(pole, dtype=float), mu, j2, re, out)
+    else:
+        _accel_rows(r, np.ascontiguousarray(pole, dtype=float), mu, j2, re, out)
     return out
+
+
+@nb.njit(**JIT)
+def _accel_rows(rs, pole, mu, j2, re, out):
+    for i in range(rs.shape[0]):
+        accel(rs[i], pole, mu, j2, re, out[i])
 
 
 @nb.njit(**JIT)

@@ -36,6 +36,12 @@ of this re-propagation as dense output against every target (plans/drift.py's fi
 range-rate roots; report ``keep_out``), and the missed-burn drift after every impulse (report
 ``missed_burn``).
 
+Several states share one integration where that is the same motion: each coast carries the
+open-loop chain beside the leg (``_coast_both``), and the drifts fly up to DRIFT_BATCH at a time in
+shifted times (``_drifts``; the models are autonomous), each call's tolerance divided by the root of
+its number of states. On a 30-leg plan of 30 TLE targets this took the verification from
+25.8-30.4 s to 11.5 s, with the same verdicts (docs/RESULTS.md).
+
 ``verify_plan`` returns a report dict (``ok`` true if and only if every check holds), also written
 into the plan's ``verification`` section by ``msfi plan``.
 """
@@ -55,7 +61,7 @@ from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
 from msfi_core.model.standoff import ACROSS_MIN_SINE, aim_offset, aim_point, phase_angle_deg
 from msfi_core.plans.approach import FLYBY_STEP_S, closest
-from msfi_core.plans.drift import drift_approaches
+from msfi_core.plans.drift import TleSet, drift_approaches, sample_offsets
 from msfi_core.plans.plan import APPROACH_SPAN_S
 
 # the tolerances of the constraints' bounds are their rows' verify_tol (model/constraints.py)
@@ -65,6 +71,9 @@ TOL = {"time_s": 1e-3,
 METHOD = "scipy DOP853 re-propagation, rtol 1e-12, atol 1e-12"
 #: the missed-burn drift's tolerance (plans/drift.py): metres after a day, against a 1 km keep-out
 DRIFT_TOL = 1e-10
+#: how many drifts one DOP853 integration carries at most (_drifts; the tolerance divided by the
+#: root of their number, so that each drift's own error stays within DRIFT_TOL's)
+DRIFT_BATCH = 64
 
 
 _rhs = dynamics.TWO_BODY.rhs(None)
@@ -104,6 +113,7 @@ class _TargetStates:
     def __init__(self, scenario: Scenario, rhs):
         self.by_id = {t.id: t for t in scenario.build_targets()}
         self.rhs = rhs
+        self.tle_set = None          # the TLE targets sampled together (plans/drift.py), once asked
 
     def at(self, tid: str, t: float):
         target = self.by_id[tid]
@@ -233,16 +243,36 @@ def _leg_times_ok(k, leg, t, c, fail) -> bool:
     return True
 
 
+def _coast_both(y, y_open, t_from, t_to, rhs, dense=None):
+    """(_coast of y, _open of y_open) over [t_from, t_to]: one integration of both states (12
+    components over the same times, the tolerance divided by the root of 2, as _drifts) when the
+    open-loop chain is
+    still finite, a third of the leg's time measured on a 30-leg plan; if it fails, each on its own."""
+    if t_to == t_from or not np.all(np.isfinite(y_open)):
+        return _coast(y, t_from, t_to, rhs, dense), _open(y_open, t_from, t_to, rhs)
+    tol = 1e-12 / math.sqrt(2.0)
+    sol = solve_ivp(rhs, (t_from, t_to), np.concatenate([y, y_open]), method="DOP853", rtol=tol, atol=tol,
+                    dense_output=dense is not None)
+    if not sol.success:
+        return _coast(y, t_from, t_to, rhs, dense), _open(y_open, t_from, t_to, rhs)
+    if dense is not None:
+        def states(ts, sol=sol):
+            out = sol.sol(np.asarray(ts, dtype=float))[:6].T
+            return out[:, :3], out[:, 3:]
+        dense.append((t_from, t_to, states))
+    return sol.y[:6, -1], sol.y[6:, -1]
+
+
 def _fly_leg(leg, y, y_open, t, total, rhs, row, dense=None):
     """The leg re-propagated from state y at t (and the open-loop chain's y_open), each impulse
     added at its time; dense: each coast's dense output appended (_coast). Returns (y, y_open at the
     flyby, the states just after each impulse, total dv so far with this leg's impulses added [m/s])."""
     t1, t2, t_e = float(leg["impulses"][0]["t_s"]), float(leg["impulses"][1]["t_s"]), float(leg["flyby_s"])
     after = []
-    y, y_open = _coast(y, t, t1, rhs, dense), _open(y_open, t, t1, rhs)
+    y, y_open = _coast_both(y, y_open, t, t1, rhs, dense)
     for q, (imp, tq) in enumerate(zip(leg["impulses"], (t1, t2)), start=1):
         if q == 2:
-            y, y_open = _coast(y, t1, t2, rhs, dense), _open(y_open, t1, t2, rhs)
+            y, y_open = _coast_both(y, y_open, t1, t2, rhs, dense)
         dv = np.asarray(imp["dv_m_s"], dtype=float)
         mag = float(np.linalg.norm(dv))
         total += mag
@@ -252,7 +282,8 @@ def _fly_leg(leg, y, y_open, t, total, rhs, row, dense=None):
         y_open = y_open.copy()
         y_open[3:] += dv / 1000.0
         after.append(y.copy())
-    return _coast(y, t2, t_e, rhs, dense), _open(y_open, t2, t_e, rhs), tuple(after), total
+    y, y_open = _coast_both(y, y_open, t2, t_e, rhs, dense)
+    return y, y_open, tuple(after), total
 
 
 def _check_flyby(k, leg, y, target, s, after, miss_km, fail, row, approach):
@@ -392,6 +423,13 @@ def _tle_targets(scenario, targets) -> dict:
     return {t.id: targets.by_id[t.id] for t in scenario.targets if t.tle is not None}
 
 
+def _tle_set(tle: dict, targets) -> TleSet:
+    """The TleSet of the TLE targets tle, one per verification (kept by targets, _TargetStates)."""
+    if targets.tle_set is None:
+        targets.tle_set = TleSet(tle)
+    return targets.tle_set
+
+
 def _check_keep_out(scenario, coasts, targets, rhs, fail) -> dict | None:
     """The keep-out over the whole mission on the verifier's own re-propagation: every coast
     (leg start -> impulse 1 -> impulse 2 -> flyby) as the dense output of the verification's own
@@ -404,7 +442,7 @@ def _check_keep_out(scenario, coasts, targets, rhs, fail) -> dict | None:
         return None
     found = []
     for k, t_from, t_to, srv in coasts:
-        for tid, a in drift_approaches(srv, t_from, t_to - t_from, tle, c.keep_out_km):
+        for tid, a in drift_approaches(srv, t_from, t_to - t_from, tle, c.keep_out_km, _tle_set(tle, targets)):
             found.append({"leg": k, "target": tid, "t_s": a.t_s, "distance_km": a.distance_km})
             fail(k, f"the servicer passes target {tid} at {a.distance_km:.3f} km at t = {a.t_s:.1f} s "
                     f"(keep-out {c.keep_out_km:g} km)")
@@ -419,11 +457,13 @@ def _check_drift(scenario, pre, targets, rhs, fail) -> dict | None:
     if c.keep_out_km <= 0.0 or c.drift_horizon_h <= 0.0 or not tle:
         return None
     found = []
-    for k, q, t_i, y in pre:
+    horizon = c.drift_horizon_h * 3600.0
+    batched = dynamics.model(scenario.dynamics_model).autonomous
+    for (k, q, t_i, _), srv in zip(pre, _drifts([(t_i, y) for _, _, t_i, y in pre], horizon, rhs, batched)):
         try:
-            horizon = c.drift_horizon_h * 3600.0
-            srv = _dense(np.asarray(y, dtype=float), t_i, t_i + horizon, rhs, DRIFT_TOL)
-            found_here = drift_approaches(srv, t_i, horizon, tle, c.keep_out_km)
+            if isinstance(srv, RuntimeError):
+                raise srv
+            found_here = drift_approaches(srv, t_i, horizon, tle, c.keep_out_km, _tle_set(tle, targets))
         except RuntimeError as exc:
             fail(k, f"the drift after a missed impulse {q} was not re-propagated: {exc}")
             continue
@@ -432,6 +472,58 @@ def _check_drift(scenario, pre, targets, rhs, fail) -> dict | None:
             fail(k, f"if impulse {q} and every later one are missed, the drift passes target {tid} at "
                     f"{a.distance_km:.3f} km after {(a.t_s - t_i) / 3600.0:.2f} h (keep-out {c.keep_out_km:g} km)")
     return {"horizon_h": c.drift_horizon_h, "impulses": len(pre), "approaches": found}
+
+
+def _drifts(starts, horizon_s: float, rhs, batched: bool = True):
+    """Yields per (t_i, state) of starts its drift over [t_i, t_i + horizon_s] (DOP853, DRIFT_TOL) as
+    a function of a time array -> (r, v), or the RuntimeError that stopped it. batched (the model is
+    autonomous, astro/dynamics.py): up to DRIFT_BATCH drifts are one integration over [0, horizon_s],
+    each in its own time shifted by its t_i, with the tolerance divided by the root of their number
+    (DOP853 bounds the root mean square of the scaled errors, so no drift's error exceeds what its
+    own integration at DRIFT_TOL would allow); a batch that fails is integrated again drift by drift.
+    One batch's dense output is held at a time (64 drifts of a day: 11 MB)."""
+    size = DRIFT_BATCH if batched else 1
+    for b in range(0, len(starts), size):
+        chunk = starts[b:b + size]
+        if len(chunk) > 1:
+            tol = DRIFT_TOL / math.sqrt(len(chunk))
+            y0 = np.concatenate([np.asarray(y, dtype=float) for _, y in chunk])
+            sol = solve_ivp(rhs, (0.0, horizon_s), y0, method="DOP853", rtol=tol, atol=tol, dense_output=True)
+            if sol.success:
+                table = _Table(sol, sample_offsets(horizon_s))
+                yield from (_shifted(sol, j, t_i, table) for j, (t_i, _) in enumerate(chunk))
+                continue
+        for t_i, y in chunk:
+            try:
+                yield _dense(np.asarray(y, dtype=float), t_i, t_i + horizon_s, rhs, DRIFT_TOL)
+            except RuntimeError as exc:
+                yield exc
+
+
+class _Table:
+    """A batched integration's states at the filter's sample offsets (plans/drift.py), evaluated
+    once for every drift of the batch when first asked."""
+
+    def __init__(self, sol, offsets):
+        self.sol, self.offsets, self._states = sol, offsets, None
+
+    def states(self):
+        if self._states is None:
+            self._states = self.sol.sol(self.offsets).T
+        return self._states
+
+
+def _shifted(sol, j: int, t_i: float, table: _Table):
+    """Drift j of a batched integration (_drifts) as a function of mission time -> (r, v): at
+    t_i + the filter's offsets (to a microsecond) from the batch's table, else its dense output."""
+    def states(ts):
+        tau = np.asarray(ts, dtype=float) - t_i
+        if tau.shape == table.offsets.shape and np.allclose(tau, table.offsets, rtol=0.0, atol=1e-6):
+            out = table.states()[:, 6 * j:6 * j + 6]
+        else:
+            out = sol.sol(tau)[6 * j:6 * j + 6].T
+        return out[:, :3], out[:, 3:]
+    return states
 
 
 def format_report(report: dict) -> str:

@@ -99,3 +99,55 @@ def test_a_plan_that_flies_into_the_earth_is_reported_not_raised(planned):
     rep = verify_plan(sc, broken)
     assert not rep["ok"] and any(f.startswith("leg 2: not re-propagated further") for f in rep["failures"])
     assert rep["missed_burn"]["impulses"] == 2        # leg 1's two drifts (leg 2 was not flown to its end)
+
+
+def _leo_starts(n, seed=1):
+    """n LEO states (circular to e 0.02, 400-1200 km, any plane) at times over 6 days."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        a, e = 6778.0 + rng.uniform(0.0, 800.0), rng.uniform(0.0, 0.02)
+        inc, u = rng.uniform(0.3, 1.7), rng.uniform(0.0, 2.0 * np.pi)
+        r = a * (1.0 - e) * np.array([np.cos(u), np.sin(u) * np.cos(inc), np.sin(u) * np.sin(inc)])
+        speed = np.sqrt(dynamics.MU_EARTH * (2.0 / np.linalg.norm(r) - 1.0 / a))
+        v = speed * np.array([-np.sin(u), np.cos(u) * np.cos(inc), np.cos(u) * np.sin(inc)])
+        out.append((float(rng.uniform(0.0, 6 * 86400.0)), np.concatenate([r, v])))
+    return out
+
+
+def test_drifts_flown_together_are_each_drift_flown_alone(monkeypatch):
+    """The verifier's drifts integrated together in shifted times (plans/verify.py _drifts) are,
+    each at its own mission times, the drift of its own integration at rtol 1e-13 to a metre over a
+    day (the keep-out is a kilometre), as the drift flown alone at the verifier's tolerance is."""
+    from msfi_core.plans import verify
+    monkeypatch.setattr(verify, "DRIFT_BATCH", 6)          # the default's 64 at the cost of a few
+    pole = np.array([0.0, 0.002, 1.0]) / np.linalg.norm([0.0, 0.002, 1.0])
+    rhs = dynamics.J2.rhs(pole)
+    starts = _leo_starts(verify.DRIFT_BATCH + 3)          # a full batch and a short one
+    together = list(verify._drifts(starts, 86400.0, rhs, batched=True))
+    alone = list(verify._drifts(starts, 86400.0, rhs, batched=False))
+    assert len(together) == len(alone) == len(starts)
+    worst = {"together": 0.0, "alone": 0.0}
+    for (t_i, y), a, b in zip(starts, together, alone):
+        ref = verify._dense(y, t_i, t_i + 86400.0, rhs, 1e-13)
+        ts = np.linspace(t_i, t_i + 86400.0, 97)
+        r_ref, v_ref = ref(ts)
+        assert np.allclose(a(ts[:1])[0], y[:3], atol=1e-9)             # it starts where its state is
+        worst["together"] = max(worst["together"], float(np.abs(a(ts)[0] - r_ref).max()))
+        worst["alone"] = max(worst["alone"], float(np.abs(b(ts)[0] - r_ref).max()))
+    assert worst["together"] < 1e-3 and worst["alone"] < 1e-3, worst
+
+
+def test_a_drift_that_fails_in_a_batch_is_flown_alone_and_the_others_kept():
+    """A state at rest falls through the Earth's centre, where DOP853 gives up: the batch is flown
+    again drift by drift; that drift is its error, the others their own drifts."""
+    from msfi_core.plans import verify
+    rhs = dynamics.TWO_BODY.rhs(None)
+    starts = _leo_starts(3, seed=2)
+    starts.insert(1, (1000.0, np.array([7000.0, 0.0, 0.0, 0.0, 0.0, 0.0])))
+    out = list(verify._drifts(starts, 86400.0, rhs, batched=True))
+    assert isinstance(out[1], RuntimeError)
+    for (t_i, y), got in zip(starts[::2] + starts[3:], out[::2] + out[3:]):
+        ts = np.linspace(t_i, t_i + 86400.0, 25)
+        want = verify._dense(y, t_i, t_i + 86400.0, rhs, verify.DRIFT_TOL)(ts)[0]
+        assert np.abs(got(ts)[0] - want).max() < 1e-9

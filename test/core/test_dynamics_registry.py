@@ -44,6 +44,23 @@ def test_verifier_rhs_agrees_with_the_models_propagation(name):
     np.testing.assert_allclose(np.asarray(v).reshape(-1, 3), sol.y[3:].T, atol=1e-6)      # km/s
 
 
+@pytest.mark.parametrize("name", dynamics.NAMES)
+def test_the_verifiers_rhs_moves_stacked_states_each_on_its_own(name):
+    """The verifier integrates several states at once (the open-loop chain beside the leg, a batch of
+    missed-burn drifts: plans/verify.py): the rhs of 6 n components is the rhs of each state; a model
+    said to be autonomous gives the same at any time (the drifts' shifted times rely on it)."""
+    m = dynamics.model(name)
+    f = m.rhs(POLE)
+    states = [np.concatenate([R0 * s, V0 / math.sqrt(s)]) for s in (1.0, 1.05, 1.1)]
+    stacked = f(0.0, np.concatenate(states))
+    assert stacked.shape == (18,)
+    for k, y in enumerate(states):
+        np.testing.assert_allclose(stacked[6 * k:6 * k + 6], f(0.0, y), rtol=1e-14, atol=0.0)
+    assert isinstance(m.autonomous, bool)
+    if m.autonomous:
+        np.testing.assert_array_equal(f(12345.0, states[1]), f(0.0, states[1]))
+
+
 def test_search_frames():
     assert dynamics.TWO_BODY.search_frame(R0, V0, None) is None
     frame = dynamics.J2.search_frame(R0, V0, POLE)
