@@ -39,8 +39,8 @@ range-rate roots; report ``keep_out``), and the missed-burn drift after every im
 Several states share one integration where that is the same motion: each coast carries the
 open-loop chain beside the leg (``_coast_both``), and the drifts fly up to DRIFT_BATCH at a time in
 shifted times (``_drifts``; the models are autonomous), each call's tolerance divided by the root of
-its number of states. On a 30-leg plan of 30 TLE targets this took the verification from
-25.8-30.4 s to 11.5 s, with the same verdicts (docs/RESULTS.md).
+its number of states. On a 30-leg plan of 30 TLE targets this (with plans/drift.py's TleSet) took
+the verification from 25.2-31.2 s to 11.5-15.3 s, with the same verdicts (docs/RESULTS.md).
 
 ``verify_plan`` returns a report dict (``ok`` true if and only if every check holds), also written
 into the plan's ``verification`` section by ``msfi plan``.
@@ -245,9 +245,9 @@ def _leg_times_ok(k, leg, t, c, fail) -> bool:
 
 def _coast_both(y, y_open, t_from, t_to, rhs, dense=None):
     """(_coast of y, _open of y_open) over [t_from, t_to]: one integration of both states (12
-    components over the same times, the tolerance divided by the root of 2, as _drifts) when the
-    open-loop chain is
-    still finite, a third of the leg's time measured on a 30-leg plan; if it fails, each on its own."""
+    components over the same times, the tolerance divided by the root of 2, as _drifts) while the
+    open-loop chain is finite (a 30-leg verification 14.4 s with two integrations per coast, 11.5 s
+    with one); if it fails, each on its own."""
     if t_to == t_from or not np.all(np.isfinite(y_open)):
         return _coast(y, t_from, t_to, rhs, dense), _open(y_open, t_from, t_to, rhs)
     tol = 1e-12 / math.sqrt(2.0)
