@@ -47,11 +47,11 @@ VERIFY_S_PER_LEG = 0.1
 #: DRIFT_S_PER_LEG in all, kept from the search; DRIFT_VERIFY_S_PER_LEG of it kept from the
 #: candidates' correction for the verifier's drifts and its whole-mission keep-out (every coast's
 #: DOP853 dense output against every TLE target). The verification of a 30-leg plan of the
-#: 30-target LEO catalogue took 25.8-30.4 s (0.86-1.0 s per leg) when each drift was its own
-#: integration and each target its own SGP4 call; 11.5 s (0.38 s per leg, 0.1 of it the legs'
-#: checks) since the drifts fly together and the targets are sampled together (plans/verify.py
+#: 30-target LEO catalogue took 25.2-31.2 s (0.84-1.04 s per leg) when each drift was its own
+#: integration and each target its own SGP4 call; 11.5-15.3 s (0.38-0.51 s per leg, 0.1 of it the
+#: legs' checks) since the drifts fly together and the targets are sampled together (plans/verify.py
 #: _drifts, plans/drift.py TleSet). DRIFT_S_PER_LEG stays at what the answers measured before
-#: (1.35 s per leg kept in j2: 30 targets answered in 121.6-124.6 s of 120 then, 109.7-113.2 s now)
+#: (1.35 s per leg kept in j2: 30 targets answered in 121.6-124.6 s of 120 then, 106.5-115.0 s now)
 DRIFT_VERIFY_S_PER_LEG = 0.35
 DRIFT_S_PER_LEG = 0.75
 
