@@ -38,3 +38,23 @@ def drop_stale_caches(package_dir: Path) -> bool:
         return True
     except OSError:
         return False
+
+
+
+def use_kernels(portable: bool) -> str:
+    """The kernels of the processes this one spawns from now on: compiled for a generic x86-64 CPU
+    (``portable``: a seed then gives the same plan on every machine) or for this host. Returns the
+    name the plans and run logs record ("generic" or "host").
+
+    This process's own kernels keep the CPU numba was imported with: numba fixes its compiler's CPU
+    features at the first kernel it meets, and reading its configuration again afterwards would look
+    its disk cache up under a mixed key (a generic CPU name with the host's features) that no other
+    process writes. A process that wants its own kernels chosen sets NUMBA_CPU_NAME before it imports
+    numba (msfi_ros/__init__.py, the CLI's main)."""
+    import os
+
+    if portable:
+        os.environ["NUMBA_CPU_NAME"] = "generic"
+    else:
+        os.environ.pop("NUMBA_CPU_NAME", None)
+    return "generic" if portable else "host"

@@ -45,6 +45,7 @@ from visualization_msgs.msg import MarkerArray
 from msfi_core.astro.sun import sun_direction
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import TleError
+from msfi_core.jit import use_kernels
 from msfi_core.model.scenario import ScenarioError, scenario_from_dict
 from msfi_core.plans.scene import plan_scene
 from msfi_core.plans.trajectory import sample_plan
@@ -119,11 +120,7 @@ class PlannerBase:
                                     f"{PARAMETERS['record_directory'][0]}")
             self.set_parameters([Parameter("record_directory", value=PARAMETERS["record_directory"][0])])
         # the worker processes inherit this: generic kernels give the same plan on every CPU
-        self.kernels = {"numba_cpu_name": "generic" if self.get_parameter("portable_kernels").value else "host"}
-        if self.kernels["numba_cpu_name"] == "generic":
-            os.environ["NUMBA_CPU_NAME"] = "generic"
-        else:
-            os.environ.pop("NUMBA_CPU_NAME", None)
+        self.kernels = {"numba_cpu_name": use_kernels(bool(self.get_parameter("portable_kernels").value))}
         self._ctx = mp.get_context("spawn")
         self._subs_group = MutuallyExclusiveCallbackGroup()
         self._work_group = ReentrantCallbackGroup()
