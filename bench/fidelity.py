@@ -46,9 +46,9 @@ def _misses_under_j2(sc, plan):
     for leg in plan["legs"]:
         i1, i2 = leg["impulses"]
         dvs = np.concatenate([i1["dv_m_s"], i2["dv_m_s"]])[None] / 1000.0
-        end, mid = np.empty((1, 6)), np.empty((1, 2, 6))
-        j2.fly_two_impulses(y, leg["t_start_s"], i1["t_s"], i2["t_s"], leg["flyby_s"], dvs, pole, MU_EARTH, j2.J2,
-                            R_EARTH, j2.H_MAX, np.zeros(3), end, mid)
+        end, before, after = np.empty((1, 6)), np.empty((1, 2, 6)), np.empty((1, 2, 6))
+        times = np.array([[leg["t_start_s"], i1["t_s"], i2["t_s"], leg["flyby_s"]]])
+        j2.fly_legs(y[None], times, dvs, pole, MU_EARTH, j2.J2, R_EARTH, j2.H_MAX, np.zeros(3), end, before, after)
         r_t, _ = targets[leg["target"]].states(np.array([leg["flyby_s"]]))
         out.append(float(np.linalg.norm(end[0, :3] - r_t[0])))
         y = np.concatenate([r_t[0], leg["flyby"]["v_servicer_km_s"]])

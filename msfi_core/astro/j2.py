@@ -122,25 +122,29 @@ def coast_many(y0, dt, pole, mu, j2, re, h_max, out):
 
 
 @nb.njit(**PARALLEL)
-def fly_two_impulses(y0, t0, t1, t2, te, dvs, pole, mu, j2, re, h_max, w, out, after):
-    """out[i]: the state at te of y0 (at t0) coasting to t1, given impulse dvs[i, 0:3], coasting to
-    t2, given dvs[i, 3:6], coasting to te (rows in parallel: the columns of a finite-difference
-    Jacobian); after[i, q]: the state just after impulse q; w: the frame term's angular velocity
-    (zeros: none)."""
+def fly_legs(y0, times, dvs, pole, mu, j2, re, h_max, w, out, before, after):
+    """Row i: the state y0[i] at times[i, 0] coasting to times[i, 1], given impulse dvs[i, 0:3],
+    coasting to times[i, 2], given dvs[i, 3:6], coasting to times[i, 3]: out[i] its state then,
+    before[i, q] and after[i, q] its states just before and just after impulse q (rows in parallel:
+    the legs of a chain, the columns of a finite-difference Jacobian). w: the frame term's angular
+    velocity (zeros: none). A row that starts at an impulse, with a zero first impulse if it starts
+    at the second, flies the rest of the leg with the same steps and arithmetic as the whole leg."""
     for i in nb.prange(dvs.shape[0]):
         y = out[i]
         for q in range(6):
-            y[q] = y0[q]
-        t = t0
+            y[q] = y0[i, q]
+        t = times[i, 0]
         for m in range(2):
-            t_imp = t1 if m == 0 else t2
+            t_imp = times[i, 1 + m]
             coast(y, t_imp - t, pole, mu, j2, re, h_max, w)
             t = t_imp
+            for q in range(6):
+                before[i, m, q] = y[q]
             for q in range(3):
                 y[3 + q] += dvs[i, 3 * m + q]
             for q in range(6):
                 after[i, m, q] = y[q]
-        coast(y, te - t2, pole, mu, j2, re, h_max, w)
+        coast(y, times[i, 3] - t, pole, mu, j2, re, h_max, w)
 
 
 def propagate(r0, v0, dt, pole, mu: float = MU_EARTH, h_max: float = H_MAX):

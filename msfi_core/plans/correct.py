@@ -46,6 +46,7 @@ import math
 import time
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from msfi_core.astro import dynamics, j2
@@ -85,15 +86,58 @@ class LegCorrection:
     uncorrected_miss_km: float  # the plan's impulses flown under J2 from the same start
 
 
+def _rows(y0s, times, xs, pole, lam, w):
+    """astro/j2.py's fly_legs on rows (y0s (K, 6), times (K, 4), impulses xs (K, 6)) in the blend of
+    the search's model (lam 0: two-body in the frame turning at w) and two-body + J2 (lam 1):
+    (states at the rows' ends (K, 6), just before (K, 2, 6) and just after (K, 2, 6) each impulse)."""
+    k = xs.shape[0]
+    out, before, after = np.empty((k, 6)), np.empty((k, 2, 6)), np.empty((k, 2, 6))
+    with nb.parallel_chunksize(1):          # rows of unequal lengths: handed to the threads one by one
+        j2.fly_legs(np.ascontiguousarray(y0s, dtype=float), np.ascontiguousarray(times, dtype=float),
+                    np.ascontiguousarray(xs, dtype=float), pole, MU_EARTH, j2.J2 * lam, R_EARTH, j2.H_MAX,
+                    np.ascontiguousarray(w * (1.0 - lam)), out, before, after)
+    return out, before, after
+
+
 def _fly(y0, t0, t1, t2, te, xs, pole, lam, w=np.zeros(3), after=False):
-    """States at te of the legs with impulses xs (K, 6), in the blend of the search's model (lam 0:
-    two-body in the frame turning at w) and two-body + J2 (lam 1); with after, also the states just
-    after each impulse (K, 2, 6)."""
-    out = np.empty((xs.shape[0], 6))
-    mid = np.empty((xs.shape[0], 2, 6))
-    j2.fly_two_impulses(y0, t0, t1, t2, te, np.ascontiguousarray(xs), pole, MU_EARTH, j2.J2 * lam, R_EARTH,
-                        j2.H_MAX, np.ascontiguousarray(w * (1.0 - lam)), out, mid)
+    """States at te of the legs with impulses xs (K, 6), all from y0 at t0 (_rows); with after, also
+    the states just after each impulse (K, 2, 6)."""
+    k = xs.shape[0]
+    out, _, mid = _rows(np.broadcast_to(y0, (k, 6)), np.broadcast_to(np.array([t0, t1, t2, te], float), (k, 4)),
+                        xs, pole, lam, w)
     return (out, mid) if after else out
+
+
+def _fd_states(starts, times, xs, pole, lam, w, start_cols):
+    """Legs flown with their forward-difference steps (EPS_KM_S) in two parallel calls: starts (n, 6),
+    times (n, 4), impulses xs (n, 6); start_cols (n,) bool: the legs whose start velocity is an
+    unknown too. Returns (the legs' end states (n, 6); with impulse component q stepped, (n, 6, 6),
+    row q; with start velocity component q stepped, (n, 3, 6), row q, zeros for the other legs).
+
+    The legs and their stepped start velocities fly first; a stepped impulse then flies only from
+    its own impulse on, from the leg's state just before it (the second impulse's rows with a zero
+    first impulse): the same steps and arithmetic as flying the whole stepped leg, so the same
+    numbers, without the long coast before the second impulse. Measured on a 3-target plan: the
+    chain's Jacobians were 82 % of its correction, each leg's columns a call of its own."""
+    n = xs.shape[0]
+    step = np.eye(6) * EPS_KM_S
+    moved = [k for k in range(n) if start_cols[k]]
+    y0s = np.concatenate([starts] + [starts[k] + step[3:] for k in moved])
+    first, before, _ = _rows(y0s, np.concatenate([times] + [np.repeat(times[k][None], 3, 0) for k in moved]),
+                             np.concatenate([xs] + [np.repeat(xs[k][None], 3, 0) for k in moved]), pole, lam, w)
+    vel = np.zeros((n, 3, 6))
+    for m, k in enumerate(moved):
+        vel[k] = first[n + 3 * m:n + 3 * m + 3]
+    y0s, ts, dvs = [], [], []
+    for k in range(n):
+        t0, t1, t2, te = times[k]
+        y0s += [before[k, 0]] * 3 + [before[k, 1]] * 3
+        ts += [(t1, t1, t2, te)] * 3 + [(t2, t2, t2, te)] * 3
+        second = np.zeros((3, 6))
+        second[:, 3:] = xs[k, 3:]
+        dvs += list(xs[k] + step[:3]) + list(second + step[3:])
+    out, _, _ = _rows(np.array(y0s), np.array(ts), np.array(dvs), pole, lam, w)
+    return first[:n], out.reshape(n, 6, 6), vel
 
 
 def _newton(y0, times, x, goal, pole, lam, n_eq, w, jac_out=None, max_iter=MAX_ITER):
@@ -115,9 +159,8 @@ def _newton(y0, times, x, goal, pole, lam, n_eq, w, jac_out=None, max_iter=MAX_I
             return x, True, it
         if it == max_iter:
             break
-        xs = np.repeat(x[None], 7, axis=0)
-        xs[1:] += np.eye(6) * EPS_KM_S
-        fs = residual(_fly(y0, *times, xs, pole, lam, w))
+        end, imp, _ = _fd_states(y0[None], np.array([times], float), x[None], pole, lam, w, (False,))
+        fs = residual(np.vstack([end, imp[0]]))
         jac = ((fs[1:] - fs[0]) / EPS_KM_S).T                 # (n_eq, 6)
         if not np.all(np.isfinite(jac)):
             return x, False, it
@@ -286,29 +329,21 @@ class _Chain:
                             (self.g_active(k, yp, x[k], lam) - g) / EPS_KM_S * self.scale
             row += g.size
 
-    def _leg_jacobian(self, k, y0, xk, lam, jm):
-        """Leg k's flight with its forward-difference columns in jm; returns its flyby state."""
-        n, nx, scale, lg = self.n, self.nx, self.scale, self.legs[k]
-        xs = np.repeat(xk[None], 7, axis=0)
-        xs[1:] += np.eye(6) * EPS_KM_S
-        out = _fly(y0, *lg.times, xs, self.pole, lam, self.w)
-        end = out[0]
-        a = ((out[1:] - end) / EPS_KM_S).T
+    def _jacobian_columns(self, k, end, imp, vel, jm):
+        """Leg k's forward-difference columns in jm, from its end state and its stepped flights
+        (_fd_states)."""
+        n, nx, scale = self.n, self.nx, self.scale
+        a = ((imp - end) / EPS_KM_S).T
         jm[3 * k:3 * k + 3, 6 * k:6 * k + 6] = a[:3]
         if k < n - 1:
             jm[3 * n + 3 * k:3 * n + 3 * k + 3, 6 * k:6 * k + 6] = a[3:]
         if k > 0:
             cols = slice(nx + 3 * (k - 1), nx + 3 * k)
-            b = np.empty((6, 3))
-            for q in range(3):
-                yp = y0.copy()
-                yp[3 + q] += EPS_KM_S
-                b[:, q] = (_fly(yp, *lg.times, xk[None], self.pole, lam, self.w)[0] - end) / EPS_KM_S * scale
+            b = ((vel - end) / EPS_KM_S * scale).T
             jm[3 * k:3 * k + 3, cols] = b[:3]
             if k < n - 1:
                 jm[3 * n + 3 * k:3 * n + 3 * k + 3, cols] = b[3:]
             jm[3 * n + 3 * (k - 1):3 * n + 3 * k, cols] -= np.eye(3) * scale
-        return end
 
     def residual(self, z, lam, jac=False):
         n, nu = self.n, self.nu
@@ -316,27 +351,35 @@ class _Chain:
         f = np.zeros(3 * n + nu + len(self.active))
         jm = np.zeros((f.size, self.nx + nu)) if jac else None
         self._active_rows(x, u, lam, f, jm)
+        starts = np.array([self.start(k, u) for k in range(n)])
+        times = np.array([lg.times for lg in self.legs], dtype=float)
+        if jac:                                  # every leg's columns in one parallel flight
+            ends, imp, vel = _fd_states(starts, times, x, self.pole, lam, self.w, [k > 0 for k in range(n)])
+            for k in range(n):
+                self._jacobian_columns(k, ends[k], imp[k], vel[k], jm)
+        else:
+            ends = _rows(starts, times, x, self.pole, lam, self.w)[0]
         for k, lg in enumerate(self.legs):
-            y0 = np.ascontiguousarray(self.start(k, u))
-            if jac:
-                end = self._leg_jacobian(k, y0, x[k], lam, jm)
-            else:
-                end = _fly(y0, *lg.times, x[k][None], self.pole, lam, self.w)[0]
-            f[3 * k:3 * k + 3] = end[:3] - lg.r_t
+            f[3 * k:3 * k + 3] = ends[k, :3] - lg.r_t
             if k < n - 1:
-                f[3 * n + 3 * k:3 * n + 3 * k + 3] = end[3:] - u[k]
+                f[3 * n + 3 * k:3 * n + 3 * k + 3] = ends[k, 3:] - u[k]
         return (f * self.wts, jm * self.wts[:, None]) if jac else f * self.wts
 
     def solve(self, z, lam):
         """Minimum-norm Newton steps in a trust region with a halving line search; (z, ok, iterations)."""
+        f = self.residual(z, lam)
         for it in range(MAX_ITER + 1):
-            f, jm = self.residual(z, lam, jac=True)
-            if not (np.all(np.isfinite(f)) and np.all(np.isfinite(jm))):
+            if not np.all(np.isfinite(f)):
                 return z, False, it
             if np.linalg.norm(f, np.inf) < CHAIN_TOL:
                 return z, True, it
             if it == MAX_ITER:
                 break
+            # the Jacobian only where a step follows (a solve's last iterate needs none: measured,
+            # one Jacobian in five); its residual is f, flown again with the same arithmetic
+            f, jm = self.residual(z, lam, jac=True)
+            if not np.all(np.isfinite(jm)):
+                return z, False, it
             try:
                 step = np.linalg.lstsq(jm, -f, rcond=None)[0]
             except np.linalg.LinAlgError:
@@ -346,12 +389,13 @@ class _Chain:
                 step *= CHAIN_TRUST / size
             a, f_norm = 1.0, float(np.linalg.norm(f))
             while a >= 1.0 / 64.0:
-                if np.linalg.norm(self.residual(z + a * step, lam)) < f_norm:
+                fn = self.residual(z + a * step, lam)
+                if np.linalg.norm(fn) < f_norm:
                     break
                 a /= 2.0
             else:
                 return z, False, it
-            z = z + a * step
+            z, f = z + a * step, fn
         return z, False, MAX_ITER
 
 

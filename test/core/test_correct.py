@@ -39,6 +39,69 @@ def _fly(y0, times, x, j2_on=True):
     return y
 
 
+def _chain(lam_w):
+    """A three-leg chain from a LEO start: each leg's times, impulses and aim (the Jacobian does not
+    need them to be solutions)."""
+    y0, (t0, t1, t2, te), x = _leg()
+    legs, t = [], 0.0
+    for k in range(3):
+        xk = x * (1.0 + 0.3 * k)
+        legs.append(correct._Leg(times=(t, t + t1 + 100.0 * k, t + t2, t + te), dv=xk, r_t=y0[:3] * (1.0 + 0.01 * k),
+                                 v_t=y0[3:], v_plan=y0[3:] * (1.0 - 0.002 * k), sun=np.array([1.0, 0.0, 0.0]),
+                                 r_target=y0[:3]))
+        t += te
+    return correct._Chain(y0, legs, POLE, lam_w, correct.CHAIN_SCALE, (), None)
+
+
+@pytest.mark.parametrize("lam", [0.0, 0.5, 1.0])
+def test_the_chains_jacobian_is_every_column_flown_from_the_legs_start(lam):
+    """The chain's Jacobian flies each stepped impulse only from that impulse on (plans/correct.py
+    _fd_states); it is the same, to the bit, as the forward differences of whole legs, each column
+    flown from the leg's start by the kernel's own coast (here, this test's _fly)."""
+    w = np.array([0.0, 0.0, 2e-7])
+    chain = _chain(w)
+    z = np.concatenate([np.array([lg.dv for lg in chain.legs]).reshape(-1), np.full(chain.nu, 1e-4)])
+    f, jm = chain.residual(z, lam, jac=True)
+    x, u = chain.unpack(z)
+    ref = np.zeros_like(jm)
+    eps, n, nx = correct.EPS_KM_S, chain.n, chain.nx
+
+    def leg_end(k, y0, xk):
+        y = np.array(y0, dtype=float)
+        t0, t1, t2, te = chain.legs[k].times
+        for dt, imp in ((t1 - t0, xk[:3]), (t2 - t1, xk[3:]), (te - t2, None)):
+            j2.coast(y, dt, POLE, MU_EARTH, j2.J2 * lam, R_EARTH, j2.H_MAX, w * (1.0 - lam))
+            if imp is not None:
+                y[3:] += imp
+        return y
+
+    for k in range(n):
+        y0 = chain.start(k, u)
+        end = leg_end(k, y0, x[k])
+        assert np.array_equal(f[3 * k:3 * k + 3], (end[:3] - chain.legs[k].r_t) * chain.wts[3 * k:3 * k + 3])
+        for q in range(6):
+            xp = x[k] + np.eye(6)[q] * eps
+            col = (leg_end(k, y0, xp) - end) / eps
+            ref[3 * k:3 * k + 3, 6 * k + q] = col[:3]
+            if k < n - 1:
+                ref[3 * n + 3 * k:3 * n + 3 * k + 3, 6 * k + q] = col[3:]
+        if k > 0:
+            for q in range(3):
+                yp = y0.copy()
+                yp[3 + q] += eps
+                col = (leg_end(k, yp, x[k]) - end) / eps * chain.scale
+                c = nx + 3 * (k - 1) + q
+                ref[3 * k:3 * k + 3, c] = col[:3]
+                if k < n - 1:
+                    ref[3 * n + 3 * k:3 * n + 3 * k + 3, c] = col[3:]
+                ref[3 * n + 3 * (k - 1) + q, c] -= chain.scale
+    ref *= chain.wts[:, None]
+    assert np.count_nonzero(jm) > 0.3 * jm.size
+    assert np.array_equal(jm, ref)
+    # and a residual alone is the one of the Jacobian's own flights
+    assert np.array_equal(chain.residual(z, lam), f)
+
+
 def test_a_two_body_leg_flown_in_two_body_needs_no_correction():
     y0, times, x = _leg()
     goal = _fly(y0, times, x, j2_on=False)
