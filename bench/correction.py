@@ -3,10 +3,10 @@ correction (its plan and its alternatives), corrected twice in one run:
 
 - **now**: the code's Jacobians (``_fd_states``): every leg of a chain in one parallel call, and a
   stepped impulse flown only from that impulse on, from the leg's state just before it;
-- **before**: the chain's Newton loop and Jacobians as they were up to 8e23870, kept here as the
-  baseline: each leg's impulse columns in a call of their own from the leg's start, its
-  start-velocity columns one serial call each, and a Jacobian at every iterate, the converged
-  last one too. (Residuals alone are flown one call per chain in both.)
+- **before**: the chain's Newton loop, residual and Jacobians, and the per-leg modes' Jacobian, as
+  they were at 8e23870, kept here as the baseline: each leg a call of its own, its impulse columns
+  flown from the leg's start, its start-velocity columns and each active constraint's columns one
+  serial call each, and a Jacobian at every iterate, the converged last one too.
 
 Both must give the same corrected plans to the bit (the columns are the same flights); the table
 gives, per catalogue, the candidates' correction time, median and range over the seeds' candidates,
@@ -46,22 +46,95 @@ from msfi_core.plans import correct  # noqa: E402
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
 
+# ---- the baseline: plans/correct.py's chain and per-leg Jacobian as they were at 8e23870 ---------------
+_fly, EPS = correct._fly, correct.EPS_KM_S
+
+
 def whole_leg_states(starts, times, xs, pole, lam, w, start_cols):
-    """The baseline: _fd_states's results with every column flown from its leg's start, a call per
-    leg for the impulse columns and one per start-velocity column (the code before)."""
-    n = xs.shape[0]
-    end, imp, vel = np.empty((n, 6)), np.empty((n, 6, 6)), np.zeros((n, 3, 6))
-    for k in range(n):
-        rows = np.repeat(xs[k][None], 7, axis=0)
-        rows[1:] += np.eye(6) * correct.EPS_KM_S
-        out = correct._fly(np.ascontiguousarray(starts[k]), *times[k], rows, pole, lam, w)
-        end[k], imp[k] = out[0], out[1:]
-        if start_cols[k]:
-            for q in range(3):
-                yp = np.array(starts[k], dtype=float)
-                yp[3 + q] += correct.EPS_KM_S
-                vel[k, q] = correct._fly(yp, *times[k], xs[k][None], pole, lam, w)[0]
-    return end, imp, vel
+    """The per-leg modes' Jacobian before: the leg and its six stepped impulses in one call, each
+    from the leg's start."""
+    rows = np.repeat(xs[0][None], 7, axis=0)
+    rows[1:] += np.eye(6) * EPS
+    out = _fly(np.ascontiguousarray(starts[0]), *times[0], rows, pole, lam, w)
+    return correct._Stepped(out[:1], None, out[None, 1:], None, None, None)
+
+
+def _g_active_flown(self, k, y0, xk, lam):
+    lg = self.legs[k]
+    end, mid = _fly(np.ascontiguousarray(y0), *lg.times, xk[None], self.pole, lam, self.w, after=True)
+    values = correct._measure(lg, xk, end[0], mid[0])
+    out = []
+    for kk, name in self.active:
+        if kk != k:
+            continue
+        margin, weight = correct.ACTIVE[name]
+        sense = 1.0 if correct.BY_NAME[name].sense == "min" else -1.0
+        out.append((values[name] - (correct.limit(name, self.constraints) + sense * margin)) * weight)
+    return np.array(out)
+
+
+def _active_rows_flown(self, x, u, lam, f, jm):
+    row = 3 * self.n + self.nu
+    for k in sorted({kk for kk, _ in self.active}):
+        y0 = self.start(k, u)
+        g = _g_active_flown(self, k, y0, x[k], lam)
+        f[row:row + g.size] = g
+        if jm is not None:
+            for q in range(6):
+                xp = x[k].copy()
+                xp[q] += EPS
+                jm[row:row + g.size, 6 * k + q] = (_g_active_flown(self, k, y0, xp, lam) - g) / EPS
+            if k > 0:
+                for q in range(3):
+                    yp = y0.copy()
+                    yp[3 + q] += EPS
+                    jm[row:row + g.size, self.nx + 3 * (k - 1) + q] = \
+                        (_g_active_flown(self, k, yp, x[k], lam) - g) / EPS * self.scale
+        row += g.size
+
+
+def _leg_jacobian(self, k, y0, xk, lam, jm):
+    n, nx, scale, lg = self.n, self.nx, self.scale, self.legs[k]
+    xs = np.repeat(xk[None], 7, axis=0)
+    xs[1:] += np.eye(6) * EPS
+    out = _fly(y0, *lg.times, xs, self.pole, lam, self.w)
+    end = out[0]
+    a = ((out[1:] - end) / EPS).T
+    jm[3 * k:3 * k + 3, 6 * k:6 * k + 6] = a[:3]
+    if k < n - 1:
+        jm[3 * n + 3 * k:3 * n + 3 * k + 3, 6 * k:6 * k + 6] = a[3:]
+    if k > 0:
+        cols = slice(nx + 3 * (k - 1), nx + 3 * k)
+        b = np.empty((6, 3))
+        for q in range(3):
+            yp = y0.copy()
+            yp[3 + q] += EPS
+            b[:, q] = (_fly(yp, *lg.times, xk[None], self.pole, lam, self.w)[0] - end) / EPS * scale
+        jm[3 * k:3 * k + 3, cols] = b[:3]
+        if k < n - 1:
+            jm[3 * n + 3 * k:3 * n + 3 * k + 3, cols] = b[3:]
+        jm[3 * n + 3 * (k - 1):3 * n + 3 * k, cols] -= np.eye(3) * scale
+    return end
+
+
+def residual_leg_by_leg(self, z, lam, jac=False):
+    """The chain's residual before: each leg, each start-velocity column and each active
+    constraint's column a call of its own, every column flown from its leg's start."""
+    n, nu = self.n, self.nu
+    x, u = self.unpack(z)
+    f = np.zeros(3 * n + nu + len(self.active))
+    jm = np.zeros((f.size, self.nx + nu)) if jac else None
+    _active_rows_flown(self, x, u, lam, f, jm)
+    for k, lg in enumerate(self.legs):
+        y0 = np.ascontiguousarray(self.start(k, u))
+        if jac:
+            end = _leg_jacobian(self, k, y0, x[k], lam, jm)
+        else:
+            end = _fly(y0, *lg.times, x[k][None], self.pole, lam, self.w)[0]
+        f[3 * k:3 * k + 3] = end[:3] - lg.r_t
+        if k < n - 1:
+            f[3 * n + 3 * k:3 * n + 3 * k + 3] = end[3:] - u[k]
+    return (f * self.wts, jm * self.wts[:, None]) if jac else f * self.wts
 
 
 def solve_every_iterate(self, z, lam):
@@ -92,7 +165,7 @@ def solve_every_iterate(self, z, lam):
     return z, False, correct.MAX_ITER
 
 
-BEFORE = (whole_leg_states, solve_every_iterate)
+BEFORE = (whole_leg_states, solve_every_iterate, residual_leg_by_leg)
 
 
 def candidates(sc) -> list:
@@ -114,15 +187,15 @@ def candidates(sc) -> list:
 
 def timed(sc, plan, sun_at, before: bool) -> tuple[float, dict]:
     """The candidate corrected (its time, the plan) by the code, or with before the baseline."""
-    saved = correct._fd_states, correct._Chain.solve
+    saved = correct._fd_states, correct._Chain.solve, correct._Chain.residual
     if before:
-        correct._fd_states, correct._Chain.solve = BEFORE
+        correct._fd_states, correct._Chain.solve, correct._Chain.residual = BEFORE
     try:
         t0 = time.perf_counter()
         out = correct.correct_plan(sc, copy.deepcopy(plan), sun_at=sun_at)
         return time.perf_counter() - t0, out
     finally:
-        correct._fd_states, correct._Chain.solve = saved
+        correct._fd_states, correct._Chain.solve, correct._Chain.residual = saved
 
 
 def impulses(plan) -> list:

@@ -108,26 +108,39 @@ def _fly(y0, t0, t1, t2, te, xs, pole, lam, w=np.zeros(3), after=False):
     return (out, mid) if after else out
 
 
-def _fd_states(starts, times, xs, pole, lam, w, start_cols):
+@dataclass
+class _Stepped:
+    """Legs and their forward-difference flights (_fd_states): states at the end (6) and just after
+    each impulse (2, 6), of the legs (n, ...), with impulse component q stepped (n, 6, ..., row q)
+    and with start velocity component q stepped (n, 3, ..., row q; zeros for legs without)."""
+    end: np.ndarray
+    after: np.ndarray
+    imp: np.ndarray
+    imp_after: np.ndarray
+    vel: np.ndarray
+    vel_after: np.ndarray
+
+
+def _fd_states(starts, times, xs, pole, lam, w, start_cols) -> _Stepped:
     """Legs flown with their forward-difference steps (EPS_KM_S) in two parallel calls: starts (n, 6),
     times (n, 4), impulses xs (n, 6); start_cols (n,) bool: the legs whose start velocity is an
-    unknown too. Returns (the legs' end states (n, 6); with impulse component q stepped, (n, 6, 6),
-    row q; with start velocity component q stepped, (n, 3, 6), row q, zeros for the other legs).
+    unknown too.
 
     The legs and their stepped start velocities fly first; a stepped impulse then flies only from
     its own impulse on, from the leg's state just before it (the second impulse's rows with a zero
-    first impulse): the same steps and arithmetic as flying the whole stepped leg, so the same
-    numbers, without the long coast before the second impulse. Measured on a 3-target plan: the
-    chain's Jacobians were 82 % of its correction, each leg's columns a call of its own."""
+    first impulse, their state after the first impulse the leg's own): the same steps and arithmetic
+    as flying the whole stepped leg, so the same numbers, without the long coast before the second
+    impulse. Measured on a 3-target plan: the chain's Jacobians were 82 % of its correction, each
+    leg's columns a call of its own."""
     n = xs.shape[0]
     step = np.eye(6) * EPS_KM_S
     moved = [k for k in range(n) if start_cols[k]]
     y0s = np.concatenate([starts] + [starts[k] + step[3:] for k in moved])
-    first, before, _ = _rows(y0s, np.concatenate([times] + [np.repeat(times[k][None], 3, 0) for k in moved]),
-                             np.concatenate([xs] + [np.repeat(xs[k][None], 3, 0) for k in moved]), pole, lam, w)
-    vel = np.zeros((n, 3, 6))
+    first, before, after = _rows(y0s, np.concatenate([times] + [np.repeat(times[k][None], 3, 0) for k in moved]),
+                                 np.concatenate([xs] + [np.repeat(xs[k][None], 3, 0) for k in moved]), pole, lam, w)
+    vel, vel_after = np.zeros((n, 3, 6)), np.zeros((n, 3, 2, 6))
     for m, k in enumerate(moved):
-        vel[k] = first[n + 3 * m:n + 3 * m + 3]
+        vel[k], vel_after[k] = first[n + 3 * m:n + 3 * m + 3], after[n + 3 * m:n + 3 * m + 3]
     y0s, ts, dvs = [], [], []
     for k in range(n):
         t0, t1, t2, te = times[k]
@@ -136,8 +149,10 @@ def _fd_states(starts, times, xs, pole, lam, w, start_cols):
         second = np.zeros((3, 6))
         second[:, 3:] = xs[k, 3:]
         dvs += list(xs[k] + step[:3]) + list(second + step[3:])
-    out, _, _ = _rows(np.array(y0s), np.array(ts), np.array(dvs), pole, lam, w)
-    return first[:n], out.reshape(n, 6, 6), vel
+    out, _, out_after = _rows(np.array(y0s), np.array(ts), np.array(dvs), pole, lam, w)
+    imp_after = out_after.reshape(n, 6, 2, 6)
+    imp_after[:, 3:, 0] = after[:n, None, 0]            # the second impulse's rows: the leg's first impulse
+    return _Stepped(first[:n], after[:n], out.reshape(n, 6, 6), imp_after, vel, vel_after)
 
 
 def _newton(y0, times, x, goal, pole, lam, n_eq, w, jac_out=None, max_iter=MAX_ITER):
@@ -159,8 +174,8 @@ def _newton(y0, times, x, goal, pole, lam, n_eq, w, jac_out=None, max_iter=MAX_I
             return x, True, it
         if it == max_iter:
             break
-        end, imp, _ = _fd_states(y0[None], np.array([times], float), x[None], pole, lam, w, (False,))
-        fs = residual(np.vstack([end, imp[0]]))
+        st = _fd_states(y0[None], np.array([times], float), x[None], pole, lam, w, (False,))
+        fs = residual(np.vstack([st.end, st.imp[0]]))
         jac = ((fs[1:] - fs[0]) / EPS_KM_S).T                 # (n_eq, 6)
         if not np.all(np.isfinite(jac)):
             return x, False, it
@@ -295,11 +310,10 @@ class _Chain:
     def start(self, k, u):
         return self.y_init if k == 0 else np.concatenate([self.legs[k - 1].r_t, u[k - 1]])
 
-    def g_active(self, k, y0, xk, lam):
-        """The active constraints of leg k: value - held value, weighted."""
-        lg = self.legs[k]
-        end, mid = _fly(np.ascontiguousarray(y0), *lg.times, xk[None], self.pole, lam, self.w, after=True)
-        values = _measure(lg, xk, end[0], mid[0])
+    def g_active(self, k, xk, end, after):
+        """The active constraints of leg k flown with impulses xk to end (6), after (2, 6): value -
+        held value, weighted."""
+        values = _measure(self.legs[k], xk, end, after)
         out = []
         for kk, name in self.active:
             if kk != k:
@@ -309,24 +323,23 @@ class _Chain:
             out.append((values[name] - (limit(name, self.constraints) + sense * margin)) * weight)
         return np.array(out)
 
-    def _active_rows(self, x, u, lam, f, jm):
-        """The active constraints' rows of the residual f (and of its Jacobian jm, if given)."""
+    def _active_rows(self, x, end, after, f, st=None, jm=None):
+        """The active constraints' rows of the residual f from the legs' flights (end, after), and of
+        its Jacobian jm from their stepped flights st (_Stepped), if given."""
         row = 3 * self.n + self.nu
         for k in sorted({kk for kk, _ in self.active}):
-            y0 = self.start(k, u)
-            g = self.g_active(k, y0, x[k], lam)
+            g = self.g_active(k, x[k], end[k], after[k])
             f[row:row + g.size] = g
             if jm is not None:
                 for q in range(6):
                     xp = x[k].copy()
                     xp[q] += EPS_KM_S
-                    jm[row:row + g.size, 6 * k + q] = (self.g_active(k, y0, xp, lam) - g) / EPS_KM_S
+                    jm[row:row + g.size, 6 * k + q] = \
+                        (self.g_active(k, xp, st.imp[k, q], st.imp_after[k, q]) - g) / EPS_KM_S
                 if k > 0:
                     for q in range(3):
-                        yp = y0.copy()
-                        yp[3 + q] += EPS_KM_S
                         jm[row:row + g.size, self.nx + 3 * (k - 1) + q] = \
-                            (self.g_active(k, yp, x[k], lam) - g) / EPS_KM_S * self.scale
+                            (self.g_active(k, x[k], st.vel[k, q], st.vel_after[k, q]) - g) / EPS_KM_S * self.scale
             row += g.size
 
     def _jacobian_columns(self, k, end, imp, vel, jm):
@@ -350,15 +363,17 @@ class _Chain:
         x, u = self.unpack(z)
         f = np.zeros(3 * n + nu + len(self.active))
         jm = np.zeros((f.size, self.nx + nu)) if jac else None
-        self._active_rows(x, u, lam, f, jm)
         starts = np.array([self.start(k, u) for k in range(n)])
         times = np.array([lg.times for lg in self.legs], dtype=float)
-        if jac:                                  # every leg's columns in one parallel flight
-            ends, imp, vel = _fd_states(starts, times, x, self.pole, lam, self.w, [k > 0 for k in range(n)])
+        if jac:                                  # every leg's columns in two parallel calls
+            st = _fd_states(starts, times, x, self.pole, lam, self.w, [k > 0 for k in range(n)])
+            ends = st.end
             for k in range(n):
-                self._jacobian_columns(k, ends[k], imp[k], vel[k], jm)
+                self._jacobian_columns(k, st.end[k], st.imp[k], st.vel[k], jm)
+            self._active_rows(x, st.end, st.after, f, st, jm)
         else:
-            ends = _rows(starts, times, x, self.pole, lam, self.w)[0]
+            ends, _, after = _rows(starts, times, x, self.pole, lam, self.w)
+            self._active_rows(x, ends, after, f)
         for k, lg in enumerate(self.legs):
             f[3 * k:3 * k + 3] = ends[k, :3] - lg.r_t
             if k < n - 1:

@@ -39,65 +39,92 @@ def _fly(y0, times, x, j2_on=True):
     return y
 
 
-def _chain(lam_w):
+def _chain(w, active=()):
     """A three-leg chain from a LEO start: each leg's times, impulses and aim (the Jacobian does not
-    need them to be solutions)."""
+    need them to be solutions); active: (leg, constraint) pairs held by an equation each."""
     y0, (t0, t1, t2, te), x = _leg()
     legs, t = [], 0.0
     for k in range(3):
         xk = x * (1.0 + 0.3 * k)
         legs.append(correct._Leg(times=(t, t + t1 + 100.0 * k, t + t2, t + te), dv=xk, r_t=y0[:3] * (1.0 + 0.01 * k),
-                                 v_t=y0[3:], v_plan=y0[3:] * (1.0 - 0.002 * k), sun=np.array([1.0, 0.0, 0.0]),
-                                 r_target=y0[:3]))
+                                 v_t=y0[3:] * 0.3, v_plan=y0[3:] * (1.0 - 0.002 * k), sun=np.array([1.0, 0.0, 0.0]),
+                                 r_target=y0[:3] * (1.0 + 0.01 * k) + 1.5))
         t += te
-    return correct._Chain(y0, legs, POLE, lam_w, correct.CHAIN_SCALE, (), None)
+    return correct._Chain(y0, legs, POLE, w, correct.CHAIN_SCALE, tuple(active),
+                          builtin_scenario("tle_demo").constraints)
 
 
-@pytest.mark.parametrize("lam", [0.0, 0.5, 1.0])
-def test_the_chains_jacobian_is_every_column_flown_from_the_legs_start(lam):
+ACTIVE_SET = ((1, "perigee"), (1, "impulse_2"), (2, "relative_velocity"), (2, "asl"), (0, "flyby_distance"))
+
+
+@pytest.mark.parametrize("lam, active", [(0.0, ()), (0.5, ()), (1.0, ()), (0.5, ACTIVE_SET)],
+                         ids=["lam0", "lam0.5", "lam1", "lam0.5-active-constraints"])
+def test_the_chains_jacobian_is_every_column_flown_from_the_legs_start(lam, active):
     """The chain's Jacobian flies each stepped impulse only from that impulse on (plans/correct.py
-    _fd_states); it is the same, to the bit, as the forward differences of whole legs, each column
-    flown from the leg's start by the kernel's own coast (here, this test's _fly)."""
+    _fd_states), every leg in one call; it is the same, to the bit, as the forward differences of
+    whole legs, each column flown on its own from the leg's start by the kernel's own coast (here,
+    this test's leg_end), the active constraints' rows too."""
     w = np.array([0.0, 0.0, 2e-7])
-    chain = _chain(w)
+    chain = _chain(w, active)
     z = np.concatenate([np.array([lg.dv for lg in chain.legs]).reshape(-1), np.full(chain.nu, 1e-4)])
     f, jm = chain.residual(z, lam, jac=True)
     x, u = chain.unpack(z)
-    ref = np.zeros_like(jm)
+    ref, ref_f = np.zeros_like(jm), np.zeros_like(f)
     eps, n, nx = correct.EPS_KM_S, chain.n, chain.nx
 
     def leg_end(k, y0, xk):
-        y = np.array(y0, dtype=float)
+        y, after = np.array(y0, dtype=float), []
         t0, t1, t2, te = chain.legs[k].times
         for dt, imp in ((t1 - t0, xk[:3]), (t2 - t1, xk[3:]), (te - t2, None)):
             j2.coast(y, dt, POLE, MU_EARTH, j2.J2 * lam, R_EARTH, j2.H_MAX, w * (1.0 - lam))
             if imp is not None:
                 y[3:] += imp
-        return y
+                after.append(y.copy())
+        return y, np.array(after)
 
+    starts = np.array([chain.start(k, u) for k in range(n)])
+    st = correct._fd_states(starts, np.array([lg.times for lg in chain.legs]), x, POLE, lam, w, [k > 0 for k in range(n)])
+    row = 3 * n + chain.nu
     for k in range(n):
         y0 = chain.start(k, u)
-        end = leg_end(k, y0, x[k])
-        assert np.array_equal(f[3 * k:3 * k + 3], (end[:3] - chain.legs[k].r_t) * chain.wts[3 * k:3 * k + 3])
+        end, after = leg_end(k, y0, x[k])
+        assert np.array_equal(st.after[k], after)
+        ref_f[3 * k:3 * k + 3] = end[:3] - chain.legs[k].r_t
+        if k < n - 1:
+            ref_f[3 * n + 3 * k:3 * n + 3 * k + 3] = end[3:] - u[k]
+        g = chain.g_active(k, x[k], end, after)
+        rows = slice(row, row + g.size)
+        ref_f[rows] = g
         for q in range(6):
             xp = x[k] + np.eye(6)[q] * eps
-            col = (leg_end(k, y0, xp) - end) / eps
+            end_q, after_q = leg_end(k, y0, xp)
+            assert np.array_equal(st.imp_after[k, q], after_q)         # both impulses' states
+            col = (end_q - end) / eps
             ref[3 * k:3 * k + 3, 6 * k + q] = col[:3]
             if k < n - 1:
                 ref[3 * n + 3 * k:3 * n + 3 * k + 3, 6 * k + q] = col[3:]
+            ref[rows, 6 * k + q] = (chain.g_active(k, xp, end_q, after_q) - g) / eps
         if k > 0:
             for q in range(3):
                 yp = y0.copy()
                 yp[3 + q] += eps
-                col = (leg_end(k, yp, x[k]) - end) / eps * chain.scale
+                end_q, after_q = leg_end(k, yp, x[k])
+                assert np.array_equal(st.vel_after[k, q], after_q)
+                col = (end_q - end) / eps * chain.scale
                 c = nx + 3 * (k - 1) + q
                 ref[3 * k:3 * k + 3, c] = col[:3]
                 if k < n - 1:
                     ref[3 * n + 3 * k:3 * n + 3 * k + 3, c] = col[3:]
                 ref[3 * n + 3 * (k - 1) + q, c] -= chain.scale
+                ref[rows, c] = (chain.g_active(k, x[k], end_q, after_q) - g) / eps * chain.scale
+        row += g.size
+    assert row == f.size
     ref *= chain.wts[:, None]
     assert np.count_nonzero(jm) > 0.3 * jm.size
+    assert np.array_equal(f, ref_f * chain.wts)
     assert np.array_equal(jm, ref)
+    if active:
+        assert np.count_nonzero(jm[3 * n + chain.nu:]) >= 12       # the constraints' rows are not empty
     # and a residual alone is the one of the Jacobian's own flights
     assert np.array_equal(chain.residual(z, lam), f)
 
