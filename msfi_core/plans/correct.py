@@ -3,7 +3,9 @@
 Impulse times and flyby times stay as planned; the impulses become full 3-D vectors solved by
 differential correction in the compiled J2 propagation of astro/j2.py (Newton's method on
 finite-difference Jacobians, every column one propagation, steps held within a trust radius and
-backtracked until the residual falls).
+backtracked until the residual falls). A Jacobian's flights go to astro/j2.py's fly_legs in two
+parallel calls, every leg's at once, each stepped impulse flown only from that impulse on
+(``_fd_states``: the same numbers as whole stepped legs, about half the time, bench/correction.py).
 
 1. **The chain** (first): every leg at once, by multiple shooting. Unknowns: the impulses of every
    leg and the servicer's velocity at the start of every leg after the first; equations: every
