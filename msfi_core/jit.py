@@ -40,7 +40,6 @@ def drop_stale_caches(package_dir: Path) -> bool:
         return False
 
 
-
 def use_kernels(portable: bool) -> str:
     """The kernels of the processes this one spawns from now on: compiled for a generic x86-64 CPU
     (``portable``: a seed then gives the same plan on every machine) or for this host. Returns the

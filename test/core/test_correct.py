@@ -83,7 +83,8 @@ def test_the_chains_jacobian_is_every_column_flown_from_the_legs_start(lam, acti
         return y, np.array(after)
 
     starts = np.array([chain.start(k, u) for k in range(n)])
-    st = correct._fd_states(starts, np.array([lg.times for lg in chain.legs]), x, POLE, lam, w, [k > 0 for k in range(n)])
+    st = correct._fd_states(starts, np.array([lg.times for lg in chain.legs]), x, POLE, lam, w,
+                            [k > 0 for k in range(n)])
     row = 3 * n + chain.nu
     for k in range(n):
         y0 = chain.start(k, u)
