@@ -100,7 +100,11 @@ def test_a_catalogue_published_one_tle_a_message_arrives_whole():
     """1,000 valid TLEs published one a message as fast as the client can (about 1,500 a second,
     faster than the node takes them): every one is in the catalogue. The node's reader queue
     (tle_queue_depth, 1000) holds the burst while the node works through it; with a queue of 10 (the
-    publishers' depth, the node's before) it held under 200 of them."""
+    publishers' depth, the node's before) it held under 200 of them. The burst's publisher keeps
+    the whole burst in its own history: with LATCHED's 10 a reliable writer may drop samples its
+    reader has not yet acknowledged (once in a CI run the node's receive thread fell behind and the
+    catalogue held 511), which is the publisher's loss, not what this test is about."""
+    from msfi_ros.qos import tle_input
     from fuzz_tle import EL, _catalogue_values
 
     from msfi_core.astro.tle import elements_to_tle
@@ -115,13 +119,14 @@ def test_a_catalogue_published_one_tle_a_message_arrives_whole():
     with tempfile.TemporaryDirectory() as tmp:
         proc, env, _ = start_planner(Path(tmp))
         client = Client(int(env["ROS_DOMAIN_ID"]), name="burst_client")
+        burst = client.node.create_publisher(TargetTleArray, "targets/tle", tle_input(n))   # LATCHED, deeper
         arrays: list = []
         client.node.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, 10)
         try:
-            assert client.spin_until(lambda: client.tle_pub.get_subscription_count() > 0, 10.0)
+            assert client.spin_until(lambda: burst.get_subscription_count() > 0, 10.0)
             t0 = time.monotonic()
             for m in msgs:
-                client.tle_pub.publish(m)
+                burst.publish(m)
             sent_s = time.monotonic() - t0
             held = lambda: int(_catalogue_values(arrays).get("targets", -1))      # noqa: E731
             client.spin_until(lambda: held() == n, 30.0)
