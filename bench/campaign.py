@@ -3,10 +3,12 @@
     . ./env.sh && python bench/campaign.py [--seeds 1,2] [--cases leo30x1,leo30x2,leo30x3,leo30x5,gen60x5]
                                            [--limit 120] [--limit-60 600] [--json OUT]
 
-A case may name the objective (leo30x3:duration), the placement (leo30x3p: the catalogue's own
-servicer orbit, the servicers phased evenly in it) and the assignment steps (campaign.py): leo30x3/beam
-the campaign beam's alone, /exact with the exact step after it (search/partition.py), /ga with the
-campaign GA after it (search/campaign_ga.py); none: the scenario's defaults.
+A case may name the objective (leo30x3:duration), the mission's end in hours after the epoch
+(leo30x3@224: constraints.mission_time_max_h, e.g. half the one-servicer plan's duration), the
+placement (leo30x3p: the catalogue's own servicer orbit, the servicers phased evenly in it) and the
+assignment steps (campaign.py): leo30x3/beam the campaign beam's alone, /exact with the exact step
+after it (search/partition.py), /ga with the campaign GA after it (search/campaign_ga.py); none:
+the scenario's defaults.
 
 Cases: the 30-target mixed LEO catalogue (msfi_core/data/leo_mixed_30.json) with 1, 2, 3 and 5
 servicers, and a generated 60-target catalogue (five plane families of 12 TLE targets, seeded) with
@@ -147,11 +149,15 @@ ASSIGN_BY = {"beam": {"assign_exact": False, "assign_ga": False}, "exact": {"ass
 
 
 def run(name: str, seed: int, limit: float) -> dict:
-    """One case (name[:objective][/beam|/exact|/ga], e.g. leo30x3:duration, leo30x3/exact: ASSIGN_BY)
+    """One case (name[@end_h][:objective][/beam|/exact|/ga], e.g. leo30x3:duration, leo30x3@224,
+    leo30x3/exact: ASSIGN_BY)
     planned with one seed within the limit."""
     name_, _, assign_by = name.partition("/")
     base, _, objective = name_.partition(":")
+    base, _, end_h = base.partition("@")
     raw = case(base)
+    if end_h:                   # the mission's end (constraints.mission_time_max_h)
+        raw["constraints"] = dict(raw.get("constraints", {}), mission_time_max_h=float(end_h))
     if assign_by:
         if assign_by not in ASSIGN_BY:
             raise SystemExit(f"case {name!r}: after '/' expected one of {', '.join(ASSIGN_BY)}")
@@ -170,7 +176,19 @@ def run(name: str, seed: int, limit: float) -> dict:
             "assignment": plan.get("assignment", {"1": plan.get("sequence")}),
             "moves": plan.get("stats", {}).get("moves", []),
             "beam_estimate": _beam_estimate(plan), "ga": plan.get("stats", {}).get("assign_ga"),
-            "exact": plan.get("stats", {}).get("assign_exact")}
+            "exact": plan.get("stats", {}).get("assign_exact"),
+            "mission_end_h": plan.get("stats", {}).get("mission_end_h"),
+            # what an infeasible or unverified answer broke, to read afterwards
+            "violations": [] if plan["feasible"] else _said(plan["violations"]),
+            "failures": [] if plan["verification"]["ok"] else plan["verification"].get("failures", []) +
+            [f for s in plan["verification"].get("servicers", []) for f in s.get("failures", [])],
+            "stopped": plan.get("stats", {}).get("stopped")}
+
+
+def _said(violations: list) -> list:
+    """Violations as short lines (the bench JSON's record of an infeasible answer)."""
+    return [v.get("message") or f"{v.get('servicer', '')} leg {v.get('leg')} {v['constraint']}: {v.get('value')} "
+            f"(limit {v.get('limit')}, after {v.get('after')})" for v in violations]
 
 
 def _beam_estimate(plan: dict):
@@ -212,7 +230,9 @@ def main(argv=None) -> int:
                   + (f" (exact: {r['exact']['columns']} columns, {r['exact']['s']:.2f} s, cost "
                      f"{r['exact']['cost']:.4g} from the beam's {r['exact']['beam_cost']:.4g})"
                      if r.get("exact") and r["exact"]["cost"] is not None else "")
-                  + "".join(f"; {m['from']} planned again without {m['moved']}" for m in r["moves"]), flush=True)
+                  + "".join(f"; {m['from']} planned again without {m['moved']}" for m in r["moves"])
+                  + (f"; held to {r['mission_end_h']:.1f} h" if r["mission_end_h"] is not None else "")
+                  + "".join(f"\n      {x}" for x in (r["violations"] + r["failures"])[:8]), flush=True)
     print(f"\n{'case':<17} {'S':>2} {'n':>3} {'limit s':>7}  {'total dv m/s':>22}  {'max servicer dv':>22}  "
           f"{'duration h':>20}  {'answer s':>18}  feasible+verified")
     for name in args.cases.split(","):

@@ -8,6 +8,7 @@ msfi_planner:
     perigee_altitude_min: 200000.0  # Minimum perigee altitude of every coast arc [m]
     leg_time_min: 7200.0  # Minimum duration of one inspection leg [s]
     leg_time_max: 86400.0  # Maximum duration of one inspection leg [s]
+    mission_time_max: 0.0  # Latest last flyby, this long after the epoch: the mission ends by it (null; node: 0: none; a campaign with the duration objective bounds each servicer by the assignment's mission time, campaign.py) [s]
     initial_slide: 300.0  # Coast before the first impulse of a leg [s]
     end_slide: 300.0  # Coast after the second impulse of a leg [s]
     min_impulse_spacing: 300.0  # Minimum time between the two impulses of a leg [s]

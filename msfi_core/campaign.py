@@ -53,6 +53,9 @@ RESERVE_SHARE = 0.03
 #: the legs (n / servicers, plus one) of the longest duration: a bound on how unequal the shares
 #: may be, and on the work of the servicers' problems
 HORIZON_SHARE = 1.5
+#: the duration objective holds each servicer's plan to the assignment's mission time plus this (s):
+#: the assignment's last flyby a candidate of the servicer's own search too
+END_MARGIN_S = 60.0
 
 
 def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, deadline: float | None = None,
@@ -61,7 +64,8 @@ def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, de
     chains it flew (search/partition.py), then (campaign.assign_ga) the campaign GA seeded with its
     last beam (search/campaign_ga.py); each step's assignment replaces the one before only when it
     covers every target within the budgets and is strictly better on the objective. Returns
-    {"sequences": per servicer its target ids in the order found, "estimate_dv_m_s": per servicer,
+    {"sequences": per servicer its target ids in the order found, "estimate_dv_m_s" and
+    "estimate_end_s" (its last flyby, s after the epoch): per servicer,
     "evaluations", "stopped", "impossible": [targets no servicer can visit, with why (each
     servicer's pre-check)], "exact" and "ga": each step's figures, or None when it did not run}.
     search_s: the seconds the beam's legs may take after its setup (assign.search), deadline: the
@@ -89,12 +93,14 @@ def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, de
         impossible = [why[i].as_dict() if i in why else
                       {"target": i, "constraint": "ic_repair", "limit": None, "needed": None,
                        "message": f"target {i}: no servicer has a feasible flyby of it"} for i in nobody]
-        return {"sequences": [[] for _ in problems], "estimate_dv_m_s": [0.0] * s_count, "complete": False,
+        return {"sequences": [[] for _ in problems], "estimate_dv_m_s": [0.0] * s_count,
+                "estimate_end_s": [0.0] * s_count, "complete": False,
                 "evaluations": 0, "stopped": "impossible", "impossible": impossible, "exact": None, "ga": None}
     best = nodes[0]
     complete = best.mask == (1 << len(ids)) - 1
     out = {"sequences": [[ids[j] for j in seq] for seq in best.sequences()],
-           "estimate_dv_m_s": [float(d * 1000.0) for d in best.dv], "complete": complete,
+           "estimate_dv_m_s": [float(d * 1000.0) for d in best.dv],
+           "estimate_end_s": [float(t) for t in best.t], "complete": complete,
            "evaluations": int(evaluations), "stopped": stopped, "impossible": [], "exact": None, "ga": None}
     over = any(b is not None and d > b for d, b in zip(best.dv, budgets))
     cost = float(assign.rank_of(objective, best.dv[None], best.t[None], np.array([False]))[0]) \
@@ -110,7 +116,8 @@ def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, de
             cost = got[2]
             out["exact"]["used"] = True
             out.update(sequences=[[ids[j] for j in ch] for ch in got[0]],
-                       estimate_dv_m_s=[float(d * 1000.0) for d in got[1]], complete=True)
+                       estimate_dv_m_s=[float(d * 1000.0) for d in got[1]],
+                       estimate_end_s=[float(t) for t in got[3]], complete=True)
     if not use_ga:
         return out
     ga_seed = resolve_seed(seed if seed is not None else scenario.optimizer.seed)
@@ -129,8 +136,14 @@ def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, de
     if res.feasible and res.cost < cost - 1e-9:
         out["ga"]["used"] = True
         out.update(sequences=[[ids[j] for j in seq] for seq in res.sequences()],
-                   estimate_dv_m_s=out["ga"]["estimate_dv_m_s"], complete=True)
+                   estimate_dv_m_s=out["ga"]["estimate_dv_m_s"], estimate_end_s=_ga_ends(problems, res), complete=True)
     return out
+
+
+def _ga_ends(problems: list[Problem], res) -> list[float]:
+    """Per servicer the last flyby (s) of the campaign GA's best campaign, as its problem decodes it."""
+    return [float(problems[s].evaluate(np.array([seq]), res.genes[None], lengths=np.array([len(seq)])).t_end[0])
+            if seq else 0.0 for s, seq in enumerate(res.sequences())]
 
 
 def _share(deadline, left: list[int], k: int) -> float | None:
@@ -166,6 +179,7 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
     assign_s = time.perf_counter() - t0
     plans_deadline = None if deadline is None else deadline - RESERVE_SHARE * whole
     assigned = {k: list(ids) for k, ids in enumerate(share["sequences"])}
+    end_h = mission_end_h(scenario, share)
     # the servicers with the most targets first: the likeliest to break a check, and then the others
     # are still to plan and can take what it gives up
     queue = sorted((k for k in assigned if assigned[k]), key=lambda k: (-len(assigned[k]), k))
@@ -174,6 +188,8 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
         k = queue.pop(0)
         sv = scenario.servicers[k]
         own = scenario.for_servicer(k, assigned[k])
+        if end_h is not None:
+            own = own.with_overrides(constraints={"mission_time_max_h": end_h})
         # verified only once kept: a plan made again is not (its limit still holds the verification's
         # time: pipeline.search_limit keeps it)
         plan, best, _ = optimize(own, method=method, runs=runs, seed=seed,
@@ -199,11 +215,24 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
     out["stats"]["separation_s"] = time.perf_counter() - t_sep
     out["stats"]["moves"] = [dict(m, moved={scenario.servicers[r].id: ts for r, ts in m["moved"].items()})
                              for m in moves]
+    out["stats"]["mission_end_h"] = end_h          # each servicer's plan held to it (None: none)
     out["stats"]["answer_s"] = time.perf_counter() - t0
     # how the search ended: cancelled if any part of it was (interrupt), else the servicers' own
     out["stats"]["stopped"] = "cancelled" if "cancelled" in stopped else \
         "time_limit" if "time_limit" in stopped else stopped[-1]
     return out
+
+
+def mission_end_h(scenario: Scenario, share: dict) -> float | None:
+    """The mission's end each servicer's plan is held to (constraints.mission_time_max_h, hours after
+    the epoch): with the duration objective, the assignment's mission time (its servicers' latest
+    last flyby, plus ``END_MARGIN_S``), so that each servicer's search, which minimises its dv, keeps
+    the duration the assignment found; never later than the scenario's own end; else the scenario's."""
+    own = scenario.constraints.mission_time_max_h
+    if scenario.campaign.objective != "duration" or not share.get("complete"):
+        return own
+    found = (max(share["estimate_end_s"], default=0.0) + END_MARGIN_S) / 3600.0
+    return found if own is None else min(own, found)
 
 
 def offending_targets(plan: dict) -> list[str]:
@@ -300,6 +329,7 @@ def _campaign_plan(scenario, plans, idle, share, assign_s, answer_s, verified) -
            "violations": violations, "plans": plans, "impossible_targets": share["impossible"],
            "skipped_targets": [x["target"] for x in share.get("skipped", [])],
            "stats": {"assign_s": assign_s, "answer_s": answer_s, "assign_evaluations": share["evaluations"],
+                     "assign_estimate_end_s": share["estimate_end_s"],
                      "assign_stopped": share["stopped"], "assign_estimate_dv_m_s": share["estimate_dv_m_s"],
                      "assign_exact": share.get("exact"), "assign_ga": share.get("ga")}}
     if verified:

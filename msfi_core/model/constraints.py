@@ -179,6 +179,10 @@ MISSION: tuple[MissionCheck, ...] = (
     MissionCheck("servicer_dv_budget", "servicer.dv_budget_m_s", "the plan's total dv (each servicer's, in a "
                  "campaign) within that servicer's dv budget", "plans/safety.py add_budget (and the campaign beam, "
                  "search/assign.py, for the assignment)", "plans/verify.py _check_totals (the impulses it flew)"),
+    MissionCheck("mission_time", "constraints.mission_time_max_h", "the last flyby no later than the mission's end "
+                 "(a campaign with the duration objective: each servicer's, the assignment's mission time)",
+                 "model/problem.py (no flyby candidate after it) and plans/safety.py add_budget",
+                 "plans/verify.py _check_totals (the last flyby's time)"),
     MissionCheck("servicer_keep_out", "safety.keep_out_km", "in a campaign, no two servicers within the keep-out of "
                  "each other over the whole campaign (each coasting on after its last flyby)",
                  "plans/separation.py (campaign.py add_separation)",

@@ -118,6 +118,10 @@ class Problem:
         # the candidates reach as far as n legs of the longest duration can (horizon_legs legs: a
         # campaign's servicer, which flies only some of the targets, campaign.py)
         self.horizon = (self.n if horizon_legs is None else min(self.n, horizon_legs)) * self.t_max + 3600.0
+        # the mission's end (constraints.mission_time_max_h): no flyby candidate after it, so no plan
+        # of the search ends later
+        if c.mission_time_max_h is not None:
+            self.horizon = min(self.horizon, c.mission_time_max_h * 3600.0)
         self.sun_at = sun_at or (lambda t: sun_direction(*self.clock.tt(t)))
         self.crossings = [plane_crossings(t, plane, self.horizon, self.sun_at) for t in self.targets]
         # lit candidates, padded to one table

@@ -42,6 +42,7 @@ class Constraints:
     perigee_alt_min_km: float = _d("constraints.perigee_alt_min_km")
     leg_time_min_h: float = _d("constraints.leg_time_min_h")
     leg_time_max_h: float = _d("constraints.leg_time_max_h")
+    mission_time_max_h: float | None = _d("constraints.mission_time_max_h")   # None: none (model/problem.py)
     initial_slide_s: float = _d("constraints.initial_slide_s")
     end_slide_s: float = _d("constraints.end_slide_s")
     min_impulse_spacing_s: float = _d("constraints.min_impulse_spacing_s")

@@ -154,6 +154,10 @@ SETTINGS: tuple[Setting, ...] = (
             hi=MAX_LEG_HOURS, param="leg_time_min"),
     Setting(_C, "leg_time_max_h", 24.0, "Maximum duration of one inspection leg", "h", lo=0.0, lo_open=True,
             hi=MAX_LEG_HOURS, param="leg_time_max"),
+    Setting(_C, "mission_time_max_h", None, "Latest last flyby, this long after the epoch: the mission ends by it "
+            "(null; node: 0: none; a campaign with the duration objective bounds each servicer by the assignment's "
+            "mission time, campaign.py)", "h", lo=0.0, lo_open=True, hi=MAX_TARGETS * MAX_LEG_HOURS, null=True,
+            param="mission_time_max", param_null=0.0, cli="--mission-time-max"),
     Setting(_C, "initial_slide_s", 300.0, "Coast before the first impulse of a leg", "s", lo=0.0, hi=1e6,
             param="initial_slide"),
     Setting(_C, "end_slide_s", 300.0, "Coast after the second impulse of a leg", "s", lo=0.0, hi=1e6,

@@ -22,7 +22,8 @@ the keep-out as its threshold finds every approach inside it: a ``missed_burn`` 
 the impulse (leg, index) and the approach (target, time, distance, relative speed).
 
 The servicer's dv budget (issue 22, ``servicer.dv_budget_m_s``; each servicer's own in a campaign):
-the plan's total dv above it is a ``servicer_dv_budget`` violation (add_budget).
+the plan's total dv above it is a ``servicer_dv_budget`` violation (add_budget); a last flyby after
+the mission's end (``constraints.mission_time_max_h``) a ``mission_time`` one.
 
 These mission-level checks are the rows of model/constraints.py ``MISSION``.
 """
@@ -140,8 +141,17 @@ def add_keep_out(scenario, plan: dict) -> None:
 
 
 def add_budget(scenario, plan: dict) -> None:
-    """The servicer's dv budget into the plan: a violation (servicer_dv_budget, after "dv budget") and
-    feasible false when the plan's total dv is above it. No budget (None): nothing."""
+    """The servicer's dv budget and the mission's end into the plan: a violation (servicer_dv_budget,
+    after "dv budget"; mission_time, after "mission time") and feasible false when the plan's total dv
+    is above the budget or its last flyby after constraints.mission_time_max_h. None: nothing."""
+    end = scenario.constraints.mission_time_max_h
+    if end is not None and plan.get("legs") and plan["mission_time_h"] > end:
+        plan["violations"].append({"leg": len(plan["legs"]), "constraint": "mission_time",
+                                   "value": plan["mission_time_h"], "limit": end, "target": plan["sequence"][-1],
+                                   "after": "mission time",
+                                   "message": f"the last flyby is {plan['mission_time_h']:.3f} h after the epoch, "
+                                              f"after the mission's end at {end:.3f} h"})
+        plan["feasible"] = False
     budget = scenario.servicer.dv_budget_m_s
     if budget is None or not plan.get("legs") or plan["total_dv_m_s"] <= budget:
         return

@@ -319,8 +319,9 @@ def _check_flyby(k, leg, y, target, s, after, miss_km, fail, row, approach):
         fail(k, "reported flyby position differs from the re-propagated one")
 
 
-def _check_totals(plan, total, sv, fail) -> float:
-    """The plan's total dv, propellant and mission time against its impulses; returns the propellant."""
+def _check_totals(plan, total, sv, fail, end_h=None) -> float:
+    """The plan's total dv, propellant and mission time against its impulses, the budget and the
+    mission's end (end_h, constraints.mission_time_max_h; None: none); returns the propellant."""
     if abs(total - float(plan["total_dv_m_s"])) > TOL["total_m_s"] * max(1.0, total):
         fail(0, f"total dv reported {plan['total_dv_m_s']:.6f} m/s, impulses add to {total:.6f} m/s")
     fuel = float(propellant_kg(sv.mass_kg, exhaust_m_s(sv), total))
@@ -328,6 +329,10 @@ def _check_totals(plan, total, sv, fail) -> float:
         fail(0, f"propellant reported {plan['fuel_kg']:.6f} kg, the impulses need {fuel:.6f} kg")
     if plan["legs"] and abs(plan["mission_time_h"] - plan["legs"][-1]["flyby_s"] / 3600.0) > 1e-9:
         fail(0, "mission time does not end at the last flyby")
+    end = end_h
+    if end is not None and plan["legs"] and float(plan["legs"][-1]["flyby_s"]) > end * 3600.0 + TOL["time_s"]:
+        fail(len(plan["legs"]), f"the last flyby is {float(plan['legs'][-1]['flyby_s']) / 3600.0:.3f} h after the "
+                                f"epoch, after the mission's end at {end:.3f} h")
     if sv.dv_budget_m_s is not None and total > sv.dv_budget_m_s * (1.0 + TOL["total_m_s"]):
         fail(0, f"total dv {total:.3f} m/s is above the servicer's dv budget of {sv.dv_budget_m_s:.3f} m/s")
     if not plan.get("feasible", False):
@@ -407,7 +412,7 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         rows.append(row)
         # the next leg starts from this leg's verified flyby state
         y = np.concatenate([aim, np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])
-    fuel = _check_totals(plan, total, sv, fail)
+    fuel = _check_totals(plan, total, sv, fail, scenario.constraints.mission_time_max_h)
     drift = _check_drift(scenario, pre, targets, rhs, fail)
     keep_out = _check_keep_out(scenario, coasts, targets, rhs, fail)
     out = {"ok": not fail.lines, "method": method, "model": model, "max_miss_km": max_miss, "total_dv_m_s": total,

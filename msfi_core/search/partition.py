@@ -46,8 +46,8 @@ class Columns:
 
 def select(columns: Columns, n: int, servicers: int, objective: str = "total_dv", budgets_km_s=None):
     """The best combination of columns (module docstring): (per servicer its chain of target indices,
-    per servicer its dv km/s, the objective's value) or None when no combination covers every target
-    (or HiGHS found none in TIME_LIMIT_S)."""
+    per servicer its dv km/s, the objective's value, per servicer its last flyby s) or None when no
+    combination covers every target (or HiGHS found none in TIME_LIMIT_S)."""
     budgets = np.array([np.inf if b is None else b for b in (budgets_km_s or [None] * servicers)], dtype=float)
     cols = [(s, order, dv, t) for (s, _), (dv, t, order) in columns.best.items() if dv <= budgets[s]]
     cols += [(s, (), 0.0, 0.0) for s in range(servicers)]             # idle
@@ -73,8 +73,8 @@ def select(columns: Columns, n: int, servicers: int, objective: str = "total_dv"
     if res.x is None:
         return None
     chosen = np.nonzero(res.x[:m] > 0.5)[0]
-    chains, dvs = [[] for _ in range(servicers)], np.zeros(servicers)
+    chains, dvs, ends = [[] for _ in range(servicers)], np.zeros(servicers), np.zeros(servicers)
     for k in chosen:
-        s, order, d, _ = cols[k]
-        chains[s], dvs[s] = list(order), d
-    return chains, dvs, float(res.fun)
+        s, order, d, t = cols[k]
+        chains[s], dvs[s], ends[s] = list(order), d, t
+    return chains, dvs, float(res.fun), ends

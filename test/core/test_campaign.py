@@ -396,3 +396,41 @@ def test_a_servicer_plan_that_breaks_a_check_is_made_again_without_the_targets_i
     flown = sorted(t for p in plan["plans"] for t in p["sequence"])
     assert flown == sorted(sc.target_ids()) and plan["feasible"], plan["violations"]
     assert plan["verification"]["ok"]
+
+
+def test_a_mission_end_holds_in_the_search_the_plan_and_the_verifier():
+    """constraints.mission_time_max_h: no flyby candidate after it (model/problem.py), so the search's
+    plan ends by it; a plan that ends later is a mission_time violation (plans/safety.py) and fails
+    the verifier (plans/verify.py)."""
+    from msfi_core.plans.safety import add_budget
+    from msfi_core.plans.verify import verify_plan
+    one = scenario_from_dict(dict(_raw(("1", "2", "3")), servicers=_raw()["servicers"][:1]))
+    free, _, _ = optimize(one)
+    end = free["mission_time_h"] - 0.5
+    held_sc = one.with_overrides(constraints={"mission_time_max_h": end})
+    held, _, _ = optimize(held_sc)
+    assert held["feasible"] and held["verification"]["ok"], held["violations"]
+    assert sorted(held["sequence"]) == ["1", "2", "3"] and held["mission_time_h"] <= end
+    assert held["total_dv_m_s"] >= free["total_dv_m_s"] - 1e-6        # the free plan was the cheaper one
+    rep = verify_plan(held_sc, free)
+    assert not rep["ok"] and any("after the mission's end" in f for f in rep["failures"]), rep["failures"]
+    assert verify_plan(one, free)["ok"]
+    late = json.loads(json.dumps(free))
+    add_budget(held_sc, late)
+    assert not late["feasible"] and [v["constraint"] for v in late["violations"]] == ["mission_time"]
+    assert late["violations"][0]["value"] == free["mission_time_h"] and late["violations"][0]["limit"] == end
+
+
+def test_the_duration_objective_holds_each_servicer_to_the_assignments_mission_time(tiny):
+    """With campaign.objective duration each servicer's search (which minimises its dv) is held to the
+    mission time the assignment found (campaign.mission_end_h): the plan's mission time is the
+    assignment's, and shorter than the total-dv campaign's."""
+    _, by_dv = tiny
+    sc = scenario_from_dict(_raw(campaign={"objective": "duration"}))
+    plan = campaign.plan_campaign(sc)
+    assert plan["feasible"] and plan["verification"]["ok"], plan["violations"]
+    end = (max(plan["stats"]["assign_estimate_end_s"]) + campaign.END_MARGIN_S) / 3600.0
+    assert plan["stats"]["mission_end_h"] == pytest.approx(end, rel=1e-12)
+    assert all(p["mission_time_h"] <= end for p in plan["plans"])
+    assert plan["mission_time_h"] < by_dv["mission_time_h"]
+    assert by_dv["stats"]["mission_end_h"] is None          # the total-dv objective holds nothing

@@ -72,13 +72,17 @@ def test_the_ga_from_random_servicer_genes_is_as_good_as_every_assignment_and_or
     # follows any difference in the last bits; not traced further)
     assert res.dv.sum() * 1000.0 <= optimum * 1.005, (res.dv.sum() * 1000.0, optimum)
     # its missions flown again, each on a problem of its servicer and only its targets, cost the same
+    # and end when the campaign says (campaign._ga_ends: the duration objective's mission end)
+    ends = campaign._ga_ends(problems, res)
     for s, seq in enumerate(res.sequences()):
         if not seq:
+            assert ends[s] == 0.0
             continue
         ids = [problems[s].ids[j] for j in seq]
         own = Problem(sc.for_servicer(s, ids))
         ev = own.evaluate(np.arange(len(seq))[None], res.genes[seq][None])
         assert ev.feasible[0] and ev.dv[0] == pytest.approx(res.dv[s], rel=1e-9)
+        assert ends[s] == pytest.approx(ev.t_end[0], rel=1e-12) and ends[s] > 0.0
 
 
 def test_seeded_it_never_ends_worse_than_the_beam_and_a_seed_repeats(fleet):

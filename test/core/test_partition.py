@@ -48,13 +48,15 @@ def test_the_choice_is_the_best_of_every_combination_of_columns(objective, seed)
     if not np.isfinite(want):
         assert got is None
         return
-    chains, dvs, value = got
+    chains, dvs, value, ends = got
     assert sorted(j for ch in chains for j in ch) == list(range(n))
     assert value == pytest.approx(want, rel=1e-9, abs=1e-9)
     for s, ch in enumerate(chains):            # each chosen chain is a column of its servicer, as added
         if ch:
-            dv, _, order = cols.best[(s, frozenset(ch))]
-            assert list(order) == ch and dvs[s] == dv
+            dv, t_last, order = cols.best[(s, frozenset(ch))]
+            assert list(order) == ch and dvs[s] == dv and ends[s] == t_last
+        else:
+            assert ends[s] == 0.0
             assert budgets is None or budgets[s] is None or dv <= budgets[s]
 
 
@@ -73,7 +75,7 @@ def test_on_a_tiny_campaign_the_exact_step_lies_between_the_grid_optimum_and_the
     for width in (2, 12, 2000):
         cols = partition.Columns()
         nodes, _, _, _ = assign.search(problems, width, columns=cols)
-        chains, dvs, value = partition.select(cols, problems[0].n, 2)
+        chains, dvs, value, _ = partition.select(cols, problems[0].n, 2)
         assert optimum - 1e-9 <= value <= nodes[0].dv.sum() + 1e-12, (width, optimum, value, nodes[0].dv.sum())
         assert value == pytest.approx(dvs.sum())
     assert value == pytest.approx(optimum, abs=1e-9)        # wide enough: the optimum's chains are columns
