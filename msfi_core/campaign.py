@@ -187,9 +187,7 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
     while queue:
         k = queue.pop(0)
         sv = scenario.servicers[k]
-        own = scenario.for_servicer(k, assigned[k])
-        if end_h is not None:
-            own = own.with_overrides(constraints={"mission_time_max_h": end_h})
+        own = _held(scenario.for_servicer(k, assigned[k]), end_h)
         # verified only once kept: a plan made again is not (its limit still holds the verification's
         # time: pipeline.search_limit keeps it)
         plan, best, _ = optimize(own, method=method, runs=runs, seed=seed,
@@ -198,7 +196,7 @@ def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed
         plan["servicer"]["id"] = sv.id
         stopped.append(best.stopped)
         moved = None if plan["feasible"] or sv.id in {m["from"] for m in moves} or best.stopped == "cancelled" \
-            else _move_offending(scenario, plan, assigned, k, queue, method, sun_at)
+            else _move_offending(scenario, plan, assigned, k, queue, method, sun_at, end_h)
         if moved:                  # planned again without them (next), the receivers with them
             moves.append({"from": sv.id, "moved": moved, "infeasible_plan_dv_m_s": float(plan["total_dv_m_s"]),
                           "violations": [v["constraint"] for v in plan["violations"]]})
@@ -235,6 +233,11 @@ def mission_end_h(scenario: Scenario, share: dict) -> float | None:
     return found if own is None else min(own, found)
 
 
+def _held(scenario: Scenario, end_h: float | None) -> Scenario:
+    """A servicer's scenario held to the campaign's mission end (mission_end_h; None: as it is)."""
+    return scenario if end_h is None else scenario.with_overrides(constraints={"mission_time_max_h": end_h})
+
+
 def offending_targets(plan: dict) -> list[str]:
     """The targets of a servicer plan that its violations name (the target a violation names if it
     is the plan's, else its leg's target), in the plan's order."""
@@ -260,18 +263,20 @@ def _plane_angles(scenario: Scenario, target: str, servicers: list[int]) -> list
     return out
 
 
-def _move_offending(scenario: Scenario, plan: dict, assigned: dict, k: int, queue: list[int], method, sun_at):
+def _move_offending(scenario: Scenario, plan: dict, assigned: dict, k: int, queue: list[int], method, sun_at,
+                    end_h: float | None = None):
     """Re-planning an infeasible servicer plan: the targets its violations name go to servicers still
-    to plan or idle (each to the one of them whose pre-check admits it and whose orbit plane is the
-    nearest the target's, then the fewest targets), at most half of k's targets; `assigned` and
-    `queue` changed in place (an idle receiver joins the queue). Returns {receiver: [targets]}
-    (empty: nothing moved, the plan stays)."""
+    to plan or idle (each to the one of them whose pre-check admits it, held to the mission end
+    end_h, and whose orbit plane is the nearest the target's, then the fewest targets), at most half
+    of k's targets; `assigned` and `queue` changed in place (an idle receiver joins the queue).
+    Returns {receiver: [targets]} (empty: nothing moved, the plan stays)."""
     bad = offending_targets(plan)[:len(assigned[k]) // 2]
     others = queue + [q for q in assigned if not assigned[q] and q != k and q not in queue]
     moved: dict[int, list[str]] = {}
     for t in bad:
         admits = [q for q in others
-                  if not impossible_targets(Problem(scenario.for_servicer(q, [t]), method=method, sun_at=sun_at))]
+                  if not impossible_targets(Problem(_held(scenario.for_servicer(q, [t]), end_h), method=method,
+                                                    sun_at=sun_at))]
         if not admits:
             continue
         # the nearest plane: a flyby's relative speed grows with the angle between the planes (2 v

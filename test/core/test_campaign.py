@@ -349,6 +349,11 @@ def test_a_moved_target_goes_to_the_servicer_in_the_nearest_plane_then_the_one_w
     sc2 = scenario_from_dict(dict(_raw(), servicers=[dict(EX2["servicer"], id="big"), near, twin]))
     assigned, queue = {0: ["1", "2", "3", "4"], 1: ["x", "y"], 2: ["z"]}, [1, 2]
     assert campaign._move_offending(sc2, plan, assigned, 0, queue, None, None) == {2: ["1"]}
+    # held to a mission end before any leg can end (the duration objective's, mission_end_h): no
+    # receiver's pre-check admits it, nothing moves
+    assigned, queue = {0: ["1", "2", "3", "4"], 1: ["x", "y"], 2: ["z"]}, [1, 2]
+    assert campaign._move_offending(sc2, plan, assigned, 0, queue, None, None, end_h=1.0) == {}
+    assert assigned[0] == ["1", "2", "3", "4"]
 
 
 def test_a_servicer_plan_that_breaks_a_check_is_made_again_without_the_targets_it_names(monkeypatch):
