@@ -65,9 +65,10 @@ def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, de
     last beam (search/campaign_ga.py); each step's assignment replaces the one before only when it
     covers every target within the budgets and is strictly better on the objective. Returns
     {"sequences": per servicer its target ids in the order found, "estimate_dv_m_s" and
-    "estimate_end_s" (its last flyby, s after the epoch): per servicer,
-    "evaluations", "stopped", "impossible": [targets no servicer can visit, with why (each
-    servicer's pre-check)], "exact" and "ga": each step's figures, or None when it did not run}.
+    "estimate_end_s" (its last flyby, s after the epoch): per servicer, "complete" (every target
+    given), "holds" (complete, and every leg and budget holding), "evaluations", "stopped",
+    "impossible": [targets no servicer can visit, with why (each servicer's pre-check)], "exact"
+    and "ga": each step's figures, or None when it did not run}.
     search_s: the seconds the beam's legs may take after its setup (assign.search), deadline: the
     assignment's latest end; with the GA (campaign.assign_ga), the beam ends at ``BEAM_SHARE`` of the
     time to the deadline (or after search_s), the GA at the deadline (or search_s / 2 after the beam)."""
@@ -105,19 +106,11 @@ def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, de
     over = any(b is not None and d > b for d, b in zip(best.dv, budgets))
     cost = float(assign.rank_of(objective, best.dv[None], best.t[None], np.array([False]))[0]) \
         if complete and best.pen == 0.0 and not over else math.inf
+    out["holds"] = math.isfinite(cost)          # every target given, every leg and budget holding
     if stopped == "cancelled":
         return out
     if columns is not None:
-        t_x = time.perf_counter()
-        got = partition.select(columns, n, s_count, objective, budgets)
-        out["exact"] = {"columns": len(columns), "s": time.perf_counter() - t_x, "beam_cost": cost,
-                        "cost": None if got is None else got[2], "used": False}
-        if got is not None and got[2] < cost - 1e-9:
-            cost = got[2]
-            out["exact"]["used"] = True
-            out.update(sequences=[[ids[j] for j in ch] for ch in got[0]],
-                       estimate_dv_m_s=[float(d * 1000.0) for d in got[1]],
-                       estimate_end_s=[float(t) for t in got[3]], complete=True)
+        cost = _exact_step(columns, ids, s_count, objective, budgets, cost, out)
     if not use_ga:
         return out
     ga_seed = resolve_seed(seed if seed is not None else scenario.optimizer.seed)
@@ -136,8 +129,25 @@ def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, de
     if res.feasible and res.cost < cost - 1e-9:
         out["ga"]["used"] = True
         out.update(sequences=[[ids[j] for j in seq] for seq in res.sequences()],
-                   estimate_dv_m_s=out["ga"]["estimate_dv_m_s"], estimate_end_s=_ga_ends(problems, res), complete=True)
+                   estimate_dv_m_s=out["ga"]["estimate_dv_m_s"], estimate_end_s=_ga_ends(problems, res), complete=True,
+                   holds=True)
     return out
+
+
+def _exact_step(columns, ids: list[str], s_count: int, objective: str, budgets, cost: float, out: dict) -> float:
+    """The exact assignment step (search/partition.py) after the beam whose campaign costs `cost`:
+    its figures into out["exact"], and its assignment into `out` when strictly better. Returns the
+    cost of the assignment kept."""
+    t_x = time.perf_counter()
+    got = partition.select(columns, len(ids), s_count, objective, budgets)
+    out["exact"] = {"columns": len(columns), "s": time.perf_counter() - t_x, "beam_cost": cost,
+                    "cost": None if got is None else got[2], "used": False}
+    if got is None or got[2] >= cost - 1e-9:
+        return cost
+    out["exact"]["used"] = True
+    out.update(sequences=[[ids[j] for j in ch] for ch in got[0]], estimate_dv_m_s=[float(d * 1000.0) for d in got[1]],
+               estimate_end_s=[float(t) for t in got[3]], complete=True, holds=True)
+    return got[2]
 
 
 def _ga_ends(problems: list[Problem], res) -> list[float]:
@@ -225,9 +235,11 @@ def mission_end_h(scenario: Scenario, share: dict) -> float | None:
     """The mission's end each servicer's plan is held to (constraints.mission_time_max_h, hours after
     the epoch): with the duration objective, the assignment's mission time (its servicers' latest
     last flyby, plus ``END_MARGIN_S``), so that each servicer's search, which minimises its dv, keeps
-    the duration the assignment found; never later than the scenario's own end; else the scenario's."""
+    the duration the assignment found; never later than the scenario's own end; else (another
+    objective, or an assignment that does not hold: a target left out, a leg or budget broken, whose
+    time is no bound a plan is known to meet) the scenario's."""
     own = scenario.constraints.mission_time_max_h
-    if scenario.campaign.objective != "duration" or not share.get("complete"):
+    if scenario.campaign.objective != "duration" or not share.get("holds"):
         return own
     found = (max(share["estimate_end_s"], default=0.0) + END_MARGIN_S) / 3600.0
     return found if own is None else min(own, found)

@@ -329,10 +329,9 @@ def _check_totals(plan, total, sv, fail, end_h=None) -> float:
         fail(0, f"propellant reported {plan['fuel_kg']:.6f} kg, the impulses need {fuel:.6f} kg")
     if plan["legs"] and abs(plan["mission_time_h"] - plan["legs"][-1]["flyby_s"] / 3600.0) > 1e-9:
         fail(0, "mission time does not end at the last flyby")
-    end = end_h
-    if end is not None and plan["legs"] and float(plan["legs"][-1]["flyby_s"]) > end * 3600.0 + TOL["time_s"]:
+    if end_h is not None and plan["legs"] and float(plan["legs"][-1]["flyby_s"]) > end_h * 3600.0 + TOL["time_s"]:
         fail(len(plan["legs"]), f"the last flyby is {float(plan['legs'][-1]['flyby_s']) / 3600.0:.3f} h after the "
-                                f"epoch, after the mission's end at {end:.3f} h")
+                                f"epoch, after the mission's end at {end_h:.3f} h")
     if sv.dv_budget_m_s is not None and total > sv.dv_budget_m_s * (1.0 + TOL["total_m_s"]):
         fail(0, f"total dv {total:.3f} m/s is above the servicer's dv budget of {sv.dv_budget_m_s:.3f} m/s")
     if not plan.get("feasible", False):

@@ -439,3 +439,18 @@ def test_the_duration_objective_holds_each_servicer_to_the_assignments_mission_t
     assert all(p["mission_time_h"] <= end for p in plan["plans"])
     assert plan["mission_time_h"] < by_dv["mission_time_h"]
     assert by_dv["stats"]["mission_end_h"] is None          # the total-dv objective holds nothing
+
+
+def test_the_mission_end_is_the_assignments_only_when_it_holds_and_never_past_the_scenarios():
+    by_dv = scenario_from_dict(_raw())
+    fast = scenario_from_dict(_raw(campaign={"objective": "duration"}))
+    share = {"estimate_end_s": [36000.0, 72000.0], "complete": True, "holds": True}
+    end = (72000.0 + campaign.END_MARGIN_S) / 3600.0
+    assert campaign.mission_end_h(fast, share) == pytest.approx(end)
+    assert campaign.mission_end_h(by_dv, share) is None                       # another objective: none
+    assert campaign.mission_end_h(fast, dict(share, holds=False)) is None      # a leg or budget broken
+    tight = fast.with_overrides(constraints={"mission_time_max_h": 12.0})
+    assert campaign.mission_end_h(tight, share) == 12.0                         # the scenario's is earlier
+    assert campaign.mission_end_h(tight, dict(share, holds=False)) == 12.0
+    loose = fast.with_overrides(constraints={"mission_time_max_h": 100.0})
+    assert campaign.mission_end_h(loose, share) == pytest.approx(end)
