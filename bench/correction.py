@@ -41,13 +41,13 @@ from catalogue_gen import REGIMES, catalogue  # noqa: E402
 
 from msfi_core import pipeline  # noqa: E402
 from msfi_core.model.scenario import builtin_scenario, scenario_from_dict  # noqa: E402
-from msfi_core.plans import correct  # noqa: E402
+from msfi_core.plans import correct, shooting  # noqa: E402
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
 
 # ---- the baseline: plans/correct.py's chain and per-leg Jacobian as they were at 8e23870 ---------------
-_fly, EPS = correct._fly, correct.EPS_KM_S
+_fly, EPS = shooting.fly, shooting.EPS_KM_S
 
 
 def whole_leg_states(starts, times, xs, pole, lam, w, start_cols):
@@ -56,7 +56,7 @@ def whole_leg_states(starts, times, xs, pole, lam, w, start_cols):
     rows = np.repeat(xs[0][None], 7, axis=0)
     rows[1:] += np.eye(6) * EPS
     out = _fly(np.ascontiguousarray(starts[0]), *times[0], rows, pole, lam, w)
-    return correct._Stepped(out[:1], None, out[None, 1:], None, None, None)
+    return shooting.Stepped(out[:1], None, out[None, 1:], None, None, None)
 
 
 def _g_active_flown(self, k, y0, xk, lam):
@@ -67,7 +67,7 @@ def _g_active_flown(self, k, y0, xk, lam):
     for kk, name in self.active:
         if kk != k:
             continue
-        margin, weight = correct.ACTIVE[name]
+        margin, weight = shooting.ACTIVE[name]
         sense = 1.0 if correct.BY_NAME[name].sense == "min" else -1.0
         out.append((values[name] - (correct.limit(name, self.constraints) + sense * margin)) * weight)
     return np.array(out)
@@ -139,13 +139,13 @@ def residual_leg_by_leg(self, z, lam, jac=False):
 
 def solve_every_iterate(self, z, lam):
     """The baseline's chain solve: a Jacobian at every iterate (plans/correct.py _Chain.solve before)."""
-    for it in range(correct.MAX_ITER + 1):
+    for it in range(shooting.MAX_ITER + 1):
         f, jm = self.residual(z, lam, jac=True)
         if not (np.all(np.isfinite(f)) and np.all(np.isfinite(jm))):
             return z, False, it
         if np.linalg.norm(f, np.inf) < correct.CHAIN_TOL:
             return z, True, it
-        if it == correct.MAX_ITER:
+        if it == shooting.MAX_ITER:
             break
         try:
             step = np.linalg.lstsq(jm, -f, rcond=None)[0]
@@ -162,7 +162,7 @@ def solve_every_iterate(self, z, lam):
         else:
             return z, False, it
         z = z + a * step
-    return z, False, correct.MAX_ITER
+    return z, False, shooting.MAX_ITER
 
 
 BEFORE = (whole_leg_states, solve_every_iterate, residual_leg_by_leg)
@@ -187,15 +187,15 @@ def candidates(sc) -> list:
 
 def timed(sc, plan, sun_at, before: bool) -> tuple[float, dict]:
     """The candidate corrected (its time, the plan) by the code, or with before the baseline."""
-    saved = correct._fd_states, correct._Chain.solve, correct._Chain.residual
+    saved = shooting.fd_states, correct._Chain.solve, correct._Chain.residual
     if before:
-        correct._fd_states, correct._Chain.solve, correct._Chain.residual = BEFORE
+        shooting.fd_states, correct._Chain.solve, correct._Chain.residual = BEFORE
     try:
         t0 = time.perf_counter()
         out = correct.correct_plan(sc, copy.deepcopy(plan), sun_at=sun_at)
         return time.perf_counter() - t0, out
     finally:
-        correct._fd_states, correct._Chain.solve, correct._Chain.residual = saved
+        shooting.fd_states, correct._Chain.solve, correct._Chain.residual = saved
 
 
 def impulses(plan) -> list:

@@ -1,6 +1,6 @@
 """The J2 correction as a constrained problem (issue 23): when a corrected leg (plans/correct.py)
 breaks a bound the search held, its flyby velocity is moved by scipy's SLSQP until every
-constraint of the table holds with the margins of ``correct.ACTIVE``, at the least dv of the leg,
+constraint of the table holds with the margins of ``shooting.ACTIVE``, at the least dv of the leg,
 or the leg is reported as not correctable.
 
 Unknowns: the servicer's velocity at the flyby, v_f (3, km/s). For each v_f the leg's two impulses
@@ -32,7 +32,8 @@ from scipy.optimize import minimize
 from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.kepler import perigee_radius_one
 from msfi_core.model.constraints import limit, sun_angle_deg
-from msfi_core.plans.correct import MAX_ITER as MAX_NEWTON
+from msfi_core.plans.shooting import ACTIVE, EPS_KM_S, POS_TOL_KM, TRUST_KM_S, V_WEIGHT_S, fly, newton
+from msfi_core.plans.shooting import MAX_ITER as MAX_NEWTON
 
 MAX_ITER = 40
 FD_STEP_KM_S = 1e-5            #: forward-difference step of v_f for the rows through the inner solve
@@ -69,7 +70,6 @@ class _FlybyVelocity:
     solve of the impulses for a v, the rows, the objective and the best point that holds every row."""
 
     def __init__(self, y0, lg, pole, w, constraints, x0, deadline, downstream):
-        from msfi_core.plans.correct import ACTIVE
         self.y0, self.lg, self.pole, self.w = y0, lg, pole, w
         self.deadline, self.downstream = deadline, downstream
         asl_b, rel_b = limit("asl", constraints), limit("relative_velocity", constraints)
@@ -94,7 +94,6 @@ class _FlybyVelocity:
     def predict(self, x, dv):
         """The impulses for the flyby velocity moved by dv, to first order: x moved along the leg's
         sensitivity to its flyby velocity (the last Newton Jacobian); None without one."""
-        from msfi_core.plans.correct import V_WEIGHT_S
         if not self.jac:
             return None
         try:
@@ -109,14 +108,13 @@ class _FlybyVelocity:
         branch (impulses moved by more than JUMP x the step of v, plus 20 m/s). Each Newton starts
         from the first-order prediction of its impulses (predict): a step of v as small as SLSQP's
         difference step is then solved in one flight instead of a Jacobian's seven and more."""
-        from msfi_core.plans.correct import _newton
         v_from, x = self.v, self.x
         frac, step = 0.0, 1.0
         while frac < 1.0:
             nxt = min(1.0, frac + step)
             goal = np.concatenate([self.lg.r_t, v_from + nxt * (v - v_from)])
             guess = self.predict(x, (nxt - frac) * (v - v_from)) if PREDICT else None
-            xn, ok, _ = _newton(self.y0, self.lg.times, x if guess is None else guess, goal, self.pole, 1.0, 6,
+            xn, ok, _ = newton(self.y0, self.lg.times, x if guess is None else guess, goal, self.pole, 1.0, 6,
                                 self.w, jac_out=self.jac, max_iter=WALK_ITER if PREDICT else MAX_NEWTON)
             ok = ok and np.linalg.norm(xn - x) <= JUMP * (nxt - frac) * np.linalg.norm(v - v_from) + 0.02
             if ok:
@@ -131,14 +129,13 @@ class _FlybyVelocity:
 
     def inner(self, v):
         """(x, ok, rows through the inner solve: cap - |dv1|, cap - |dv2| [m/s], rp1 - b, rp2 - b [km])."""
-        from msfi_core.plans.correct import _fly
         key = v.tobytes()
         if key in self.memo:
             return self.memo[key]
         x, ok = self.walk(v)
         rows = []
         if ok:
-            _, mid = _fly(self.y0, *self.lg.times, x[None], self.pole, 1.0, self.w, after=True)
+            _, mid = fly(self.y0, *self.lg.times, x[None], self.pole, 1.0, self.w, after=True)
             if self.cap_req is not None:
                 rows += [self.cap_req - np.linalg.norm(x[:3]) * 1000.0, self.cap_req - np.linalg.norm(x[3:]) * 1000.0]
             if self.rp_req is not None:
@@ -204,10 +201,9 @@ def constrained_leg(y0, lg, pole, w, constraints, x0, deadline: float | None = N
     the objective (without it a leg's cheapest fix can hand the next leg kilometres per second).
     Returns (x, status): status "ok" when a point holding every row was found (x is the cheapest
     such), else why not (x is then x0)."""
-    from msfi_core.plans.correct import _fly
     y0 = np.ascontiguousarray(y0, dtype=float)
     pb = _FlybyVelocity(y0, lg, pole, w, constraints, x0, deadline, downstream)
-    end = _fly(y0, *lg.times, pb.x[None], pole, 1.0, w)[0]
+    end = fly(y0, *lg.times, pb.x[None], pole, 1.0, w)[0]
     pb.v = end[3:].copy()
     v_start = lg.v_t + project(end[3:] - lg.v_t, lg.sun, pb.asl_req, pb.rel_req)
     try:
@@ -226,11 +222,10 @@ def constrained_leg(y0, lg, pole, w, constraints, x0, deadline: float | None = N
 
 def held_leg(y0, lg, pole, w, constraints, x0, names, iterations: int = 20):
     """The leg's flyby position on its target with each constraint of names ("asl",
-    "relative_velocity") held at its bound moved inside by its margin (correct.ACTIVE): minimum-norm
+    "relative_velocity") held at its bound moved inside by its margin (shooting.ACTIVE): minimum-norm
     Newton on the impulses (3 + len(names) equations, 6 unknowns), forward differences. The fallback
     of constrained_leg where the state-mode inner solve cannot follow the flyby velocity. Returns
     (x, converged)."""
-    from msfi_core.plans.correct import ACTIVE, EPS_KM_S, POS_TOL_KM, TRUST_KM_S, _fly
     y0 = np.ascontiguousarray(y0, dtype=float)
     held = []
     for name in names:
@@ -240,7 +235,7 @@ def held_leg(y0, lg, pole, w, constraints, x0, names, iterations: int = 20):
             held.append((name, b + (margin if name == "asl" else -margin), weight))
 
     def residual(xs):
-        ends = _fly(y0, *lg.times, xs, pole, 1.0, w)
+        ends = fly(y0, *lg.times, xs, pole, 1.0, w)
         out = []
         for end in ends:
             d = end[3:] - lg.v_t

@@ -44,28 +44,22 @@ the corrected ones, and the miss of the uncorrected legs under J2.
 from __future__ import annotations
 
 import copy
-import math
 import time
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from msfi_core.astro import dynamics, j2
-from msfi_core.astro.constants import MU_EARTH, R_EARTH
 from msfi_core.astro.sun import sun_direction
-from msfi_core.model.constraints import BOUNDED, BY_NAME, FlownLeg, holds, limit, measured
+from msfi_core.model.constraints import BY_NAME, FlownLeg, holds, limit, measured
 from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.model.scenario import Scenario
 from msfi_core.model.standoff import across_offset
+from msfi_core.plans.constrained import constrained_leg, held_leg
 from msfi_core.plans.plan import add_approaches
+from msfi_core.plans.shooting import (ACTIVE, EPS_KM_S, MAX_ITER, POS_TOL_KM, V_WEIGHT_S, fd_states, fly, fly_rows,
+                                      newton)
 
-POS_TOL_KM = 1e-5          #: a corrected flyby is within 1 cm of its target (in the compiled propagation)
-VEL_TOL_KM_S = 1e-8        #: state mode: and within 0.01 mm/s of the planned flyby velocity
-EPS_KM_S = 1e-7            #: finite-difference step of the impulses
-TRUST_KM_S = 0.05          #: longest Newton step (50 m/s of impulse change)
-V_WEIGHT_S = 1000.0        #: a velocity residual of 1 mm/s weighs as much as a position residual of 1 m
-MAX_ITER = 12              #: Newton iterations per continuation step
 MIN_DLAM = 1.0 / 256.0     #: the smallest continuation step before a mode gives up
 ACTIVE_ROUNDS = 3          #: times the chain adds the constraints it broke and is solved again
 NEAR_KM_S = 0.02           #: a direct solve (J2 at once) is kept if it moves the impulses by at most 20 m/s
@@ -88,138 +82,20 @@ class LegCorrection:
     uncorrected_miss_km: float  # the plan's impulses flown under J2 from the same start
 
 
-def _rows(y0s, times, xs, pole, lam, w):
-    """astro/j2.py's fly_legs on rows (y0s (K, 6), times (K, 4), impulses xs (K, 6)) in the blend of
-    the search's model (lam 0: two-body in the frame turning at w) and two-body + J2 (lam 1):
-    (states at the rows' ends (K, 6), just before (K, 2, 6) and just after (K, 2, 6) each impulse)."""
-    k = xs.shape[0]
-    out, before, after = np.empty((k, 6)), np.empty((k, 2, 6)), np.empty((k, 2, 6))
-    with nb.parallel_chunksize(1):          # rows of unequal lengths: handed to the threads one by one
-        j2.fly_legs(np.ascontiguousarray(y0s, dtype=float), np.ascontiguousarray(times, dtype=float),
-                    np.ascontiguousarray(xs, dtype=float), pole, MU_EARTH, j2.J2 * lam, R_EARTH, j2.H_MAX,
-                    np.ascontiguousarray(w * (1.0 - lam)), out, before, after)
-    return out, before, after
-
-
-def _fly(y0, t0, t1, t2, te, xs, pole, lam, w=np.zeros(3), after=False):
-    """States at te of the legs with impulses xs (K, 6), all from y0 at t0 (_rows); with after, also
-    the states just after each impulse (K, 2, 6)."""
-    k = xs.shape[0]
-    out, _, mid = _rows(np.broadcast_to(y0, (k, 6)), np.broadcast_to(np.array([t0, t1, t2, te], float), (k, 4)),
-                        xs, pole, lam, w)
-    return (out, mid) if after else out
-
-
-@dataclass
-class _Stepped:
-    """Legs and their forward-difference flights (_fd_states): states at the end (6) and just after
-    each impulse (2, 6), of the legs (n, ...), with impulse component q stepped (n, 6, ..., row q)
-    and with start velocity component q stepped (n, 3, ..., row q; zeros for legs without)."""
-    end: np.ndarray
-    after: np.ndarray
-    imp: np.ndarray
-    imp_after: np.ndarray
-    vel: np.ndarray
-    vel_after: np.ndarray
-
-
-def _fd_states(starts, times, xs, pole, lam, w, start_cols) -> _Stepped:
-    """Legs flown with their forward-difference steps (EPS_KM_S) in two parallel calls: starts (n, 6),
-    times (n, 4), impulses xs (n, 6); start_cols (n,) bool: the legs whose start velocity is an
-    unknown too.
-
-    The legs and their stepped start velocities fly first; a stepped impulse then flies only from
-    its own impulse on, from the leg's state just before it (the second impulse's rows with a zero
-    first impulse, their state after the first impulse the leg's own): the same steps and arithmetic
-    as flying the whole stepped leg, so the same numbers, without the long coast before the second
-    impulse. Measured on a 3-target plan: the chain's Jacobians were 82 % of its correction, each
-    leg's columns a call of its own."""
-    n = xs.shape[0]
-    step = np.eye(6) * EPS_KM_S
-    moved = [k for k in range(n) if start_cols[k]]
-    y0s = np.concatenate([starts] + [starts[k] + step[3:] for k in moved])
-    first, before, after = _rows(y0s, np.concatenate([times] + [np.repeat(times[k][None], 3, 0) for k in moved]),
-                                 np.concatenate([xs] + [np.repeat(xs[k][None], 3, 0) for k in moved]), pole, lam, w)
-    vel, vel_after = np.zeros((n, 3, 6)), np.zeros((n, 3, 2, 6))
-    for m, k in enumerate(moved):
-        vel[k], vel_after[k] = first[n + 3 * m:n + 3 * m + 3], after[n + 3 * m:n + 3 * m + 3]
-    y0s, ts, dvs = [], [], []
-    for k in range(n):
-        t0, t1, t2, te = times[k]
-        y0s += [before[k, 0]] * 3 + [before[k, 1]] * 3
-        ts += [(t1, t1, t2, te)] * 3 + [(t2, t2, t2, te)] * 3
-        second = np.zeros((3, 6))
-        second[:, 3:] = xs[k, 3:]
-        dvs += list(xs[k] + step[:3]) + list(second + step[3:])
-    out, _, out_after = _rows(np.array(y0s), np.array(ts), np.array(dvs), pole, lam, w)
-    imp_after = out_after.reshape(n, 6, 2, 6)
-    imp_after[:, 3:, 0] = after[:n, None, 0]            # the second impulse's rows: the leg's first impulse
-    return _Stepped(first[:n], after[:n], out.reshape(n, 6, 6), imp_after, vel, vel_after)
-
-
-def _newton(y0, times, x, goal, pole, lam, n_eq, w, jac_out=None, max_iter=MAX_ITER):
-    """Newton's method at one lambda. Returns (x, converged, iterations). jac_out (a list): set to
-    [the Jacobian of the weighted residual (n_eq, 6)] of the last iteration that computed one."""
-    weight = np.array([1.0, 1.0, 1.0, V_WEIGHT_S, V_WEIGHT_S, V_WEIGHT_S])[:n_eq]
-
-    def residual(states):
-        return (states[:, :n_eq] - goal[:n_eq]) * weight
-
-    def converged(f):
-        return np.linalg.norm(f[:3]) < POS_TOL_KM and (n_eq == 3 or np.linalg.norm(f[3:]) / V_WEIGHT_S < VEL_TOL_KM_S)
-
-    f = residual(_fly(y0, *times, x[None], pole, lam, w))[0]
-    for it in range(max_iter + 1):
-        if not np.all(np.isfinite(f)):
-            return x, False, it
-        if converged(f):
-            return x, True, it
-        if it == max_iter:
-            break
-        st = _fd_states(y0[None], np.array([times], float), x[None], pole, lam, w, (False,))
-        fs = residual(np.vstack([st.end, st.imp[0]]))
-        jac = ((fs[1:] - fs[0]) / EPS_KM_S).T                 # (n_eq, 6)
-        if not np.all(np.isfinite(jac)):
-            return x, False, it
-        if jac_out is not None:
-            jac_out[:] = [jac]
-        try:
-            step = np.linalg.solve(jac, -f) if n_eq == 6 else np.linalg.lstsq(jac, -f, rcond=None)[0]
-        except np.linalg.LinAlgError:
-            return x, False, it
-        size = float(np.linalg.norm(step))
-        if not math.isfinite(size):
-            return x, False, it
-        if size > TRUST_KM_S:
-            step *= TRUST_KM_S / size
-        a, fn = 1.0, None
-        f_norm = float(np.linalg.norm(f))
-        while a >= 1.0 / 64.0:
-            fn = residual(_fly(y0, *times, (x + a * step)[None], pole, lam, w))[0]
-            if np.linalg.norm(fn) < f_norm:
-                break
-            a /= 2.0
-        else:
-            return x, False, it
-        x = x + a * step
-        f = fn
-    return x, False, max_iter
-
-
 def _continuation(y0, times, x0, goal, pole, n_eq, w):
     """Newton at lambda 1 when it converges near x0 (within NEAR_KM_S); else solve at lambda 0 and
     walk lambda to 1. Returns (x, converged, iterations)."""
-    x, ok, total = _newton(y0, times, x0, goal, pole, 1.0, n_eq, w)
+    x, ok, total = newton(y0, times, x0, goal, pole, 1.0, n_eq, w)
     if ok and np.linalg.norm(x - x0) <= NEAR_KM_S:
         return x, True, total
-    x, ok, more = _newton(y0, times, x0, goal, pole, 0.0, n_eq, w)
+    x, ok, more = newton(y0, times, x0, goal, pole, 0.0, n_eq, w)
     total += more
     if not ok:
         return x, False, total
     lam, dlam = 0.0, 0.25
     while lam < 1.0:
         nxt = min(1.0, lam + dlam)
-        xn, ok, it = _newton(y0, times, x, goal, pole, nxt, n_eq, w)
+        xn, ok, it = newton(y0, times, x, goal, pole, nxt, n_eq, w)
         total += it
         if total > MAX_TOTAL:
             return x, False, total
@@ -247,14 +123,14 @@ def correct_leg(y0, t0: float, t1: float, t2: float, te: float, dv, goal, pole, 
     pole = np.ascontiguousarray(pole, dtype=float)
     times = (float(t0), float(t1), float(t2), float(te))
     dv = np.asarray(dv, dtype=float)
-    before = _fly(y0, *times, dv[None], pole, 1.0)[0]
+    before = fly(y0, *times, dv[None], pole, 1.0)[0]
     uncorrected = float(np.linalg.norm(before[:3] - goal[:3]))
 
     def cost(x):
         return float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:]))
 
     def end(x):
-        return _fly(y0, *times, x[None], pole, 1.0)[0]
+        return fly(y0, *times, x[None], pole, 1.0)[0]
 
     def good(x):
         return holds_all is None or bool(holds_all(x))
@@ -290,7 +166,6 @@ class _Leg:
 #: an active constraint of the chain is held at its bound moved inside by this much (plan units),
 #: and weighted so that one unit of it counts as much as this many km of miss (model/constraints.py
 #: ``active``)
-ACTIVE = {c.name: c.active for c in BOUNDED if c.active is not None}
 
 
 class _Chain:
@@ -327,7 +202,7 @@ class _Chain:
 
     def _active_rows(self, x, end, after, f, st=None, jm=None):
         """The active constraints' rows of the residual f from the legs' flights (end, after), and of
-        its Jacobian jm from their stepped flights st (_Stepped), if given."""
+        its Jacobian jm from their stepped flights st (Stepped), if given."""
         row = 3 * self.n + self.nu
         for k in sorted({kk for kk, _ in self.active}):
             g = self.g_active(k, x[k], end[k], after[k])
@@ -368,13 +243,13 @@ class _Chain:
         starts = np.array([self.start(k, u) for k in range(n)])
         times = np.array([lg.times for lg in self.legs], dtype=float)
         if jac:                                  # every leg's columns in two parallel calls
-            st = _fd_states(starts, times, x, self.pole, lam, self.w, [k > 0 for k in range(n)])
+            st = fd_states(starts, times, x, self.pole, lam, self.w, [k > 0 for k in range(n)])
             ends = st.end
             for k in range(n):
                 self._jacobian_columns(k, st.end[k], st.imp[k], st.vel[k], jm)
             self._active_rows(x, st.end, st.after, f, st, jm)
         else:
-            ends, _, after = _rows(starts, times, x, self.pole, lam, self.w)
+            ends, _, after = fly_rows(starts, times, x, self.pole, lam, self.w)
             self._active_rows(x, ends, after, f)
         for k, lg in enumerate(self.legs):
             f[3 * k:3 * k + 3] = ends[k, :3] - lg.r_t
@@ -460,11 +335,11 @@ def _fly_plan(y_init, legs, pole, w, c, solver):
     rows = []
     for k, lg in enumerate(legs):
         def holds_all(x, y=y, lg=lg):
-            end, mid = _fly(np.ascontiguousarray(y), *lg.times, x[None], pole, 1.0, after=True)
+            end, mid = fly(np.ascontiguousarray(y), *lg.times, x[None], pole, 1.0, after=True)
             return all(holds(name, v, c) for name, v in _measure(lg, x, end[0], mid[0]).items())
 
         x, mode, iters = solver(k, y, lg, holds_all)
-        end, mid = _fly(np.ascontiguousarray(y), *lg.times, x[None], pole, 1.0, after=True)
+        end, mid = fly(np.ascontiguousarray(y), *lg.times, x[None], pole, 1.0, after=True)
         rows.append((x, end[0], mode, iters, _measure(lg, x, end[0], mid[0])))
         y = np.concatenate([lg.r_t, end[0, 3:]])
     return rows
@@ -477,7 +352,6 @@ def _dv(rows) -> float:
 def _constrained(y_init, legs, pole, w, c, rows, deadline):
     """SLSQP from the best corrected rows (plans/constrained.py), each leg then closed from where the
     verifier starts it; returns (the better rows, what was done)."""
-    from msfi_core.plans.constrained import constrained_leg, held_leg
     t0 = time.perf_counter()
     if deadline is None:                    # no time limit: still a bounded step
         deadline = t0 + CONSTRAINED_MAX_S
@@ -489,11 +363,11 @@ def _constrained(y_init, legs, pole, w, c, rows, deadline):
         guess = x0[k].copy()
         if k > 0:       # a fix upstream changed this leg's start velocity: the first impulse takes it back
             guess[:3] -= y[3:] - rows[k - 1][1][3:]
-        xk, done, it = _newton(np.ascontiguousarray(y), lg.times, guess, goal, pole, 1.0, 3, w)
+        xk, done, it = newton(np.ascontiguousarray(y), lg.times, guess, goal, pole, 1.0, 3, w)
         if done and holds_all(xk):
             return xk, "chain", it
         # the planned flyby state (a fix upstream moved this leg's start: its first impulse absorbs it)
-        xs, done_s, more = _newton(np.ascontiguousarray(y), lg.times, guess, goal, pole, 1.0, 6, w)
+        xs, done_s, more = newton(np.ascontiguousarray(y), lg.times, guess, goal, pole, 1.0, 6, w)
         it += more
         if done_s and holds_all(xs):
             return xs, "state", it
@@ -501,14 +375,14 @@ def _constrained(y_init, legs, pole, w, c, rows, deadline):
         xc, status = constrained_leg(y, lg, pole, w, c, start, deadline=deadline, downstream=k < len(legs) - 1)
         if status != "ok":
             # the broken flyby bounds held as equations of a minimum-norm position solve
-            end, mid = _fly(np.ascontiguousarray(y), *lg.times, start[None], pole, 1.0, w, after=True)
+            end, mid = fly(np.ascontiguousarray(y), *lg.times, start[None], pole, 1.0, w, after=True)
             values = _measure(lg, start, end[0], mid[0])
             names = [n for n in ("asl", "relative_velocity") if not holds(n, values[n], c)]
             xh, ok_h = held_leg(y, lg, pole, w, c, start, names) if names else (start, False)
             if ok_h and holds_all(xh):
                 xc, status = xh, f"held {', '.join(names)} at the bound (after SLSQP: {status})"
         statuses.append(f"leg {k + 1}: {status}")
-        xn, done, more = _newton(np.ascontiguousarray(y), lg.times, xc, goal, pole, 1.0, 3, w)
+        xn, done, more = newton(np.ascontiguousarray(y), lg.times, xc, goal, pole, 1.0, 3, w)
         return (xn, "constrained", it + more) if done else (xn, "failed", it + more)
 
     new = _fly_plan(y_init, legs, pole, w, c, close)
@@ -556,7 +430,7 @@ def _by_chain(y_init, legs, pole, w, c) -> list:
 
         def from_chain(k, y, lg, holds_all, x_chain=x_chain, iters=iters):
             goal = np.concatenate([lg.r_t, lg.v_plan])
-            x, done, it = _newton(np.ascontiguousarray(y), lg.times, x_chain[k], goal, pole, 1.0, 3, w)
+            x, done, it = newton(np.ascontiguousarray(y), lg.times, x_chain[k], goal, pole, 1.0, 3, w)
             return (x, "chain", iters + it) if done else (x, "failed", iters + it)
 
         rows = _fly_plan(y_init, legs, pole, w, c, from_chain)
@@ -578,7 +452,7 @@ def _write_leg(k, leg, lg, row, y_plan, pole, c, violations) -> float:
     x, end, mode, iters, values = row
     i1, i2 = leg["impulses"]
     # the search's impulses flown under J2 from the planned start (the plan's previous flyby)
-    uncorrected = _fly(np.ascontiguousarray(y_plan), *lg.times, lg.dv[None], pole, 1.0)[0]
+    uncorrected = fly(np.ascontiguousarray(y_plan), *lg.times, lg.dv[None], pole, 1.0)[0]
     miss = float(np.linalg.norm(end[:3] - lg.r_t))
     leg["two_body"] = {"dv_m_s": [[float(q) for q in i1["dv_m_s"]], [float(q) for q in i2["dv_m_s"]]],
                        "v_servicer_km_s": [float(q) for q in lg.v_plan],

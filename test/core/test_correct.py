@@ -10,7 +10,7 @@ from msfi_core.astro.crossings import plane_crossings
 from msfi_core.astro.targets import J2Target
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import DATA, ScenarioError, builtin_scenario, load_scenario
-from msfi_core.plans import correct
+from msfi_core.plans import correct, shooting
 from msfi_core.plans.plan import build_plan
 from msfi_core.plans.trajectory import sample_plan
 from msfi_core.plans.verify import verify_plan
@@ -70,7 +70,7 @@ def test_the_chains_jacobian_is_every_column_flown_from_the_legs_start(lam, acti
     f, jm = chain.residual(z, lam, jac=True)
     x, u = chain.unpack(z)
     ref, ref_f = np.zeros_like(jm), np.zeros_like(f)
-    eps, n, nx = correct.EPS_KM_S, chain.n, chain.nx
+    eps, n, nx = shooting.EPS_KM_S, chain.n, chain.nx
 
     def leg_end(k, y0, xk):
         y, after = np.array(y0, dtype=float), []
@@ -83,7 +83,7 @@ def test_the_chains_jacobian_is_every_column_flown_from_the_legs_start(lam, acti
         return y, np.array(after)
 
     starts = np.array([chain.start(k, u) for k in range(n)])
-    st = correct._fd_states(starts, np.array([lg.times for lg in chain.legs]), x, POLE, lam, w,
+    st = shooting.fd_states(starts, np.array([lg.times for lg in chain.legs]), x, POLE, lam, w,
                             [k > 0 for k in range(n)])
     row = 3 * n + chain.nu
     for k in range(n):
@@ -139,7 +139,7 @@ def test_a_two_body_leg_flown_in_two_body_needs_no_correction():
     r, v = kepler.propagate(r, v + x[:3], t2 - t1)
     r, _ = kepler.propagate(r, v + x[3:], te - t2)
     assert np.linalg.norm(r - goal[:3]) < 1e-5
-    x_out, ok, iterations = correct._newton(y0, times, x.copy(), goal, POLE, 0.0, 6, np.zeros(3))
+    x_out, ok, iterations = shooting.newton(y0, times, x.copy(), goal, POLE, 0.0, 6, np.zeros(3))
     assert ok and iterations == 0
     np.testing.assert_array_equal(x_out, x)
 
@@ -153,7 +153,7 @@ def test_a_j2_leg_retargeted_from_a_perturbed_guess_returns_to_its_solution():
     fix = correct.correct_leg(y0, *times, guess, goal, POLE)
     assert fix.mode == "state"
     np.testing.assert_allclose(fix.dv, x, atol=1e-8)
-    assert fix.miss_km < correct.POS_TOL_KM
+    assert fix.miss_km < shooting.POS_TOL_KM
     assert fix.uncorrected_miss_km == pytest.approx(np.linalg.norm(missed[:3] - goal[:3]))
 
 
@@ -194,7 +194,7 @@ def test_the_corrected_plan_says_what_was_done(j2_plans):
     for before, after in zip(raw["legs"], fixed["legs"]):
         assert after["two_body"]["dv_m_s"] == [i["dv_m_s"] for i in before["impulses"]]
         assert after["two_body"]["miss_under_j2_km"] > 1.0
-        assert after["correction"]["miss_km"] < correct.POS_TOL_KM
+        assert after["correction"]["miss_km"] < shooting.POS_TOL_KM
         # the impulses are full 3-D vectors now: the correction moved them
         assert np.linalg.norm(np.subtract(after["impulses"][0]["dv_m_s"], before["impulses"][0]["dv_m_s"])) > 1e-3
 

@@ -254,9 +254,9 @@ def test_the_constrained_walk_solves_a_difference_step_in_one_flight(demo_search
     points cost one flown trajectory (the residual already within tolerance) instead of a Newton
     iteration's nine (a residual, a Jacobian's seven, a step). Measured: 182 of 261 in one; without
     the prediction 10 of 66."""
-    from msfi_core.plans import constrained, correct
+    from msfi_core.plans import constrained, correct, shooting
     flights, walking = [], []
-    fly, walk = correct._fly, constrained._FlybyVelocity.walk
+    fly, walk = shooting.fly, constrained._FlybyVelocity.walk
 
     def counted_fly(*a, **kw):
         if walking:
@@ -271,7 +271,8 @@ def test_the_constrained_walk_solves_a_difference_step_in_one_flight(demo_search
         finally:
             walking.pop()
 
-    monkeypatch.setattr(correct, "_fly", counted_fly)
+    monkeypatch.setattr(shooting, "fly", counted_fly)          # the walk's Newton flies through shooting
+    monkeypatch.setattr(constrained, "fly", counted_fly)       # and the walk itself
     monkeypatch.setattr(constrained._FlybyVelocity, "walk", counted_walk)
     sc2, raw = _raised_asl(demo_search_plan, 0.2)
     plan = correct.correct_plan(sc2, raw)
