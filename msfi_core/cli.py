@@ -345,6 +345,17 @@ def cmd_export(args) -> int:
     return 0
 
 
+class _Examples(argparse.HelpFormatter):
+    """Help text as usual; the epilog (the examples) printed as written, one per line."""
+
+    def _fill_text(self, text, width, indent):
+        return "".join(indent + line for line in text.splitlines(keepends=True))
+
+
+def _examples(*lines: str) -> str:
+    return "examples:\n" + "\n".join(f"  {line}" for line in lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from msfi_core.astro import dynamics
     parser = argparse.ArgumentParser(
@@ -354,7 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"msfi {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("plan", help="optimise a scenario and write a verified plan")
+    p = sub.add_parser("plan", help="optimise a scenario and write a verified plan", formatter_class=_Examples,
+                       epilog=_examples("msfi plan tle_demo -o plan.json --time-limit 60",
+                                        "msfi plan paper_example2 -o plan.json --algorithm hega --method repair --seed 1"))
     p.add_argument("scenario")
     p.add_argument("-o", "--output", required=True, help="plan file to write (JSON)")
     _add_setting_flags(p)
@@ -368,14 +381,17 @@ def build_parser() -> argparse.ArgumentParser:
                         "node's portable_kernels false: a seed's plan may then differ from the node's")
     p.set_defaults(func=cmd_plan)
 
-    v = sub.add_parser("verify", help="check a plan independently (DOP853 re-propagation)")
+    v = sub.add_parser("verify", help="check a plan independently (DOP853 re-propagation)", formatter_class=_Examples,
+                       epilog=_examples("msfi verify tle_demo plan.json", "msfi verify tle_demo plan.json --dynamics two_body"))
     v.add_argument("scenario")
     v.add_argument("plan")
     v.add_argument("--dynamics", choices=dynamics.NAMES,
                    help="verify in this dynamics model (default: the scenario's, scenario key dynamics.model)")
     v.set_defaults(func=cmd_verify)
 
-    s = sub.add_parser("screen", help="screen a plan's trajectory against a TLE catalogue (conjunctions)")
+    s = sub.add_parser("screen", help="screen a plan's trajectory against a TLE catalogue (conjunctions)",
+                       formatter_class=_Examples,
+                       epilog=_examples("msfi screen plan.json catalogue.tle -o approaches.json --threshold 5"))
     s.add_argument("plan")
     s.add_argument("catalogue", help="TLE or 3LE text file (e.g. a CelesTrak or Space-Track catalogue)")
     s.add_argument("--threshold", type=float, default=5.0, help="list approaches closer than this [km]")
@@ -383,7 +399,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--servicer", metavar="ID", help="of a campaign plan, the plan of this servicer")
     s.set_defaults(func=cmd_screen)
 
-    e = sub.add_parser("export", help="CCSDS OEM (trajectory) and OPM (initial state, manoeuvres) of a plan, KVN")
+    e = sub.add_parser("export", help="CCSDS OEM (trajectory) and OPM (initial state, manoeuvres) of a plan, KVN",
+                       formatter_class=_Examples,
+                       epilog=_examples("msfi export plan.json --oem plan.oem --opm plan.opm --step 60"))
     e.add_argument("plan")
     e.add_argument("--oem", metavar="FILE", help="write the OEM here: one segment per coast arc, GCRF, UTC")
     e.add_argument("--opm", metavar="FILE", help="write the OPM here: initial state and one manoeuvre per impulse")
@@ -393,7 +411,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--servicer", metavar="ID", help="of a campaign plan, the plan of this servicer")
     e.set_defaults(func=cmd_export)
 
-    r = sub.add_parser("report", help="PNG figures of a plan")
+    r = sub.add_parser("report", help="PNG figures of a plan", formatter_class=_Examples,
+                       epilog=_examples("msfi report plan.json --out figures/"))
     r.add_argument("plan")
     r.add_argument("--out", required=True, help="output directory")
     r.add_argument("--scenario", help="the plan's scenario (default: the built-in one it names, if any)")

@@ -195,3 +195,16 @@ def test_algorithm_flag_selects_the_optimiser(tmp_path, capsys):
     proc = subprocess.run([sys.executable, "-m", "msfi_core.cli", "plan", "paper_example2", "--algorithm", "annealing",
                            "-o", str(tmp_path / "x.json")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "--algorithm" in proc.stderr
+
+
+@pytest.mark.parametrize("command", ["plan", "verify", "screen", "export", "report"])
+def test_each_command_help_ends_with_examples_that_parse(command, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([command, "--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out.rstrip()
+    tail = text[text.rindex("examples:"):].splitlines()[1:]
+    assert tail and all(line.startswith(f"  msfi {command} ") for line in tail), text[-400:]
+    from msfi_core.cli import build_parser
+    for line in tail:
+        build_parser().parse_args(line.split()[1:])         # every example is a valid command line
