@@ -59,6 +59,9 @@ msfi_planner:
     export_step: 60.0  # Time step of the CCSDS OEM written beside each run log (the OPM and the plan file are written with it); 0: no CCSDS products [s]
     max_catalogue: 100000  # Most TLEs the catalogue holds: TLEs of new ids past it are refused (the public catalogue has about 50,000 tracked objects)
     tle_queue_depth: 1000  # Depth of the targets/tle subscription's queue: a burst of up to this many messages arrives whole, past it DDS drops the oldest not yet taken; memory held at most this many times the largest message; read when the subscription is made (start, configure)
+    tle_max_message_bytes: 67108864  # Largest serialized targets/tle message the node reads (bytes; a message of 100,000 TLEs takes about 20 MB); larger ones, and ones larger than their entries could validly be, are dropped unread and counted on /diagnostics
+    tle_queue_bytes: 134217728  # Most bytes of targets/tle messages waiting to be merged (the node takes each from DDS at once and merges them in order); a message past it is dropped and counted; read when the subscription is made
+    max_request_bytes: 33554432  # Largest plan request or goal the node takes (bytes of text: target ids, extra_targets, servicers, settings); a larger one is refused INVALID_REQUEST before it is logged or read further (an inline catalogue of 100,000 TLEs takes about 20 MB)
     tle_age_warn: 259200.0  # Diagnostics: the catalogue status is WARN when its oldest TLE is older than this (wall clock; 3 days) [s]
     tle_age_error: 1209600.0  # Diagnostics: the catalogue status is ERROR when its oldest TLE is older than this (14 days) [s]
     service_deadline: 600.0  # Wall-time deadline of a plan_inspection service call: the best plan so far is returned then (the action has cancel instead) [s]

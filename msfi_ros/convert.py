@@ -22,6 +22,7 @@ from msfi_core.model.settings import MAX_SERVICERS, from_param, show
 from msfi_core.plans.plan import plan_to_json
 from msfi_msgs.msg import FlybyReport, Impulse, ImpulseSchedule, TargetTle
 
+from .inputs import MAX_LINE_CHARS, MAX_TEXT_CHARS
 from .params import ROWS, check_parameter
 
 FRAME = "gcrf"
@@ -66,7 +67,7 @@ def _finite(*values) -> bool:
 #: cannot be a real element set (TLEs are fitted to past observations): refused
 FIRST_EPOCH_JD = 2436115.5
 MAX_FUTURE_DAYS = 30.0
-MAX_ID_CHARS = 256
+MAX_ID_CHARS = MAX_TEXT_CHARS
 
 
 def check_tle(msg: TargetTle, now_jd: float | None = None):
@@ -77,6 +78,8 @@ def check_tle(msg: TargetTle, now_jd: float | None = None):
         raise ValueError("empty target id")
     if len(msg.id) > MAX_ID_CHARS or len(msg.name) > MAX_ID_CHARS:
         raise ValueError(f"id or name longer than {MAX_ID_CHARS} characters")
+    if len(msg.line1) > MAX_LINE_CHARS or len(msg.line2) > MAX_LINE_CHARS:
+        raise ValueError(f"a line longer than {MAX_LINE_CHARS} characters")
     tle = parse_tle(msg.line1, msg.line2)
     epoch = tle_epoch_jd(tle)
     now_jd = now_jd if now_jd is not None else datetime.now(timezone.utc).timestamp() / 86400.0 + 2440587.5

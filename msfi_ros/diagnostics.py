@@ -2,7 +2,7 @@
 as diagnostic_updater's nodes do), built from a snapshot of the node (``Health``) by one pure
 function, so that every level and threshold is tested without a graph.
 
-Four statuses, each with its own level (docs/spec/ROS.md, Diagnostics):
+Five statuses, each with its own level (docs/spec/ROS.md, Diagnostics):
 
 - ``msfi_planner: planner``: state (idle, planning, shutting down), the last plan's outcome,
   duration and age. OK; WARN when the last plan found no feasible plan, or a plan has run longer
@@ -15,6 +15,9 @@ Four statuses, each with its own level (docs/spec/ROS.md, Diagnostics):
   it died without answering (killed, crashed) until a later worker answers; else OK.
 - ``msfi_planner: run log``: run logs written and failed. OK; WARN when an earlier log failed;
   ERROR when the latest one failed.
+- ``msfi_planner: input budget``: messages and requests dropped or refused unread for their size
+  (msfi_ros/inputs.py), the largest seen and the last reason. WARN for ``DROP_WARN_S`` after a
+  drop; else OK.
 """
 from __future__ import annotations
 
@@ -23,8 +26,11 @@ from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+from .inputs import Dropped
+
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 HARDWARE_ID = "msfi_planner"
+DROP_WARN_S = 60.0              # the input-budget status stays WARN this long after a drop
 PLAN_OVERRUN_S = 120.0          # beyond the service deadline: a plan this late is reported (WARN)
 DAY = 86400.0
 
@@ -49,6 +55,8 @@ class Health:
     tle_messages: int = 0                       # TargetTleArray messages received
     tles_accepted: int = 0
     tles_rejected: int = 0
+    dropped: Dropped = field(default_factory=Dropped)   # inputs dropped or refused for their size
+    last_drop: float | None = None              # time.time() of the last
 
 
 def _kv(**values) -> list[KeyValue]:
@@ -105,11 +113,24 @@ def _run_log(h: Health) -> DiagnosticStatus:
                                                   last_error=h.last_log_error))
 
 
+def _input_budget(h: Health, now: float) -> DiagnosticStatus:
+    d = h.dropped
+    recent = h.last_drop is not None and now - h.last_drop < DROP_WARN_S
+    level = WARN if recent else OK
+    message = (f"{d.count} oversized input(s) dropped, the largest {d.largest:,} bytes" if recent else
+               "no input dropped" if not d.count else f"{d.count} oversized input(s) dropped, none in the last "
+               f"{DROP_WARN_S:g} s")
+    age = f"{now - h.last_drop:.0f}" if h.last_drop is not None else ""
+    return _status("input budget", level, message, _kv(oversized_dropped=d.count, largest_bytes=d.largest,
+                                                       last_drop_age_s=age, last_reason=d.last_reason[:300]))
+
+
 def diagnostics(h: Health, stamp, now: float | None = None, *, deadline_s: float, tle_warn_s: float,
                 tle_error_s: float) -> DiagnosticArray:
     """The DiagnosticArray of a Health snapshot at wall time `now` (default: time.time())."""
     now = time.time() if now is None else now
     out = DiagnosticArray()
     out.header.stamp = stamp
-    out.status = [_planner(h, now, deadline_s), _catalogue(h, now, tle_warn_s, tle_error_s), _worker(h), _run_log(h)]
+    out.status = [_planner(h, now, deadline_s), _catalogue(h, now, tle_warn_s, tle_error_s), _worker(h), _run_log(h),
+                  _input_budget(h, now)]
     return out

@@ -30,6 +30,17 @@ NODE_SETTINGS: tuple[Setting, ...] = (
             "messages arrives whole, past it DDS drops the oldest not yet taken; memory held at most this many times "
             "the largest message; read when the subscription is made (start, configure)", kind="int", lo=10,
             hi=100_000, param="tle_queue_depth"),
+    Setting(_N, "tle_max_message_bytes", 64 * 1024 * 1024, "Largest serialized targets/tle message the node reads "
+            "(bytes; a message of 100,000 TLEs takes about 20 MB); larger ones, and ones larger than their entries "
+            "could validly be, are dropped unread and counted on /diagnostics", kind="int", lo=1024, hi=2**31 - 1,
+            param="tle_max_message_bytes"),
+    Setting(_N, "tle_queue_bytes", 128 * 1024 * 1024, "Most bytes of targets/tle messages waiting to be merged "
+            "(the node takes each from DDS at once and merges them in order); a message past it is dropped and "
+            "counted; read when the subscription is made", kind="int", lo=1024, hi=2**31 - 1, param="tle_queue_bytes"),
+    Setting(_N, "max_request_bytes", 32 * 1024 * 1024, "Largest plan request or goal the node takes (bytes of "
+            "text: target ids, extra_targets, servicers, settings); a larger one is refused INVALID_REQUEST before it "
+            "is logged or read further (an inline catalogue of 100,000 TLEs takes about 20 MB)", kind="int",
+            lo=1024, hi=2**31 - 1, param="max_request_bytes"),
     Setting(_N, "tle_age_warn", 259200.0, "Diagnostics: the catalogue status is WARN when its oldest TLE is older "
             "than this (wall clock; 3 days)", "s", lo=0.0, hi=1e9, param="tle_age_warn"),
     Setting(_N, "tle_age_error", 1209600.0, "Diagnostics: the catalogue status is ERROR when its oldest TLE is older "

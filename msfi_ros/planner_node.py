@@ -38,6 +38,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
@@ -55,7 +56,7 @@ from msfi_msgs.action import PlanInspection as PlanAction
 from msfi_msgs.msg import ImpulseSchedule, TargetTleArray
 from msfi_msgs.srv import PlanInspection
 
-from . import answer, convert
+from . import answer, convert, inputs
 from .diagnostics import Health, diagnostics
 from .markers import scene_markers
 from .params import PARAMETERS, check_parameter
@@ -114,6 +115,10 @@ class PlannerBase:
         self.health = Health()
         self._health_lock = threading.Lock()
         self._throttle = Throttle(1.0)         # the targets/tle callback's log lines
+        self._inbox: inputs.Inbox | None = None
+        self._merger: threading.Thread | None = None
+        self._freed_at = 0.0                   # the last release_memory()
+        inputs.fix_mmap_threshold()            # large messages unmapped when freed (inputs.py)
         self.add_on_set_parameters_callback(self._check_parameters)
         if not self.get_parameter("record_directory").value.strip():
             self.get_logger().error("record_directory is empty: using the default "
@@ -132,10 +137,17 @@ class PlannerBase:
     def _open(self) -> None:
         """The graph interfaces: subscriptions, result publishers, service, action, diagnostics."""
         subs, work = self._subs_group, self._work_group
+        # both inputs taken serialized and weighed before they are read (msfi_ros/inputs.py); the
+        # TLE batches that pass are merged by a thread of their own, so the reader's queue empties
+        self._inbox = inputs.Inbox(int(self.get_parameter("tle_queue_bytes").value))
+        self._merger = threading.Thread(target=self._merge_loop, args=(self._inbox,), name="tle-merge", daemon=True)
+        self._merger.start()
         self._opened = [
-            self.create_subscription(TargetTleArray, "targets/tle", self._on_tles,
-                                     tle_input(int(self.get_parameter("tle_queue_depth").value)), callback_group=subs),
-            self.create_subscription(Vector3Stamped, "sun_vector", self._on_sun, STREAM, callback_group=subs)]
+            self.create_subscription(TargetTleArray, "targets/tle", self._on_tle_bytes,
+                                     tle_input(int(self.get_parameter("tle_queue_depth").value)), callback_group=subs,
+                                     raw=True),
+            self.create_subscription(Vector3Stamped, "sun_vector", self._on_sun_bytes, STREAM, callback_group=subs,
+                                     raw=True)]
         self.schedule_pub = self._publisher(ImpulseSchedule, "impulse_schedule", LATCHED)
         self.path_pub = self._publisher(Path, "trajectory", LATCHED)
         self.markers_pub = self._publisher(MarkerArray, "plan_markers", LATCHED)
@@ -169,6 +181,10 @@ class PlannerBase:
             else:
                 self.destroy_publisher(entity)
         self._opened = []
+        if self._inbox is not None:
+            self._inbox.close()
+            self._merger.join(timeout=30)
+            self._inbox = self._merger = None
 
     def wait_idle(self, limit_s: float) -> bool:
         """Wait (from a thread that is not a plan's) until no plan callback runs; False on timeout."""
@@ -203,6 +219,59 @@ class PlannerBase:
                 setattr(self.health, k, v)
 
     # ---- inputs --------------------------------------------------------------------------------
+    def _drop(self, topic: str, size: int, reason: str, refused: bool = False) -> None:
+        """An input dropped unread (or a request refused for its size): counted, said in one line a
+        second, WARN on /diagnostics."""
+        with self._health_lock:
+            self.health.dropped.add(size, f"{topic}: {reason}")
+            self.health.last_drop = time.time()
+        what = "refused a plan request" if refused else f"dropped a {topic} message unread"
+        if (held := self._throttle.due("dropped", 1)) is not None:
+            self.get_logger().warning(f"{what}: {reason}" + held_note(held, "dropped"))
+        self._free_later(size)
+
+    def _free_later(self, size: int) -> None:
+        """After large messages, freed heap handed back (at most once a second)."""
+        now = time.monotonic()
+        if size >= 1 << 20 and now - self._freed_at > 1.0:
+            self._freed_at = now
+            inputs.release_memory()
+
+    def _on_tle_bytes(self, raw: bytes) -> None:
+        """A serialized TargetTleArray: weighed (inputs.weigh_tle_message), then queued for the merge."""
+        reason = inputs.weigh_tle_message(raw, int(self.get_parameter("tle_max_message_bytes").value))
+        inbox = self._inbox
+        if reason is None and inbox is not None and not inbox.put(raw):
+            reason = (f"{len(raw):,} bytes while {inbox.held_bytes():,} wait to be merged "
+                      f"(tle_queue_bytes = {inbox.max_bytes:,})")
+        if reason is not None:
+            self._drop("targets/tle", len(raw), reason)
+
+    def _merge_loop(self, inbox: inputs.Inbox) -> None:
+        """The merge thread: each queued batch read and merged, in the order it came."""
+        while (raw := inbox.get()) is not None:
+            size = len(raw)
+            try:
+                msg = deserialize_message(raw, TargetTleArray)
+                del raw
+                self._on_tles(msg)
+                del msg
+            except Exception as exc:       # noqa: BLE001 - a bad batch must not end the merge thread
+                self._drop("targets/tle", size, f"could not be read ({exc})")
+            self._free_later(size)
+
+    def _on_sun_bytes(self, raw: bytes) -> None:
+        if len(raw) > inputs.SUN_MAX_BYTES:
+            self._drop("sun_vector", len(raw), f"{len(raw):,} bytes, more than {inputs.SUN_MAX_BYTES:,} "
+                       f"(a frame_id of at most {inputs.MAX_TEXT_CHARS} characters)")
+            return
+        try:
+            msg = deserialize_message(raw, Vector3Stamped)
+        except Exception as exc:           # noqa: BLE001
+            self._drop("sun_vector", len(raw), f"could not be read ({exc})")
+            return
+        self._on_sun(msg)
+
     def _on_tles(self, msg: TargetTleArray) -> None:
         """Merge a batch: each TLE checked (convert.check_tle), a newer epoch replacing an older one;
         rejections logged once per batch (the first few named); the catalogue bounded by
@@ -303,6 +372,8 @@ class PlannerBase:
                 goal_handle.publish_feedback(fb)
 
             out = self.plan(request, feedback=feedback, cancelled=lambda: goal_handle.is_cancel_requested)
+            # the action server keeps each goal until its result expires: not its targets
+            goal.extra_targets, goal.target_ids, request = [], [], None
             result = PlanAction.Result()
             for k, v in out.items():
                 setattr(result, k, v)
@@ -338,6 +409,11 @@ class PlannerBase:
         path = self._record_path()
         log = _RunLog(RunRecorder(path, kernels=self.kernels), self.topic)
         out, logged = None, False
+        too_big = self._weigh_request(request)
+        if too_big is not None:                 # refused before anything else reads it; logged slim
+            out = _response(CODES.INVALID_REQUEST, too_big, path)
+            self._note(**self._finish_log(log, inputs.slim_request(request), out, path))
+            return out
         try:
             if self._stopping.is_set() or not self._active or not self._busy.acquire(blocking=False):
                 why = ("the planner is shutting down" if self._stopping.is_set() else
@@ -368,6 +444,18 @@ class PlannerBase:
         finally:
             if not logged:
                 self._note(**self._finish_log(log, request, out, path))
+
+    def _weigh_request(self, request) -> str | None:
+        """None when the request is within max_request_bytes; else the refusal's message (counted on
+        /diagnostics like a dropped message)."""
+        limit = int(self.get_parameter("max_request_bytes").value)
+        size = inputs.request_bytes(request)
+        if size <= limit:
+            return None
+        why = (f"the request holds about {size:,} bytes, more than max_request_bytes = {limit:,} "
+               f"({len(request.extra_targets):,} extra_targets, {len(request.target_ids):,} target_ids)")
+        self._drop("plan_inspection", size, why, refused=True)
+        return why
 
     def _finish_log(self, log, request, out, path) -> dict:
         """The run log closed with the request and the response; its failure said in the message.
@@ -649,6 +737,7 @@ def main(args: list[str] | None = None, factory=None) -> int:
         stop.set()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    inputs.use_middleware_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = MultiThreadedExecutor(num_threads=4)

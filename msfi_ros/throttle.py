@@ -7,6 +7,7 @@ it holds back so that the next line can say it.
 """
 from __future__ import annotations
 
+import threading
 import time
 
 
@@ -18,15 +19,17 @@ class Throttle:
         self.period_s, self.clock = period_s, clock
         self._last: dict[str, float] = {}
         self._held: dict[str, int] = {}
+        self._lock = threading.Lock()           # the node's executor and its merge thread share it
 
     def due(self, key: str, n: int = 1) -> int | None:
-        now = self.clock()
-        last = self._last.get(key)
-        if last is not None and now - last < self.period_s:
-            self._held[key] = self._held.get(key, 0) + n
-            return None
-        self._last[key] = now
-        return self._held.pop(key, 0)
+        with self._lock:
+            now = self.clock()
+            last = self._last.get(key)
+            if last is not None and now - last < self.period_s:
+                self._held[key] = self._held.get(key, 0) + n
+                return None
+            self._last[key] = now
+            return self._held.pop(key, 0)
 
 
 def held_note(held: int, what: str) -> str:
