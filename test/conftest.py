@@ -11,13 +11,29 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PROCS = Path(__file__).resolve().parent / "ros" / "procs"
-_domain_ids = itertools.count((os.getpid() * 7) % 90 + 1)
+DOMAINS = range(1, 101)          # ROS domain ids the tests use (ROS_DOMAIN_ID 0 is left alone)
+
+
+def _domain_block() -> range:
+    """This process's share of DOMAINS: all of it, or under pytest-xdist one block per worker
+    (gw0, gw1, ...), so that two workers never start nodes on the same domain."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1)
+    if not worker.startswith("gw") or count <= 1:
+        return DOMAINS
+    size = len(DOMAINS) // count
+    k = int(worker[2:]) % count
+    return DOMAINS[k * size:(k + 1) * size]
+
+
+_block = _domain_block()
+_domain_ids = itertools.count((os.getpid() * 7) % len(_block))
 
 
 def ros_environment() -> dict[str, str]:
     """A copy of the environment on a ROS domain of its own, discovery limited to this host."""
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(next(_domain_ids) % 100 + 1)
+    env["ROS_DOMAIN_ID"] = str(_block[next(_domain_ids) % len(_block)])
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_LOCALHOST_ONLY", None)
     env.pop("ROS_STATIC_PEERS", None)
@@ -74,3 +90,13 @@ def tle_demo_beam_plan():
     warnings.filterwarnings("ignore", message=".*dubious year.*")
     sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"], optimizer=dict(algorithm="beam"))
     return sc, optimize(sc, seed=1, verify=False)[0]
+
+
+def pytest_collection_modifyitems(config, items):
+    """The tests of the "timed" xdist group first: under --dist loadgroup one worker takes the whole
+    group at the start and runs it one test after another while the other works through the rest,
+    rather than running it alone at the end."""
+    def timed(item):
+        mark = item.get_closest_marker("xdist_group")
+        return bool(mark and (mark.args[:1] == ("timed",) or mark.kwargs.get("name") == "timed"))
+    items[:] = [i for i in items if timed(i)] + [i for i in items if not timed(i)]

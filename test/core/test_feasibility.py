@@ -194,6 +194,7 @@ def test_search_share_of_the_limit():
     assert search_limit(60.0, 30, "j2", drift=True) == pytest.approx(60.0 - 1.35 * 30)   # was 36 at 0.4
 
 
+@pytest.mark.xdist_group("timed")
 def test_time_limit_is_the_whole_answer():
     """The answer (pre-check, search, correction of the candidates, verification) within the limit
     + 5 % (+ 1 s of slack for a loaded machine); the kernels are compiled first, outside it."""

@@ -210,6 +210,7 @@ def test_independent_runs_through_an_executor(scenario):
     assert alone["legs"] == plan["legs"]
 
 
+@pytest.mark.xdist_group("timed")
 def test_cancel_and_time_limit_stop_early(scenario):
     from msfi_core.search.hega import run as run_ga
     sc = scenario.with_overrides(optimizer=dict(population=40, generations=500))

@@ -40,6 +40,7 @@ def test_seeded_and_repeatable(name, small):
 
 
 @pytest.mark.parametrize("name", NAMES)
+@pytest.mark.xdist_group("timed")
 def test_honours_the_time_limit(name, small):
     """A run that would take hours (100,000 generations) stops at its limit, plus about a step (the
     4 s of slack is for a loaded machine, not a speed claim). The beam search has no generations: it

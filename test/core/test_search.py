@@ -168,6 +168,7 @@ def test_cancel_and_interrupt_stop_within_a_step(algorithm):
     assert res.stopped == "cancelled" and len(plan["sequence"]) == 9
 
 
+@pytest.mark.xdist_group("timed")
 def test_time_limit_is_honoured_by_the_phases():
     """With a time limit the beam search turns greedy and the GA stops at its share: the result
     says time_limit, and the GA ran fewer generations than asked."""

@@ -56,19 +56,36 @@ def test_a_full_disk_costs_the_log_not_the_answer(tiny_fs):
 
 
 def test_a_burst_of_calls_is_answered_every_one(tmp_path):
+    """While one plan runs (an action goal that would run for minutes), a burst of 50 service calls
+    is answered, every one BUSY, before that plan ends: what the node promises, whatever the load.
+    The running goal is then cancelled and ends CANCELED; every request has its log."""
     proc, env, _ = start_planner(tmp_path)
     client = Client(int(env["ROS_DOMAIN_ID"]))
     try:
         client.publish_tles(example_tles())
+        fbs = []
+        long_req = example_request(population=4000, generations=100_000, seed=1, algorithm="hega")
+        long_req.settings.time_limit = 900.0                  # minutes of planning, within max_plan_time
+        long_plan = goal_of(long_req)
+        fut = client.act.send_goal_async(long_plan, feedback_callback=lambda m: fbs.append(m.feedback))
+        assert client.spin_until(fut.done, 30)
+        handle = fut.result()
+        res_fut = handle.get_result_async()
+        assert client.spin_until(lambda: fbs or res_fut.done(), 240)
+        assert not res_fut.done(), res_fut.result().result.message
         burst = client.node.create_client(PlanInspection, "plan_inspection", qos_profile=SERVICE)
         assert burst.wait_for_service(timeout_sec=30)
-        futures = [burst.call_async(example_request(generations=80, seed=k)) for k in range(50)]
-        assert client.spin_until(lambda: all(f.done() for f in futures), 240), \
-            f"{sum(f.done() for f in futures)} of 50 calls answered"
+        futures = [burst.call_async(example_request(generations=2, seed=k)) for k in range(50)]
+        answered = client.spin_until(lambda: all(f.done() for f in futures), 240)
+        running = not res_fut.done()
+        assert answered, f"{sum(f.done() for f in futures)} of 50 calls answered"
+        assert running, "the long plan ended before the burst was answered"
         codes = [f.result().error_code for f in futures]
-        assert codes.count(CODES.BUSY) >= 40 and all(c in (CODES.BUSY, CODES.SUCCESS, CODES.NO_FEASIBLE_PLAN)
-                                                     for c in codes), codes
-        assert len(list(tmp_path.glob("*.mcap"))) == 50              # one log per request
+        assert codes == [CODES.BUSY] * 50, codes
+        handle.cancel_goal_async()
+        assert client.spin_until(res_fut.done, 60)
+        assert res_fut.result().status == STATUS_CANCELED
+        assert len(list(tmp_path.glob("*.mcap"))) == 51              # one log per request
     finally:
         client.close()
         code, out = stop_planner(proc)
@@ -81,6 +98,7 @@ def _with(req, **settings):
     return req
 
 
+@pytest.mark.xdist_group("timed")
 def test_unbounded_requests_are_refused_up_front(tmp_path):
     proc, env, _ = start_planner(tmp_path, extra=("-p", "max_targets:=5", "-p", "max_plan_time:=600.0"))
     client = Client(int(env["ROS_DOMAIN_ID"]))
@@ -154,6 +172,7 @@ def test_cancel_acts_inside_a_generation(tmp_path):
     assert code == 0, out[-3000:]
 
 
+@pytest.mark.xdist_group("timed")
 def test_the_service_path_has_a_deadline(tmp_path):
     proc, env, _ = start_planner(tmp_path, extra=("-p", "service_deadline:=4.0"))
     client = Client(int(env["ROS_DOMAIN_ID"]))

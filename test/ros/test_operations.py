@@ -7,6 +7,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from ros_client import Client, example_request, example_tles, start_planner, stop_planner
 
@@ -96,6 +97,7 @@ def test_a_killed_worker_is_answered_reported_and_the_next_call_plans(tmp_path):
     assert "Traceback" not in out
 
 
+@pytest.mark.xdist_group("timed")
 def test_a_catalogue_published_one_tle_a_message_arrives_whole():
     """1,000 valid TLEs published one a message as fast as the client can (about 1,500 a second,
     faster than the node takes them): every one is in the catalogue. The node's reader queue
@@ -140,6 +142,7 @@ def test_a_catalogue_published_one_tle_a_message_arrives_whole():
     assert code == 0 and "Traceback" not in out
 
 
+@pytest.mark.xdist_group("timed")
 def test_a_fuzzed_tle_topic_leaves_a_valid_catalogue_and_a_planner_that_plans():
     """2,000 hostile targets/tle messages at 150 a second (nearly every one taken) (test/ros/fuzz_tle.py: malformed by
     construction, the last two of 10 MB; scripts/fuzz.sh runs 10,000), then the valid catalogue:
