@@ -1,4 +1,4 @@
-"""Campaign planning (issue 22): several servicers share the targets, each target flown by exactly one.
+"""Campaign planning: several servicers share the targets, each target flown by exactly one.
 
 ``plan_campaign(scenario, ...)`` for a scenario with ``servicers`` (model/scenario.py):
 

@@ -33,25 +33,16 @@ from msfi_core.search.base import Result, optimizer
 from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_all
 
 
-#: the share of a time limit kept for what follows the search (correction of the candidates and the
-#: verification), and its estimate per leg and model: in j2 two candidates' correction at 0.1-0.25 s
-#: per leg each (30 legs about 7 s each, #11's note) and the DOP853 verification about 0.1 s per leg;
-#: at most 0.75 of the limit (the search gets at least a quarter): capped at 0.4, a campaign's
-#: 18-19-target servicer given 19-23 s (a second plan, campaign.py) answered in 39-43 s, its work
-#: after the search 26-31 s (1.4-1.5 s per leg with the drift: the estimate below is 1.35)
+#: the share of a time limit kept from the search for what follows it (the correction of the
+#: candidates and the verification): the model's estimate per leg times the legs, held between 5 %
+#: and 75 % of the limit so that the search always has a quarter (docs/RESULTS.md, Campaigns)
 RESERVE_MIN_SHARE, RESERVE_MAX_SHARE = 0.05, 0.75
 VERIFY_S_PER_LEG = 0.1
-#: and, when the missed-burn drift is checked (plans/safety.py, plans/drift.py), its cost per leg:
-#: two drifts of a day against each TLE target, by the verifier (DOP853) and by the planner for
-#: every candidate corrected (~0.04 s each, with the keep-out screen ~0.1 s per candidate and leg):
-#: DRIFT_S_PER_LEG in all, kept from the search; DRIFT_VERIFY_S_PER_LEG of it kept from the
-#: candidates' correction for the verifier's drifts and its whole-mission keep-out (every coast's
-#: DOP853 dense output against every TLE target). The verification of a 30-leg plan of the
-#: 30-target LEO catalogue took 25.2-31.2 s (0.84-1.04 s per leg) when each drift was its own
-#: integration and each target its own SGP4 call; 11.5-15.3 s (0.38-0.51 s per leg, 0.1 of it the
-#: legs' checks) since the drifts fly together and the targets are sampled together (plans/verify.py
-#: _drifts, plans/drift.py TleSet). DRIFT_S_PER_LEG stays at what the answers measured before
-#: (1.35 s per leg kept in j2: 30 targets answered in 121.6-124.6 s of 120 then, 106.5-115.0 s now)
+#: with the missed-burn drift checked: DRIFT_S_PER_LEG more kept from the search per leg (the
+#: planner's drifts and keep-out screen of every candidate, and the verifier's), of which
+#: DRIFT_VERIFY_S_PER_LEG is kept from the candidates' correction for the verifier's own drifts and
+#: whole-mission keep-out; sized on the 30-target catalogue's answers (docs/RESULTS.md, The mission's
+#: end)
 DRIFT_VERIFY_S_PER_LEG = 0.35
 DRIFT_S_PER_LEG = 0.75
 

@@ -1,4 +1,4 @@
-"""The answer to a finished plan, one servicer or a campaign of several (issue 22): each servicer's
+"""The answer to a finished plan, one servicer or a campaign of several: each servicer's
 schedule, the files written beside the run log, the response code and its message.
 
 A campaign's plan file (docs/spec/FORMATS.md, ``msfi-campaign-1``) holds one plan per servicer that

@@ -67,7 +67,7 @@ def run_job(job: Job, progress, cancel, result) -> None:
             return cancel.is_set() or os.getppid() != parent
 
         runs = Runs(job.runs, workers=job.workers, callback=callback, inline=job.workers <= 1, interrupt=interrupt)
-        if len(sc.servicers) > 1:               # a campaign (issue 22): every servicer's plan in one file
+        if len(sc.servicers) > 1:               # a campaign: every servicer's plan in one file
             plan = plan_campaign(sc, runs=runs, sun_at=sun, screen=screen)
             result.put(Outcome(plan=plan, stopped=plan["stats"]["stopped"]))
             return

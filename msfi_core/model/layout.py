@@ -101,7 +101,7 @@ J2_PERIGEE_MARGIN_KM = 25.0
 #: null): the search's frame turns at the J2 node rate but its two-body legs miss J2's drift in
 #: argument of latitude, whose rate goes as 8 cos^2 i - 2 (largest, 6, at i = 0; negative from 60 deg);
 #: the correction of those legs lowered perigees by up to 132 km at 3 deg and 159 km at 28.5 deg,
-#: 5-22 km at 50-70 deg, 23-42 km for polar and SSO planes (bench/catalogues.py's catalogues, issue 23)
+#: 5-22 km at 50-70 deg, 23-42 km for polar and SSO planes (bench/catalogues.py's catalogues)
 J2_PERIGEE_MARGIN_EQUATOR_KM = 100.0
 
 

@@ -164,7 +164,7 @@ SETTINGS: tuple[Setting, ...] = (
             param="end_slide"),
     Setting(_C, "min_impulse_spacing_s", 300.0, "Minimum time between the two impulses of a leg", "s", lo=0.0,
             hi=1e6, param="min_impulse_spacing"),
-    # ---- the flyby's geometry and its safety (issue 20; docs/MODEL-DECISIONS.md) ----
+    # ---- the flyby's geometry and its safety (docs/MODEL-DECISIONS.md) ----
     Setting(_F, "standoff_km", None, "Each flyby aims at a point this far from the target, on its sunlit side "
             "(0: at the target's centre, the paper's model; null: by the targets, 2 km for TLE targets and 0 for "
             "element targets)", "km", lo=0.0, hi=100.0, null=True, param="standoff",
@@ -242,7 +242,7 @@ SETTINGS: tuple[Setting, ...] = (
             "targets always move by SGP4", kind="choice", choices=DYNAMICS, null=True, param="dynamics",
             param_null="", request=True, cli="--dynamics"),
     Setting(_D, "j2_margin_asl_deg", 0.2, "j2 model: the search holds the sun exclusion angle this far above its "
-            "bound, since the J2 correction moves each flyby's ASL (issue 23 measured 0.15-0.17 deg lost on an SSO "
+            "bound, since the J2 correction moves each flyby's ASL (0.15-0.17 deg measured lost on an SSO "
             "catalogue; docs/MODEL-DECISIONS.md); the corrected plan is checked against the bound itself", "deg",
             lo=0.0, hi=30.0, param="j2_margin_asl"),
     Setting(_D, "j2_margin_rel_vel_km_s", 0.0, "j2 model: the search holds the relative speed this far below its "

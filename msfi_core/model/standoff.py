@@ -1,4 +1,4 @@
-"""The flyby's aim point (issue 20): the servicer flies past each target at a point offset from it by
+"""The flyby's aim point: the servicer flies past each target at a point offset from it by
 the standoff, not through its centre.
 
 The offset is radial, on the sunlit side: standoff x r/|r| of the target when the sun is above the

@@ -1,4 +1,4 @@
-"""The J2 correction as a constrained problem (issue 23): when a corrected leg (plans/correct.py)
+"""The J2 correction as a constrained problem: when a corrected leg (plans/correct.py)
 breaks a bound the search held, its flyby velocity is moved by scipy's SLSQP until every
 constraint of the table holds with the margins of ``shooting.ACTIVE``, at the least dv of the leg,
 or the leg is reported as not correctable.

@@ -22,7 +22,7 @@ parallel calls, every leg's at once, each stepped impulse flown only from that i
    itself, not only its j2 margin, or found no transfer): per leg, state mode (position and planned flyby velocity: six equations, so the next
    leg starts from the state the plan assumed), else position mode (the position alone,
    minimum-norm), the one that holds the leg's constraints preferred.
-3. **Constrained** (when every way above still breaks a bound, issue 23): the legs flown again in
+3. **Constrained** (when every way above still breaks a bound): the legs flown again in
    order; a leg that breaks a bound once closed is re-solved by plans/constrained.py (SLSQP over its
    flyby velocity, every bound held with the margins of ACTIVE, else the broken flyby bounds held as
    equations of a minimum-norm position solve). Kept when it breaks fewer bounds; the plan's

@@ -1,4 +1,4 @@
-"""The verifier's own missed-burn check (issue 20, item 4), on its own re-propagation.
+"""The verifier's own missed-burn check, on its own re-propagation.
 
 For every impulse, the state just before it, as plans/verify.py re-propagated it (DOP853 from the
 scenario's servicer state), drifts for ``safety.drift_horizon_h`` under scipy's DOP853 (dense

@@ -1,6 +1,6 @@
 """PNG figures of a plan for a flight-dynamics engineer (``msfi report``): the trajectory with the
 flyby points, the convergence history (the paper's Fig. 6), the servicer's semimajor axis,
-eccentricity, argument of perigee and cumulative dv over time (Fig. 7), and (added, issue 20) the
+eccentricity, argument of perigee and cumulative dv over time (Fig. 7), and the
 relative motion about each flyby in the target's local frame (radial, along-track, cross-track),
 with the keep-out sphere, the standoff, the closest approach and the sun. Needs matplotlib."""
 from __future__ import annotations

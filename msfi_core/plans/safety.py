@@ -1,4 +1,4 @@
-"""The keep-out over the whole mission (issue 20): the servicer never comes within
+"""The keep-out over the whole mission: the servicer never comes within
 `safety.keep_out_km` of any target, at its flyby or at any other time.
 
 A flyby's own pass is the constraint table's ``flyby_distance`` row (held by the search, checked
@@ -9,19 +9,19 @@ targets, with the keep-out as its threshold: every approach it finds is inside t
 violation (``keep_out``, after "safety screen"). Element targets (the paper's scenarios, which
 have no keep-out) are not screened, and the plan says so.
 
-The other objects (issue 20, item 5): the plan is screened against a catalogue (the node: every TLE
+The other objects: the plan is screened against a catalogue (the node: every TLE
 it holds; the CLI: ``msfi plan --screen FILE``) with the threshold ``safety.screen_km``. Every
 approach under it is listed in ``plan["safety"]["screen"]`` (object, time, miss distance, relative
 speed); one inside the keep-out is a violation (``keep_out``, the object as its target, after
 "conjunction screen"): the keep-out sphere holds about every object, not only the targets.
 
-Missed-burn safety (issue 20, item 4): for every impulse, the servicer's state just before it
+Missed-burn safety: for every impulse, the servicer's state just before it
 (plans/trajectory.py pre_impulse_states) coasts in the plan's model for ``safety.drift_horizon_h``
 as if it and every later impulse were not executed; the same screen against the TLE targets with
 the keep-out as its threshold finds every approach inside it: a ``missed_burn`` violation naming
 the impulse (leg, index) and the approach (target, time, distance, relative speed).
 
-The servicer's dv budget (issue 22, ``servicer.dv_budget_m_s``; each servicer's own in a campaign):
+The servicer's dv budget (``servicer.dv_budget_m_s``; each servicer's own in a campaign):
 the plan's total dv above it is a ``servicer_dv_budget`` violation (add_budget); a last flyby after
 the mission's end (``constraints.mission_time_max_h``) a ``mission_time`` one.
 

@@ -1,4 +1,4 @@
-"""Conjunction screening of a plan's trajectory against a catalogue of TLEs (issue 20, item 5):
+"""Conjunction screening of a plan's trajectory against a catalogue of TLEs:
 every approach of the servicer closer than a threshold to any catalogued object, with the object,
 the time of closest approach, the miss distance and the relative speed.
 

@@ -1,4 +1,4 @@
-"""The servicers' keep-out from one another in a campaign (issue 22, with the keep-out of issue 20):
+"""The servicers' keep-out from one another in a campaign:
 over the whole campaign no two servicers come within ``safety.keep_out_km`` of each other.
 
 Each servicer's trajectory is its plan's coast arcs (plans/trajectory.py, in the plan's model,

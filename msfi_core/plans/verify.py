@@ -31,7 +31,7 @@ for information; it is not part of the verdict.) At each flyby it checks:
 - the flyby point lit (cylindrical shadow, analytic sun);
 - totals: total dv, propellant mass and mission time as reported.
 
-Over the whole mission (issue 20; TLE targets, as the planner's check): the keep-out, every coast
+Over the whole mission (TLE targets, as the planner's check): the keep-out, every coast
 of this re-propagation as dense output against every target (plans/drift.py's filter and
 range-rate roots; report ``keep_out``), and the missed-burn drift after every impulse (report
 ``missed_burn``).

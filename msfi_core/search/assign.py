@@ -1,4 +1,4 @@
-"""The campaign beam (issue 22): the targets shared among several servicers, one leg at a time.
+"""The campaign beam: the targets shared among several servicers, one leg at a time.
 
 The decomposition search of search/beam.py extended to assignment, after the GTOC 9 practice (a beam
 over per-leg transfers with cheap estimates, the assignment across spacecraft decided inside it). A

@@ -1,4 +1,4 @@
-"""The campaign GA (issue 22): HEGA's chromosome with a servicer gene per target.
+"""The campaign GA: HEGA's chromosome with a servicer gene per target.
 
 An individual of a campaign of S servicers and n targets is ``owner`` (n,) the servicer of each
 target, ``perm`` (n,) one order of all the targets and ``genes`` (n, 5) per target as in

@@ -1,4 +1,4 @@
-"""The campaign's exact assignment step (issue 22): the best choice of one flown chain per servicer
+"""The campaign's exact assignment step: the best choice of one flown chain per servicer
 among the chains the campaign beam flew, by integer programming (scipy.optimize.milp, HiGHS).
 
 A servicer's chain in a campaign (its targets in order, its dv, its last flyby's time) does not
