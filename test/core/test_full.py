@@ -1,0 +1,80 @@
+"""The high-fidelity force model (msfi_core/astro/full.py, brahe) and plans re-targeted in it
+(msfi_core/plans/hifi.py), against the project's own J2 and against a second integrator."""
+import math
+
+import numpy as np
+import pytest
+
+from msfi_core.astro import j2
+from msfi_core.astro.full import Flight, ForceModel, Spacecraft
+from msfi_core.astro.timescales import MissionClock
+from msfi_core.plans import hifi
+
+EPOCH = "2026-11-01T00:00:00Z"
+
+
+def _circular(alt_km, inc_deg, raan_deg=15.0, u_deg=75.0):
+    r = 6378.137 + alt_km
+    v = math.sqrt(398600.4418 / r)
+    i, o, u = (math.radians(x) for x in (inc_deg, raan_deg, u_deg))
+    pos = np.array([math.cos(o) * math.cos(u) - math.sin(o) * math.sin(u) * math.cos(i),
+                    math.sin(o) * math.cos(u) + math.cos(o) * math.sin(u) * math.cos(i), math.sin(u) * math.sin(i)])
+    vel = np.array([-math.cos(o) * math.sin(u) - math.sin(o) * math.cos(u) * math.cos(i),
+                    -math.sin(o) * math.sin(u) + math.cos(o) * math.cos(u) * math.cos(i), math.cos(u) * math.sin(i)])
+    return np.concatenate([r * pos, v * vel])
+
+
+@pytest.mark.parametrize("alt_km, inc_deg", [(600.0, 97.8), (410.0, 28.5), (1100.0, 70.0)])
+def test_the_libraries_j2_field_flies_as_the_projects_own(alt_km, inc_deg):
+    """brahe's J2-only field (its EGM2008 J2, GM and radius; its GCRF and pole) against astro/j2.py
+    (its own constants, TEME's pole) over a day: within 20 m (measured 2 m at 600 km SSO)."""
+    y0 = _circular(alt_km, inc_deg)
+    flight = Flight(EPOCH, Spacecraft(500.0), ForceModel(zonal_j2=True, drag=False, srp=False, third_body=False))
+    ours = np.concatenate([np.ravel(a) for a in j2.propagate(y0[:3], y0[3:], 86400.0, j2.pole_at(MissionClock.from_iso(EPOCH)))])
+    theirs = flight.fly(0.0, y0, 86400.0)
+    assert np.linalg.norm(theirs[:3] - ours[:3]) < 0.020, np.linalg.norm(theirs[:3] - ours[:3])
+    # and the full model is a different world: drag, the field and the Sun and Moon move it by km
+    full = Flight(EPOCH, Spacecraft(500.0)).fly(0.0, y0, 86400.0)
+    assert np.linalg.norm(full[:3] - ours[:3]) > 0.5
+
+
+def test_an_impulse_is_a_stop_a_kick_and_a_new_arc():
+    y0 = _circular(500.0, 53.0)
+    flight = Flight(EPOCH, Spacecraft(800.0))
+    dv = np.array([0.001, -0.002, 0.0005])
+    mid = flight.fly(0.0, y0, 1800.0)
+    mid[3:] += dv
+    assert np.allclose(flight.fly(0.0, y0, 5400.0, [(1800.0, dv)]), flight.fly(1800.0, mid, 5400.0), atol=1e-9)
+
+
+@pytest.mark.parametrize("key, value, needle", [
+    ("drag_area_m2", -1.0, "servicer.drag_area_m2 must be >= 0"),
+    ("cd", 0.0, "servicer.cd must be > 0"),
+    ("cr", float("nan"), "servicer.cr must be a finite number"),
+    ("mass_kg", 0.0, "servicer.mass_kg must be > 0"),
+])
+def test_bad_physical_parameters_are_refused_by_name(key, value, needle):
+    with pytest.raises(ValueError, match=needle.replace(".", r"\.")):
+        Flight(EPOCH, Spacecraft(**{"mass_kg": 500.0, key: value}))
+
+
+def test_a_leg_retargeted_in_the_full_model_hits_its_aim_when_the_truth_flies_it(tle_demo_beam_plan):
+    """The TLE demo's j2 plan (targets 1-3, standoff 2 km): flown leg by leg in the full model its
+    first flybys land kilometres from their aim points; re-targeted there, the truth (another
+    integrator at tighter tolerances) puts each within 0.2 km of its aim and at the standoff from
+    its target, outside the keep-out."""
+    sc, plan = tle_demo_beam_plan
+    legs = hifi.legs_of(plan)[:2]
+    y0 = np.concatenate([sc.servicer.r0, sc.servicer.v0])
+    craft = Spacecraft(mass_kg=sc.servicer.mass_kg)
+    truth = Flight(sc.epoch, craft, truth=True)
+    before = hifi.fly_leg_by_leg(truth, y0, legs)
+    assert before.miss_aim_km.max() > 1.0, before.miss_aim_km          # the problem this solves
+    fixed = hifi.retarget(Flight(sc.epoch, craft), y0, legs, sc.pole())
+    assert fixed.flown.miss_aim_km.max() < 1e-3 and max(fixed.iterations) <= 4, (fixed.flown.miss_aim_km,
+                                                                                fixed.iterations)
+    after = hifi.fly_open_loop(truth, y0, legs, fixed.dvs)
+    standoff, keep_out = sc.flyby.standoff_km, sc.safety.keep_out_km
+    assert after.miss_aim_km.max() < 0.2, after.miss_aim_km
+    assert np.all(np.abs(after.miss_target_km - standoff) < 0.1 * standoff), after.miss_target_km
+    assert after.miss_target_km.min() > keep_out
