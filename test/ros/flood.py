@@ -26,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))   # conftest
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
+from fuzz_tle import _catalogue_values as catalogue_values  # noqa: E402
 from ros_client import Client, example_request, example_tles, start_planner, stop_planner  # noqa: E402
 
 from msfi_core.astro.tle import elements_to_tle  # noqa: E402
@@ -61,14 +62,6 @@ class RssSampler:
     def stop(self):
         self._stop.set()
         self._thread.join(timeout=2)
-
-
-def catalogue_values(arrays) -> dict:
-    for arr in reversed(arrays):
-        for s in arr.status:
-            if s.name == "msfi_planner: catalogue":
-                return {kv.key: kv.value for kv in s.values}
-    return {}
 
 
 def input_values(arrays) -> dict:
