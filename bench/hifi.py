@@ -9,8 +9,9 @@ Per plan (the CLI's defaults: memetic, j2, 2 km standoff, 1 km keep-out, `--budg
   with the plan's impulses: each flyby's distance from its aim point and from its target;
 - open loop: the whole chain from the initial state, no re-targeting;
 - re-targeted: plans/hifi.py's retarget (each leg's impulses re-solved in the full model from where
-  the previous leg arrived), then the whole chain flown with those impulses in the truth: the same
-  force model with another integrator (DP54 at tighter tolerances than the correction's RKF78).
+  the previous leg arrived), then each re-targeted leg flown in the truth (the same force model with
+  another integrator: DP54 at tighter tolerances than the correction's RKF78) from the state the
+  correction started it from; and the whole chain open loop in the truth with those impulses.
 Prints one table (median and max per plan; then per regime over its seeds).
 """
 from __future__ import annotations
@@ -61,11 +62,16 @@ def one(k: int, seed: int, budget: float) -> dict:
     t1 = time.perf_counter()
     fixed = hifi.retarget(flight, y0, legs, sc.pole())
     retarget_s = time.perf_counter() - t1
-    checked = hifi.fly_open_loop(truth, y0, legs, fixed.dvs)
+    # the truth flies each re-targeted leg from the state the correction started it from (leg by leg,
+    # as the plan's own legs above), and the whole chain open loop with the re-targeted impulses
+    starts = [y0] + list(fixed.flown.end[:-1])
+    checked = hifi._flown(legs, [hifi._fly(truth, s, lg, x) for s, lg, x in zip(starts, legs, fixed.dvs)])
+    chain = hifi.fly_open_loop(truth, y0, legs, fixed.dvs)
     standoff = float(sc.flyby.standoff_km)
     row.update(
         leg_by_leg_km=by_leg.miss_aim_km.tolist(), open_loop_km=open_loop.miss_aim_km.tolist(),
         retargeted_km=checked.miss_aim_km.tolist(), retargeted_target_km=checked.miss_target_km.tolist(),
+        retargeted_open_loop_km=chain.miss_aim_km.tolist(),
         standoff_km=standoff, keep_out_km=float(sc.safety.keep_out_km),
         retarget_s=retarget_s, retarget_s_per_leg=retarget_s / len(legs), iterations=fixed.iterations,
         dv_retargeted_m_s=sum(_dv_m_s(x) for x in fixed.dvs))
@@ -79,18 +85,18 @@ def _mm(values) -> str:
 def table(rows) -> str:
     out = ["| regime (catalogue) | seed | answer s | feasible, verified (j2) | dv m/s: plan -> re-targeted | "
            "leg by leg km (median / max) | open loop km, last flyby | re-targeted km from aim (median / max) | "
-           "re-targeted km from target (min / max) | re-target s per leg |",
-           "| " + " | ".join(["---"] * 10) + " |"]
+           "re-targeted km from target (min / max) | re-targeted open loop km, last flyby | re-target s per leg |",
+           "| " + " | ".join(["---"] * 11) + " |"]
     for r in rows:
         if "leg_by_leg_km" not in r:
             out.append(f"| {r['regime']} ({r['catalogue']}) | {r['seed']} | {r['answer_s']:.1f} | "
-                       f"{r['feasible']}, {r['verified']} | {r['dv_m_s']:.1f} | - | - | - | - | - |")
+                       f"{r['feasible']}, {r['verified']} | {r['dv_m_s']:.1f} | - | - | - | - | - | - |")
             continue
         tgt = r["retargeted_target_km"]
         out.append(f"| {r['regime']} ({r['catalogue']}) | {r['seed']} | {r['answer_s']:.1f} | {r['feasible']}, "
                    f"{r['verified']} | {r['dv_m_s']:.1f} -> {r['dv_retargeted_m_s']:.1f} | {_mm(r['leg_by_leg_km'])} | "
                    f"{r['open_loop_km'][-1]:.1f} | {_mm(r['retargeted_km'])} | {min(tgt):.3f} / {max(tgt):.3f} | "
-                   f"{r['retarget_s_per_leg']:.2f} |")
+                   f"{r['retargeted_open_loop_km'][-1]:.1f} | {r['retarget_s_per_leg']:.2f} |")
     flown = [r for r in rows if "retargeted_km" in r]
     if flown:
         every = [x for r in flown for x in r["retargeted_km"]]
