@@ -65,7 +65,7 @@ def one(k: int, seed: int, budget: float) -> dict:
     # the truth flies each re-targeted leg from the state the correction started it from (leg by leg,
     # as the plan's own legs above), and the whole chain open loop with the re-targeted impulses
     starts = [y0] + list(fixed.flown.end[:-1])
-    checked = hifi._flown(legs, [hifi._fly(truth, s, lg, x) for s, lg, x in zip(starts, legs, fixed.dvs)])
+    checked = hifi.fly_each(truth, starts, legs, fixed.dvs)
     chain = hifi.fly_open_loop(truth, y0, legs, fixed.dvs)
     standoff = float(sc.flyby.standoff_km)
     row.update(

@@ -121,14 +121,3 @@ class Flight:
             y[3:] += np.asarray(dv, float)
             t = float(ti)
         return self._arc(t, y, float(t_end))
-
-    def states(self, t0: float, y0_km, times) -> np.ndarray:
-        """Coast states (n, 6) at the increasing `times` (>= t0), one propagation."""
-        bh = _brahe()
-        prop = bh.NumericalOrbitPropagator(self.epoch + float(t0), np.asarray(y0_km, float) * 1000.0,
-                                           self._prop_config, self._force, self._params)
-        out = []
-        for t in times:
-            prop.propagate_to(self.epoch + float(t))
-            out.append(np.asarray(prop.current_state(), float) / 1000.0)
-        return np.array(out)

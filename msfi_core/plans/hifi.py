@@ -61,12 +61,16 @@ def _flown(legs, ends) -> Flown:
                  np.linalg.norm(ends[:, :3] - np.array([lg.target for lg in legs]), axis=1))
 
 
+def fly_each(flight: Flight, starts, legs: list[Leg], dvs=None) -> Flown:
+    """Each leg flown on its own from its start state (with dvs[k], or its planned impulses)."""
+    return _flown(legs, [_fly(flight, y0, lg, None if dvs is None else dvs[k])
+                         for k, (y0, lg) in enumerate(zip(starts, legs))])
+
+
 def fly_leg_by_leg(flight: Flight, y_init, legs: list[Leg]) -> Flown:
-    ends = []
-    for k, lg in enumerate(legs):
-        y0 = y_init if k == 0 else np.concatenate([legs[k - 1].aim, legs[k - 1].v_flyby])
-        ends.append(_fly(flight, y0, lg))
-    return _flown(legs, ends)
+    """Each leg from the plan's own state at the previous flyby (the initial state for the first)."""
+    starts = [y_init] + [np.concatenate([lg.aim, lg.v_flyby]) for lg in legs[:-1]]
+    return fly_each(flight, starts, legs)
 
 
 def fly_open_loop(flight: Flight, y_init, legs: list[Leg], dvs=None) -> Flown:
