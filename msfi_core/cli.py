@@ -227,7 +227,7 @@ def _screen_objects(path: str):
 def cmd_verify(args) -> int:
     from msfi_core.campaign import is_campaign, verify_campaign
     from msfi_core.plans.plan import load_plan
-    from msfi_core.plans.verify import format_report, verify_plan
+    from msfi_core.plans.verify import as_planned, format_report, verify_plan
 
     sc = _scenario(args.scenario)
     plan = load_plan(args.plan)
@@ -247,8 +247,7 @@ def cmd_verify(args) -> int:
         if missing:
             raise UsageError(f"the plan visits target(s) {','.join(missing)} that the scenario does not have")
         sc = sc.with_overrides(target_ids=ids)
-    if args.dynamics:
-        sc = sc.with_overrides(dynamics={"model": args.dynamics})
+    sc = as_planned(sc, plan, args.dynamics)
     rep = verify_plan(sc, plan)
     print(format_report(rep))
     return 0 if rep["ok"] else 1
@@ -386,7 +385,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("scenario")
     v.add_argument("plan")
     v.add_argument("--dynamics", choices=dynamics.NAMES,
-                   help="verify in this dynamics model (default: the scenario's, scenario key dynamics.model)")
+                   help="verify in this dynamics model (default: the scenario's, scenario key dynamics.model; "
+                        "when the scenario leaves it null, the plan's, with the servicer's physical parameters "
+                        "and the force model the plan states)")
     v.set_defaults(func=cmd_verify)
 
     s = sub.add_parser("screen", help="screen a plan's trajectory against a TLE catalogue (conjunctions)",

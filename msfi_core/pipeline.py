@@ -8,7 +8,8 @@ answer out. ``optimize(scenario, runs=Runs(R, ...), ...)``:
    least penalised cost), within the search's share of the time limit (``search_limit``);
 3. the plan of the best (plans/plan.py);
 4. in the j2 model the correction of its legs under J2 (plans/correct.py), and of the optimiser's
-   alternatives while they fit: the cheapest corrected plan without violations is kept;
+   alternatives while they fit: the cheapest corrected plan without violations is kept; in the full
+   model that plan's legs re-solved in the full force model (plans/hifi.py refine_plan);
 5. the safety screens (plans/safety.py): the keep-out about every target over the whole mission, and
    the conjunction screen against the catalogue given (``screen``: the node's every TLE);
 6. the independent verification (plans/verify.py).
@@ -26,6 +27,7 @@ from msfi_core.model.precheck import impossible_targets
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
 from msfi_core.plans.correct import correct_plan
+from msfi_core.plans.hifi import refine_plan
 from msfi_core.plans.plan import build_plan
 from msfi_core.plans.safety import add_budget, add_drift, add_keep_out, add_screen, drift_checked
 from msfi_core.plans.verify import verify_plan
@@ -142,13 +144,19 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
              "algorithm": algorithm}
     plan = build_plan(problem, best.perm, best.genes, method=method, seed=best_seed, stats=stats)
     if problem.model.corrected and plan["legs"]:
-        # the correction of the candidates ends where the verification's share begins
-        per_leg = VERIFY_S_PER_LEG + (DRIFT_VERIFY_S_PER_LEG if drift_checked(scenario) else 0.0)
+        # the correction of the candidates ends where the refinement's and the verification's share begins
+        per_leg = (VERIFY_S_PER_LEG + (DRIFT_VERIFY_S_PER_LEG if drift_checked(scenario) else 0.0)
+                   + problem.model.refine_s_per_leg)
         until = None if deadline is None else deadline - per_leg * problem.n
         plan = _cheapest_corrected(
             scenario, plan, best, lambda perm, genes: build_plan(problem, perm, genes, method=method, seed=best_seed,
                                                                  stats=stats),
             sun_at, interrupt, deadline=until, screen=screen)
+        if problem.model.refined:
+            # the chosen plan re-solved in the full model (its screens stay the J2 stage's: the verifier
+            # screens in the full model), its dv budget checked again
+            plan = refine_plan(scenario, plan, sun_at=sun_at)
+            add_budget(scenario, plan)
     else:
         _checked(scenario, plan, screen)
     plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__

@@ -83,41 +83,122 @@ class ForceModel:
         return bh.ForceModelConfig(gravity=gravity, drag=drag, srp=srp, third_body=third, mass=p.parameter_index(0))
 
 
-#: the integrators (method, absolute tolerance in m, relative): the correction's, and, independent of
-#: it, the truth's. Measured on a day of a 600 km SSO orbit in the 20 x 20 model: RKF78 at these
-#: tolerances 0.53 s and 10 m from RKF78 at 1e-10 / 1e-13; DP54 at these 3.8 s and 0.03 m from it
+#: the integrators (method, absolute tolerance in m, relative): the correction's (plans/hifi.py); the
+#: verifier's, the same method at tolerances 100 times tighter (plans/verify.py); and the truth of
+#: bench/hifi.py, another method. Measured on a day of a 600 km SSO orbit in the 20 x 20 model:
+#: CORRECTION 0.39 s and 11 m from VERIFY (0.54 s); TRUTH 2.5 s and 0.2 m from VERIFY
 CORRECTION = ("RKF78", 1e-6, 1e-10)
+VERIFY = ("RKF78", 1e-8, 1e-12)
 TRUTH = ("DP54", 1e-9, 1e-12)
 
 
-class Flight:
-    """Arcs flown in one force model from one mission epoch: ``fly(t0, y0, t_end, impulses)``."""
+def integrator_label(integrator) -> str:
+    method, abs_tol, rel_tol = integrator
+    return f"brahe {method}, abs {abs_tol:g} m, rel {rel_tol:g}"
 
-    def __init__(self, epoch_iso: str, craft: Spacecraft, model: ForceModel = ForceModel(), truth: bool = False):
+
+def spacecraft_of(servicer: dict) -> Spacecraft:
+    """The Spacecraft of a plan's or scenario's servicer section (km-free keys: mass_kg,
+    drag_area_m2, cd, srp_area_m2, cr; a key left out takes Spacecraft's default)."""
+    keys = ("mass_kg", "drag_area_m2", "cd", "srp_area_m2", "cr")
+    return Spacecraft(**{k: servicer[k] for k in keys if servicer.get(k) is not None}).check()
+
+
+def force_model_of(section: dict | None) -> ForceModel:
+    """The ForceModel of a plan's ``dynamics.force_model`` section (force_model_section's keys)."""
+    section = section or {}
+    degree = int(section.get("gravity_degree", ForceModel.degree))
+    order = int(section.get("gravity_order", ForceModel.order))
+    if not 2 <= degree <= 360 or not 0 <= order <= degree:
+        raise ValueError(f"dynamics.gravity_degree {degree} / gravity_order {order}: need 2 <= degree <= 360 and "
+                         f"0 <= order <= degree")
+    return ForceModel(degree=degree, order=order)
+
+
+def force_model_section(model: ForceModel) -> dict:
+    """What a plan states of its force model, enough to fly it again (force_model_of reads it)."""
+    return {"gravity": "EGM2008", "gravity_degree": int(model.degree), "gravity_order": int(model.order),
+            "atmosphere": "Harris-Priester" if model.drag else None,
+            "srp": "cannonball, conical Earth shadow" if model.srp else None,
+            "third_bodies": ["sun", "moon"] if model.third_body else [],
+            "ephemerides": "brahe analytic (LowPrecision)", "eop": "brahe's packaged IERS file",
+            "mass": "the servicer's initial mass throughout", "library": f"brahe {_brahe().__version__}",
+            "correction": integrator_label(CORRECTION), "verification": integrator_label(VERIFY)}
+
+
+class Flight:
+    """Arcs flown in one force model from one mission epoch: ``fly(t0, y0, t_end, impulses)``,
+    ``samples(t0, y0, times)``, ``dense(t0, y0, t1)``; integrator: (method, abs m, rel), CORRECTION
+    unless said (truth: TRUTH)."""
+
+    def __init__(self, epoch_iso: str, craft: Spacecraft, model: ForceModel = ForceModel(), truth: bool = False,
+                 integrator=None):
         bh = _brahe()
         self.epoch = bh.Epoch.from_string(epoch_iso)           # ISO 8601 UTC
         self.craft, self.model = craft.check(), model
         self._force = model.config()
-        method, abs_tol, rel_tol = TRUTH if truth else CORRECTION
-        self._prop_config = (bh.NumericalPropagationConfig.with_method(getattr(bh.IntegrationMethod, method))
-                             .with_abs_tol(abs_tol).with_rel_tol(rel_tol))
+        method, abs_tol, rel_tol = integrator or (TRUTH if truth else CORRECTION)
+        self.integrator = (method, abs_tol, rel_tol)
+        base = (bh.NumericalPropagationConfig.with_method(getattr(bh.IntegrationMethod, method))
+                .with_abs_tol(abs_tol).with_rel_tol(rel_tol))
+        self._prop_config = base
+        # the dense output: quintic Hermite on the stored accelerations (5 mm off a direct flight)
+        self._dense_config = (base.with_store_accelerations(True)
+                              .with_interpolation_method(bh.InterpolationMethod.HERMITE_QUINTIC))
         self._params = craft.params()
 
-    def _arc(self, t0: float, y0_km, t1: float) -> np.ndarray:
+    def _propagator(self, t0: float, y_km, dense: bool = False):
         bh = _brahe()
-        y = np.asarray(y0_km, float) * 1000.0
+        return bh.NumericalOrbitPropagator(self.epoch + float(t0), np.asarray(y_km, float) * 1000.0,
+                                           self._dense_config if dense else self._prop_config, self._force,
+                                           self._params)
+
+    def _arc(self, t0: float, y0_km, t1: float) -> np.ndarray:
         if t1 == t0:
-            return y / 1000.0
-        prop = bh.NumericalOrbitPropagator(self.epoch + float(t0), y, self._prop_config, self._force, self._params)
+            return np.asarray(y0_km, float).copy()
+        prop = self._propagator(t0, y0_km)
         prop.propagate_to(self.epoch + float(t1))
         return np.asarray(prop.current_state(), float) / 1000.0
 
-    def fly(self, t0: float, y0_km, t_end: float, impulses=()) -> np.ndarray:
+    def fly(self, t0: float, y0_km, t_end: float, impulses=(), after: list | None = None) -> np.ndarray:
         """The state (km, km/s) at t_end of the servicer that is at y0 at t0 and gets each impulse
-        (t, dv km/s) of `impulses` (in time order, t0 <= t <= t_end) at its time."""
+        (t, dv km/s) of `impulses` (in time order, t0 <= t <= t_end) at its time; after (a list):
+        the state just after each impulse appended."""
         y, t = np.asarray(y0_km, float).copy(), float(t0)
         for ti, dv in impulses:
             y = self._arc(t, y, float(ti))
             y[3:] += np.asarray(dv, float)
+            if after is not None:
+                after.append(y.copy())
             t = float(ti)
         return self._arc(t, y, float(t_end))
+
+    def dense(self, t0: float, y0_km, t1: float):
+        """(the state at t1, states(ts) -> (r (n, 3), v (n, 3)) for ts between t0 and t1) of one
+        flight from y0 at t0 to t1 (either way in time)."""
+        y0 = np.asarray(y0_km, float)
+        if t1 == t0:
+            return y0.copy(), lambda ts: (np.tile(y0[:3], (np.size(ts), 1)), np.tile(y0[3:], (np.size(ts), 1)))
+        prop = self._propagator(t0, y0, dense=True)
+        prop.propagate_to(self.epoch + float(t1))
+        end = np.asarray(prop.current_state(), float) / 1000.0
+        lo, hi = min(t0, t1), max(t0, t1)
+
+        def states(ts):
+            ts = np.clip(np.atleast_1d(np.asarray(ts, float)), lo, hi)
+            out = np.array(prop.states_gcrf([self.epoch + float(t) for t in ts]), float).reshape(-1, 6) / 1000.0
+            return out[:, :3], out[:, 3:]
+        return end, states
+
+    def samples(self, t0: float, y0_km, times) -> np.ndarray:
+        """The states (n, 6) at times (s, on either side of t0) of the coast from y0 at t0."""
+        times = np.atleast_1d(np.asarray(times, float))
+        out = np.empty((times.size, 6))
+        for side in (times < t0, times >= t0):
+            if side.any():
+                ts = times[side]
+                far = ts.min() if ts[0] < t0 else ts.max()
+                _, states = self.dense(t0, y0_km, float(far))
+                r, v = states(ts)
+                out[side] = np.concatenate([r, v], axis=1)
+        return out

@@ -106,6 +106,8 @@ class DynamicsSettings:
     j2_margin_asl_deg: float = _d("dynamics.j2_margin_asl_deg")             # search-side margins (j2 model)
     j2_margin_rel_vel_km_s: float = _d("dynamics.j2_margin_rel_vel_km_s")
     j2_margin_perigee_km: float | None = _d("dynamics.j2_margin_perigee_km")   # None: by inclination
+    gravity_degree: int = _d("dynamics.gravity_degree")     # the full model's gravity field (astro/full.py)
+    gravity_order: int = _d("dynamics.gravity_order")
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,10 @@ class ServicerSpec:
     isp_s: float = _d("servicer.isp_s")
     g0_m_s2: float = _d("servicer.g0_m_s2")
     dv_budget_m_s: float | None = _d("servicer.dv_budget_m_s")   # None: no budget
+    drag_area_m2: float = _d("servicer.drag_area_m2")   # the full model's physical parameters (astro/full.py)
+    cd: float = _d("servicer.cd")
+    srp_area_m2: float = _d("servicer.srp_area_m2")
+    cr: float = _d("servicer.cr")
     id: str = "servicer-1"              # its name in a campaign's plan (scenario key servicers[].id)
 
 

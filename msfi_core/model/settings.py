@@ -236,10 +236,11 @@ SETTINGS: tuple[Setting, ...] = (
     Setting(_P, "flyby_distance", 1e5, "Penalty factor of the keep-out bound on a flyby's closest approach [per m]",
             lo=0.0, hi=1e15, param="penalty_flyby_distance"),
     # ---- dynamics ----
-    Setting(_D, "model", None, "Dynamics of the servicer and of element targets: two_body (the paper's) or j2 "
+    Setting(_D, "model", None, "Dynamics of the servicer and of element targets: two_body (the paper's), j2 "
             "(two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its "
-            "target under J2, and verified so); null (node: \"\"): j2 if a target is a TLE, else two_body. TLE "
-            "targets always move by SGP4", kind="choice", choices=DYNAMICS, null=True, param="dynamics",
+            "target under J2, and verified so) or full (after the J2 correction every leg re-solved in EGM2008 "
+            "gravity, drag, SRP and the Sun and Moon, checked and verified there; TLE targets only); null (node: "
+            "\"\"): j2 if a target is a TLE, else two_body. TLE targets always move by SGP4", kind="choice", choices=DYNAMICS, null=True, param="dynamics",
             param_null="", request=True, cli="--dynamics"),
     Setting(_D, "j2_margin_asl_deg", 0.2, "j2 model: the search holds the sun exclusion angle this far above its "
             "bound, since the J2 correction moves each flyby's ASL (0.15-0.17 deg measured lost on an SSO "
@@ -254,6 +255,10 @@ SETTINGS: tuple[Setting, ...] = (
             "plane's inclination i, 25 + 100 x max(0, 8 cos^2 i - 2) / 6 km (25 km from 60 deg up, 124 km near "
             "the equator: the J2 drift the search's legs leave to the correction; docs/MODEL-DECISIONS.md)", "km",
             lo=0.0, hi=2000.0, null=True, param="j2_margin_perigee", param_null=-1.0),
+    Setting(_D, "gravity_degree", 20, "full model: the degree of the EGM2008 gravity field (astro/full.py)",
+            kind="int", lo=2, hi=360, param="gravity_degree", request=True, cli="--gravity-degree"),
+    Setting(_D, "gravity_order", 20, "full model: the order of the EGM2008 gravity field (at most the degree)",
+            kind="int", lo=0, hi=360, param="gravity_order", request=True, cli="--gravity-order"),
     # ---- servicer (the node's defaults when a request gives 0) ----
     Setting(_S, "mass_kg", 2000.0, "Servicer initial mass (node: when the request gives 0)", "kg", lo=0.0,
             lo_open=True, hi=1e9, param="mass"),
@@ -261,6 +266,14 @@ SETTINGS: tuple[Setting, ...] = (
             lo_open=True, hi=1e5, param="specific_impulse"),
     Setting(_S, "g0_m_s2", G0, "g0 of the propellant formula", "m/s^2", lo=0.0, lo_open=True, hi=100.0,
             param="standard_gravity"),
+    Setting(_S, "drag_area_m2", 2.0, "full model: the servicer's drag area (Harris-Priester drag; 0: no drag)",
+            "m^2", lo=0.0, hi=1e4, param="drag_area", request=True, cli="--drag-area"),
+    Setting(_S, "cd", 2.2, "full model: the servicer's drag coefficient", lo=0.0, lo_open=True, hi=10.0,
+            param="drag_coefficient", request=True, cli="--cd"),
+    Setting(_S, "srp_area_m2", 2.0, "full model: the servicer's area to the Sun (SRP with a conical Earth shadow; "
+            "0: none)", "m^2", lo=0.0, hi=1e4, param="srp_area", request=True, cli="--srp-area"),
+    Setting(_S, "cr", 1.3, "full model: the servicer's reflectivity coefficient (SRP)", lo=0.0, hi=2.0,
+            param="reflectivity", request=True, cli="--cr"),
     Setting(_S, "dv_budget_m_s", None, "The servicer's dv budget: its plan's total dv may not exceed it (a "
             "campaign's per-servicer constraint, model/constraints.py MISSION servicer_dv_budget); null: none",
             "m/s", lo=0.0, lo_open=True, hi=1e6, null=True, null_means=None),

@@ -8,17 +8,24 @@ arrived, the leg's six impulse components re-solved so that the flyby reaches it
 full model: a quasi-Newton iteration whose residual is one full-model flight of the leg and whose
 Jacobian is the J2 model's (plans/shooting.py: compiled, milliseconds), minimum-norm steps. The
 J2 Jacobian is within a few per cent of the full model's on a leg, so each iteration cuts the miss
-by an order of magnitude or more.
+by an order of magnitude or more. ``refine_plan``: a plan corrected under J2 made a full-model
+plan by ``retarget`` (the pipeline's step after the J2 correction, astro/dynamics.py ``refined``).
 """
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from msfi_core.astro.full import Flight
+from msfi_core.astro import dynamics
+from msfi_core.astro.full import Flight, force_model_section
+from msfi_core.astro.sun import sun_direction
+from msfi_core.model.constraints import FlownLeg, holds, limit, measured
+from msfi_core.model.rocket import exhaust_m_s, propellant_kg
 from msfi_core.plans import shooting
+from msfi_core.plans.plan import add_approaches
 
 
 @dataclass
@@ -42,10 +49,10 @@ def legs_of(plan: dict) -> list[Leg]:
     return out
 
 
-def _fly(flight: Flight, y0, lg: Leg, dv=None) -> np.ndarray:
+def _fly(flight: Flight, y0, lg: Leg, dv=None, after: list | None = None) -> np.ndarray:
     t0, t1, t2, te = lg.times
     x = lg.dv if dv is None else dv
-    return flight.fly(t0, y0, te, [(t1, x[:3]), (t2, x[3:])])
+    return flight.fly(t0, y0, te, [(t1, x[:3]), (t2, x[3:])], after)
 
 
 @dataclass
@@ -94,31 +101,121 @@ class Retargeted:
     flown: Flown              # the chain flown with them (the correction's integrator)
     iterations: list
     seconds: list             # per leg
+    after: list               # per leg: the states just after its two impulses
 
 
 def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3, max_iter: int = 8) -> Retargeted:
     """Each leg's impulses re-solved in the full model from where the previous leg arrived (module
     docstring). A leg that does not reach tol_km in max_iter iterations keeps its best iterate."""
     pole = np.ascontiguousarray(pole, float)
-    y, dvs, ends, its, secs = np.asarray(y_init, float), [], [], [], []
+    y, dvs, ends, its, secs, afters = np.asarray(y_init, float), [], [], [], [], []
     for lg in legs:
         t = time.perf_counter()
         x = lg.dv.copy()
-        end = _fly(flight, y, lg, x)
-        best = (float(np.linalg.norm(end[:3] - lg.aim)), x, end)
+        after: list = []
+        end = _fly(flight, y, lg, x, after)
+        best = (float(np.linalg.norm(end[:3] - lg.aim)), x, end, after)
         it = 0
         while best[0] > tol_km and it < max_iter:
             it += 1
             jac = _j2_jacobian(y, lg, x, pole)
             x = x + np.linalg.lstsq(jac, lg.aim - end[:3], rcond=None)[0]
-            end = _fly(flight, y, lg, x)
+            after = []
+            end = _fly(flight, y, lg, x, after)
             miss = float(np.linalg.norm(end[:3] - lg.aim))
             if miss < best[0]:
-                best = (miss, x, end)
-        _, x, end = best
+                best = (miss, x, end, after)
+        _, x, end, after = best
         dvs.append(x)
         ends.append(end)
+        afters.append(tuple(after))
         its.append(it)
         secs.append(time.perf_counter() - t)
         y = end
-    return Retargeted(dvs, _flown(legs, ends), its, secs)
+    return Retargeted(dvs, _flown(legs, ends), its, secs, afters)
+
+
+#: a leg is re-solved in the full model until it reaches its aim point within RETARGET_TOL_KM in the
+#: correction's integrator; one left beyond REFINE_TOL_KM makes its plan infeasible (a "correction"
+#: violation after "full correction")
+RETARGET_TOL_KM = 1e-3
+REFINE_TOL_KM = 1e-2
+#: the mission-level screens of the J2 stage (plans/safety.py: the whole-mission keep-out, the
+#: missed-burn drift and the conjunction screen) whose findings a refined plan keeps: run again in
+#: the full model they would double the time after the search (14.6 s of a 9-target answer,
+#: docs/RESULTS.md); the verifier runs them in the full model
+J2_SCREENS = ("safety screen", "missed-burn drift", "conjunction screen")
+
+
+def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
+    """A copy of a plan corrected under J2 (plans/correct.py) with every leg re-solved in the full
+    model (``retarget``: the chain from the servicer's initial state, each leg from where the one
+    before it arrived), its constraints measured again on the legs as flown there and its approaches
+    found there. The J2 solution stays in each leg's "j2" section; plan["dynamics"]["refined"] says
+    what was done. The plan's mission-level screens stay those of the J2 stage (J2_SCREENS, its
+    "safety" section marked so); the dv budget is the caller's (plans/safety.py add_budget)."""
+    t_start = time.perf_counter()
+    out = copy.deepcopy(plan)
+    c = scenario.constraints
+    bound = dynamics.of_scenario(scenario)
+    pole = scenario.pole()
+    y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
+    legs = legs_of(out)
+    done = retarget(bound.flight(), y_init, legs, pole, tol_km=RETARGET_TOL_KM)
+    targets = {t.id: t for t in scenario.build_targets([leg["target"] for leg in out["legs"]])}
+    # kept: a missing transfer, and the screens' findings of the J2 stage (the verifier screens again in
+    # the full model); the legs' bounds and the dv budget are measured again here and by the caller
+    violations = [v for v in out.get("violations", [])
+                  if v.get("constraint") == "transfer" or v.get("after") in J2_SCREENS]
+    total, rows = 0.0, []
+    for k, (leg, lg, x, end, after) in enumerate(zip(out["legs"], legs, done.dvs, done.flown.end, done.after),
+                                                 start=1):
+        fb = leg["flyby"]
+        te = float(leg["flyby_s"])
+        i1, i2 = leg["impulses"]
+        leg["j2"] = {"dv_m_s": [list(i1["dv_m_s"]), list(i2["dv_m_s"])], "r_km": list(fb["r_km"]),
+                     "v_servicer_km_s": list(fb["v_servicer_km_s"]), "asl_deg": fb["asl_deg"],
+                     "rel_vel_km_s": fb["rel_vel_km_s"], "perigee_alt_min_km": leg.get("perigee_alt_min_km")}
+        i1["dv_m_s"] = [float(q) * 1000.0 for q in x[:3]]
+        i2["dv_m_s"] = [float(q) * 1000.0 for q in x[3:]]
+        r_t, v_t = (np.asarray(a, float)[0] for a in targets[leg["target"]].states(np.array([te])))
+        sun = np.asarray(sun_at(np.array([te]))[0] if sun_at is not None else sun_direction(*scenario.clock.tt(te)),
+                         float)
+        values = measured(FlownLeg(np.asarray(i1["dv_m_s"]), np.asarray(i2["dv_m_s"]), end[3:] - v_t, end[:3] - r_t,
+                                   sun, after))
+        rows.append(values)
+        fb.update(r_km=[float(q) for q in end[:3]], v_servicer_km_s=[float(q) for q in end[3:]],
+                  v_target_km_s=[float(q) for q in v_t], r_target_km=[float(q) for q in r_t],
+                  asl_deg=values["asl"], rel_vel_km_s=values["relative_velocity"])
+        leg["perigee_alt_min_km"] = values["perigee"]
+        miss = float(done.flown.miss_aim_km[k - 1])
+        leg["refinement"] = {"iterations": int(done.iterations[k - 1]), "miss_km": miss,
+                             "seconds": float(done.seconds[k - 1])}
+        total += float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:])) * 1000.0
+        if miss > REFINE_TOL_KM:
+            violations.append({"leg": k, "constraint": "correction", "value": miss, "limit": REFINE_TOL_KM,
+                               "target": leg["target"], "after": "full correction"})
+    # the closest approach about each flyby, found on the full model's coast (plans/plan.py)
+    add_approaches(scenario, out["legs"], targets, bound.propagate, pole)
+    for k, (leg, values) in enumerate(zip(out["legs"], rows), start=1):
+        values["flyby_distance"] = leg["flyby"]["distance_km"] = float(leg["approach"]["distance_km"])
+        for name, value in values.items():
+            if not holds(name, value, c):
+                violations.append({"leg": k, "constraint": name, "value": value, "limit": limit(name, c),
+                                   "target": leg["target"], "after": "full correction"})
+    sv = scenario.servicer
+    out["total_dv_m_s"] = total
+    out["fuel_kg"] = float(propellant_kg(sv.mass_kg, exhaust_m_s(sv), total))
+    out["violations"] = violations
+    out["feasible"] = not violations and len(out["legs"]) == len(plan["sequence"])
+    if "safety" in out:
+        out["safety"]["model"] = dynamics.J2.name
+    out["dynamics"] = dict(plan.get("dynamics", {}), model=dynamics.FULL.name,
+                           force_model=force_model_section(bound.force_model),
+                           refined={"method": "each leg's impulses re-solved in the full model from where the leg "
+                                              "before it arrived (quasi-Newton, J2 Jacobians; plans/hifi.py)",
+                                    "j2_total_dv_m_s": float(plan["total_dv_m_s"]),
+                                    "seconds": time.perf_counter() - t_start,
+                                    "max_miss_km": float(done.flown.miss_aim_km.max(initial=0.0)),
+                                    "iterations": [int(i) for i in done.iterations]})
+    return out

@@ -103,13 +103,27 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
         "feasible": feasible,
         "violations": violations,
         "stats": stats,
-        "servicer": {"r_km": _vec(sv.r0), "v_km_s": _vec(sv.v0), "mass_kg": float(sv.mass_kg),
-                     "isp_s": float(sv.isp_s), "g0_m_s2": float(sv.g0_m_s2)},
+        "servicer": servicer_section(sv),
+        "flyby": {"standoff_km": float(problem.scenario.flyby.standoff_km)},
         "dynamics": {"model": problem.dynamics, "corrected": False,
                      "search": dynamics.TWO_BODY.name if problem.frame is None else
                      f"two_body in a frame turning at {math.degrees(problem.frame.rate) * 86400.0:.6f} deg/day "
                      f"about the pole (the secular J2 node rate of the initial orbit)"},
     }
+
+
+def servicer_section(sv) -> dict:
+    """A plan's ``servicer`` section: the initial state, the rocket and the physical parameters that
+    the full model flies it with (astro/full.py spacecraft_of reads them back)."""
+    return {"r_km": _vec(sv.r0), "v_km_s": _vec(sv.v0), "mass_kg": float(sv.mass_kg), "isp_s": float(sv.isp_s),
+            "g0_m_s2": float(sv.g0_m_s2), "drag_area_m2": float(sv.drag_area_m2), "cd": float(sv.cd),
+            "srp_area_m2": float(sv.srp_area_m2), "cr": float(sv.cr)}
+
+
+def force_model_settings(scenario) -> dict:
+    """The scenario's settings of the full model's forces (astro/full.py force_model_of reads them)."""
+    return {"gravity_degree": int(scenario.dynamics.gravity_degree),
+            "gravity_order": int(scenario.dynamics.gravity_order)}
 
 
 def _to_gcrf(frame, out_legs) -> None:
@@ -126,8 +140,8 @@ def _to_gcrf(frame, out_legs) -> None:
 
 
 def add_approaches(scenario, out_legs, targets: dict, propagate, pole) -> None:
-    """Each leg's closest approach to its target, in the plan's dynamics (propagate(r, v, dt, pole),
-    the dynamics registry's), from the flyby state over the coast about it: from the second impulse
+    """Each leg's closest approach to its target, in the plan's dynamics (propagate(r, v, dt, pole,
+    t0), the dynamics registry's), from the flyby state over the coast about it: from the second impulse
     to the next leg's first (or the initial slide after the last flyby). Sets leg["approach"]:
     time, distance, relative speed and the phase angle there (model/standoff.py)."""
     c = scenario.constraints
@@ -138,7 +152,7 @@ def add_approaches(scenario, out_legs, targets: dict, propagate, pole) -> None:
         window = (float(leg["impulses"][1]["t_s"]), min(t_hi, t_e + APPROACH_SPAN_S))
         window = (max(window[0], t_e - APPROACH_SPAN_S), window[1])
         a = flyby_approach(fb["r_km"], fb["v_servicer_km_s"], t_e, targets[leg["target"]].states, window,
-                           lambda r, v, dt: propagate(r, v, dt, pole))
+                           lambda r, v, dt, t_e=t_e: propagate(r, v, dt, pole, t0=t_e))
         phase = phase_angle_deg(a.r_rel_km, sun_direction(*scenario.clock.tt(a.t_s)))
         leg["approach"] = dict(a.as_dict(), utc=scenario.clock.iso(a.t_s),
                                phase_deg=phase if math.isfinite(phase) else None)

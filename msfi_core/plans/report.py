@@ -32,10 +32,11 @@ def relative_motion(plan: dict, k: int, targets=None, span_s: float = 120.0, ste
     targets[id].states (astro/targets.py) if given, else a straight line from its flyby state."""
     leg = plan["legs"][k]
     fb, t_e = leg["flyby"], float(leg["flyby_s"])
-    model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
+    model = dynamics.of_plan(plan)
     pole = j2.pole_at(_clock(plan)) if model.needs_pole else None
     dt = np.arange(-span_s, span_s + 0.5 * step_s, step_s)
-    rs, _ = model.propagate(np.asarray(fb["r_km"], float), np.asarray(fb["v_servicer_km_s"], float), dt, pole)
+    rs, _ = model.propagate(np.asarray(fb["r_km"], float), np.asarray(fb["v_servicer_km_s"], float), dt, pole,
+                           t0=t_e)
     rt0, vt0 = np.asarray(fb["r_target_km"], float), np.asarray(fb["v_target_km_s"], float)
     if targets is not None and leg["target"] in targets:
         rt, _ = targets[leg["target"]].states(t_e + dt)

@@ -112,7 +112,7 @@ class _Servicer:
     its states at any times of a coast segment. samples(model, clock, pole) -> (t, r, v)."""
 
     def __init__(self, plan: dict, samples):
-        self.model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
+        self.model = dynamics.of_plan(plan)
         self.clock = MissionClock.from_iso(plan["epoch"])
         self.pole = j2.pole_at(self.clock) if self.model.needs_pole else None
         self.t, self.r, self.v = samples(self.model, self.clock, self.pole)
@@ -130,7 +130,8 @@ class _Servicer:
 
     def states(self, k: int, t):
         """States at times t (array) of segment k, propagated from sample k (no impulse inside)."""
-        r, v = self.model.propagate(self.r[k], self.v[k], np.asarray(t, dtype=float) - self.t[k], self.pole)
+        r, v = self.model.propagate(self.r[k], self.v[k], np.asarray(t, dtype=float) - self.t[k], self.pole,
+                                    t0=float(self.t[k]))
         return np.asarray(r).reshape(-1, 3), np.asarray(v).reshape(-1, 3)
 
 

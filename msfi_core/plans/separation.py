@@ -34,7 +34,7 @@ class Track:
         v = [a.v for a in arcs]
         last_t = arcs[-1].t[-1] if arcs else 0.0
         if t_end > last_t:                   # after the last flyby the servicer coasts on
-            model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
+            model = dynamics.of_plan(plan)
             pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
             r_last = r[-1][-1] if arcs else np.asarray(sv["r_km"], dtype=float)
             v_last = v[-1][-1] if arcs else np.asarray(sv["v_km_s"], dtype=float)

@@ -1,7 +1,8 @@
-"""The servicer's trajectory along a plan, sampled in time, in the plan's dynamics model: two-body
-coasts between impulses (astro/kepler.py), or, for a j2 plan, two-body + J2 (astro/j2.py) leg by
-leg from each leg's start (the previous flyby's position and the servicer's velocity there, as the
-verifier flies it), so the path passes through every target.
+"""The servicer's trajectory along a plan, sampled in time, in the plan's dynamics model
+(astro/dynamics.py of_plan): two-body coasts between impulses (astro/kepler.py), or, for a
+corrected plan (j2, full), two-body + J2 (astro/j2.py) or the full force model (astro/full.py) leg
+by leg from each leg's start (the previous flyby's position and the servicer's velocity there, as
+the verifier flies it), so the path passes through every target.
 
 Used for reports and for the ROS node's published path. (Verification does not use this: it
 re-propagates independently with DOP853.)
@@ -42,7 +43,7 @@ def coast_arcs(r0, v0, plan: dict, step_s: float = 60.0) -> list[Arc]:
     that the trajectory passes through every target; a two-body plan is one chain."""
     if step_s <= 0:
         raise ValueError("step_s must be positive")
-    model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
+    model = dynamics.of_plan(plan)
     pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
     r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
     t, began, arcs = 0.0, "start", []
@@ -87,7 +88,7 @@ def pre_impulse_states(r0, v0, plan: dict):
     """[(leg 1-based, impulse 1-based, t_s, r km, v km/s)]: the servicer's state just before each
     impulse of the plan, each leg flown in the plan's model from its start (the previous flyby's
     recorded state, as the verifier and coast_arcs chain them)."""
-    model = dynamics.model((plan.get("dynamics") or {}).get("model") or dynamics.TWO_BODY.name)
+    model = dynamics.of_plan(plan)
     pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
     r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
     out = []
@@ -96,7 +97,7 @@ def pre_impulse_states(r0, v0, plan: dict):
         for q, imp in enumerate(leg["impulses"], start=1):
             t_i = float(imp["t_s"])
             if t_i > t:
-                rr, vv = model.propagate(r, v, np.array([t_i - t]), pole)
+                rr, vv = model.propagate(r, v, np.array([t_i - t]), pole, t0=t)
                 r, v = np.asarray(rr).reshape(-1, 3)[0], np.asarray(vv).reshape(-1, 3)[0]
             out.append((k, q, t_i, r.copy(), v.copy()))
             v = v + np.asarray(imp["dv_m_s"], dtype=float) / 1000.0
@@ -110,14 +111,5 @@ def coast_samples(model, r, v, t0: float, span_s: float, step_s: float, pole):
     """Times (s), positions and velocities of a coast from (r, v) at t0 over span_s, every step_s
     (the end included), in a dynamics model of astro/dynamics.py."""
     times = np.unique(np.concatenate([np.arange(t0, t0 + span_s, step_s), [t0 + span_s]]))
-    if not model.corrected:                 # two-body: Kepler's closed form, every sample from the start
-        rr, vv = model.propagate(r, v, times - t0, pole)
-        return times, np.asarray(rr).reshape(-1, 3), np.asarray(vv).reshape(-1, 3)
-    rr, vv = np.empty((times.size, 3)), np.empty((times.size, 3))
-    rr[0], vv[0] = r, v
-    # each sample from the one before: the work grows as the span (a propagation from the start to
-    # every sample grows as its square: 0.9 s against 0.05 s for a day at 120 s)
-    for a in range(1, times.size):
-        pr, pv = model.propagate(rr[a - 1], vv[a - 1], times[a] - times[a - 1], pole)
-        rr[a], vv[a] = np.asarray(pr).reshape(3), np.asarray(pv).reshape(3)
-    return times, rr, vv
+    rr, vv = model.samples(r, v, t0, times, pole)
+    return times, np.asarray(rr).reshape(-1, 3), np.asarray(vv).reshape(-1, 3)

@@ -48,11 +48,13 @@ into the plan's ``verification`` section by ``msfi plan``.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from msfi_core.astro import dynamics
+from msfi_core.astro.full import CORRECTION, integrator_label
 from msfi_core.astro.sun import in_shadow, sun_direction
 from msfi_core.astro.targets import J2Target, KeplerTarget
 from msfi_core.astro.timescales import MissionClock
@@ -79,21 +81,44 @@ DRIFT_BATCH = 64
 _rhs = dynamics.TWO_BODY.rhs(None)
 
 
+class _Solution:
+    """One integration: success, message, the end state y_end, and states(ts) -> (6 n, len(ts)) of
+    its dense output (None unless asked)."""
+
+    def __init__(self, success, message, y_end, states=None):
+        self.success, self.message, self.y_end, self.states = success, message, y_end, states
+
+
+def _solve(rhs, t_from, t_to, y, tol, dense) -> _Solution:
+    """The verifier's one integration: scipy's DOP853 (rtol = atol = tol) of a numpy right-hand side,
+    or, for the full model (rhs with a ``solve``: astro/dynamics.py BoundFull.rhs), brahe at its
+    VERIFY tolerances (astro/full.py), each stacked state on its own."""
+    if hasattr(rhs, "solve"):
+        try:
+            end, states = rhs.solve(t_from, t_to, y, dense)
+        except Exception as exc:                   # brahe's errors (e.g. a coast into the Earth)
+            return _Solution(False, str(exc), None)
+        return _Solution(bool(np.all(np.isfinite(end))), "not finite", end,
+                         None if states is None else (lambda ts, f=states: f(ts).T))
+    sol = solve_ivp(rhs, (t_from, t_to), y, method="DOP853", rtol=tol, atol=tol, dense_output=dense)
+    return _Solution(sol.success, sol.message, sol.y[:, -1] if sol.success else None,
+                     sol.sol if (dense and sol.success) else None)
+
+
 def _coast(y, t_from, t_to, rhs=_rhs, dense=None):
     """The state after coasting from y at t_from to t_to; dense (a list): (t_from, t_to, states
     over the coast as a function of a time array -> (r, v)) appended, from the same integration."""
     if t_to == t_from:
         return y.copy()
-    sol = solve_ivp(rhs, (t_from, t_to), y, method="DOP853", rtol=1e-12, atol=1e-12,
-                    dense_output=dense is not None)
+    sol = _solve(rhs, t_from, t_to, y, 1e-12, dense is not None)
     if not sol.success:
-        raise RuntimeError(f"DOP853 failed from {t_from} to {t_to}: {sol.message}")
+        raise RuntimeError(f"the integration failed from {t_from} to {t_to}: {sol.message}")
     if dense is not None:
         def states(ts, sol=sol):
-            out = sol.sol(np.asarray(ts, dtype=float)).T
+            out = sol.states(np.asarray(ts, dtype=float)).T
             return out[:, :3], out[:, 3:]
         dense.append((t_from, t_to, states))
-    return sol.y[:, -1]
+    return sol.y_end
 
 
 def _open(y, t_from, t_to, rhs):
@@ -139,12 +164,12 @@ def _finite(x):
 def _dense(y, t_from, t_to, rhs, tol: float = 1e-12):
     """DOP853 (rtol = atol = tol) from state y at t_from over [t_from, t_to] (either way): a
     function of a time array -> (r (n, 3), v (n, 3))."""
-    sol = solve_ivp(rhs, (t_from, t_to), y, method="DOP853", rtol=tol, atol=tol, dense_output=True)
+    sol = _solve(rhs, t_from, t_to, y, tol, True)
     if not sol.success:
-        raise RuntimeError(f"DOP853 failed from {t_from} to {t_to}: {sol.message}")
+        raise RuntimeError(f"the integration failed from {t_from} to {t_to}: {sol.message}")
 
     def states(ts):
-        out = sol.sol(np.asarray(ts, dtype=float)).T
+        out = sol.states(np.asarray(ts, dtype=float)).T
         return out[:, :3], out[:, 3:]
     return states
 
@@ -217,6 +242,15 @@ def _plan_level_failures(scenario, plan, targets, model, fail) -> str | None:
     planned = (plan.get("dynamics") or {}).get("model", dynamics.TWO_BODY.name)
     if planned != model:
         fail(0, f"the plan was made in the {planned} model, the scenario's is {model}")
+    elif dynamics.model(model).refined:
+        # flown in the plan's own force model and servicer: the scenario's, else a failure naming the key
+        theirs = dynamics.of_plan(plan)
+        ours = dynamics.of_scenario(scenario)
+        for what, a, b in (("servicer", theirs.craft, ours.craft), ("dynamics.force_model", theirs.force_model,
+                                                                     ours.force_model)):
+            for key in a.__dataclass_fields__:
+                if getattr(a, key) != getattr(b, key):
+                    fail(0, f"the plan's {what}.{key} is {getattr(a, key)!r}, the scenario's {getattr(b, key)!r}")
     if plan.get("violations"):
         fail(0, f"the plan reports {len(plan['violations'])} constraint violation(s)")
     return None
@@ -251,16 +285,15 @@ def _coast_both(y, y_open, t_from, t_to, rhs, dense=None):
     if t_to == t_from or not np.all(np.isfinite(y_open)):
         return _coast(y, t_from, t_to, rhs, dense), _open(y_open, t_from, t_to, rhs)
     tol = 1e-12 / math.sqrt(2.0)
-    sol = solve_ivp(rhs, (t_from, t_to), np.concatenate([y, y_open]), method="DOP853", rtol=tol, atol=tol,
-                    dense_output=dense is not None)
+    sol = _solve(rhs, t_from, t_to, np.concatenate([y, y_open]), tol, dense is not None)
     if not sol.success:
         return _coast(y, t_from, t_to, rhs, dense), _open(y_open, t_from, t_to, rhs)
     if dense is not None:
         def states(ts, sol=sol):
-            out = sol.sol(np.asarray(ts, dtype=float))[:6].T
+            out = sol.states(np.asarray(ts, dtype=float))[:6].T
             return out[:, :3], out[:, 3:]
         dense.append((t_from, t_to, states))
-    return sol.y[:6, -1], sol.y[6:, -1]
+    return sol.y_end[:6], sol.y_end[6:]
 
 
 def _fly_leg(leg, y, y_open, t, total, rhs, row, dense=None):
@@ -286,10 +319,12 @@ def _fly_leg(leg, y, y_open, t, total, rhs, row, dense=None):
     return y, y_open, tuple(after), total
 
 
-def _check_flyby(k, leg, y, target, s, after, miss_km, fail, row, approach):
+def _check_flyby(k, leg, y, target, s, after, tols, fail, row, approach):
     """Every constraint of the table on the re-propagated leg (its impulses, the states after
     them, the flyby state y; the flyby distance is the closest approach found on this
-    re-propagation), the lighting, and what the plan reports of the flyby. target: its (r, v)."""
+    re-propagation), the lighting, and what the plan reports of the flyby. target: its (r, v); tols:
+    the model's (position km, velocity km/s) tolerances on the reported flyby state."""
+    miss_km, v_tol = tols
     r_t, v_t = target
     flown = FlownLeg(*(np.asarray(i["dv_m_s"], dtype=float) for i in leg["impulses"]), y[3:] - v_t, y[:3] - r_t,
                      s, after)
@@ -313,7 +348,7 @@ def _check_flyby(k, leg, y, target, s, after, miss_km, fail, row, approach):
         fail(k, f"reported ASL {fb['asl_deg']:.4f} deg, re-propagated {asl:.4f} deg")
     if abs(fb["rel_vel_km_s"] - rel) > TOL["report_rel_km_s"]:
         fail(k, f"reported relative speed {fb['rel_vel_km_s']:.6f}, re-propagated {rel:.6f} km/s")
-    if np.linalg.norm(np.asarray(fb["v_servicer_km_s"]) - y[3:]) > TOL["report_v_km_s"]:
+    if np.linalg.norm(np.asarray(fb["v_servicer_km_s"]) - y[3:]) > v_tol:
         fail(k, "reported servicer velocity differs from the re-propagated one")
     if np.linalg.norm(np.asarray(fb["r_km"]) - y[:3]) > miss_km:
         fail(k, "reported flyby position differs from the re-propagated one")
@@ -358,6 +393,25 @@ def _aim(k, leg, r_t, sun, standoff_km: float, fail) -> np.ndarray:
     return aim
 
 
+def as_planned(scenario: Scenario, plan: dict, model: str | None = None) -> Scenario:
+    """The scenario to verify plan on: in model if given, else in the scenario's dynamics.model, else
+    (null) in the plan's own; in a refined model (full) with the servicer's physical parameters and
+    the force model the plan states (its ``servicer`` and ``dynamics.force_model`` sections), so
+    that a plan file is flown again as it was made (``msfi verify``)."""
+    planned = (plan.get("dynamics") or {}).get("model")
+    chosen = model or scenario.dynamics.model or (planned if planned in dynamics.MODELS else None)
+    if chosen:
+        scenario = scenario.with_overrides(dynamics={"model": chosen})
+    if not dynamics.model(scenario.dynamics_model).refined or planned != scenario.dynamics_model:
+        return scenario
+    bound = dynamics.of_plan(plan)
+    craft, force = bound.craft, bound.force_model
+    sv = replace(scenario.servicer, drag_area_m2=craft.drag_area_m2, cd=craft.cd, srp_area_m2=craft.srp_area_m2,
+                 cr=craft.cr)
+    return replace(scenario.with_overrides(dynamics={"gravity_degree": force.degree, "gravity_order": force.order}),
+                   servicer=sv)
+
+
 def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     """Check plan against scenario (module docstring), in the scenario's dynamics model. sun_at(t)
     -> Earth-to-Sun unit vectors: the sun model the plan was made with (default: the analytic
@@ -366,10 +420,12 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     sv = scenario.servicer
     clock = scenario.clock
     model = scenario.dynamics_model
-    dyn = dynamics.model(model)
+    dyn = dynamics.of_scenario(scenario)
     rhs = dyn.rhs(scenario.pole() if dyn.needs_pole else None)
     miss_km = dyn.verify_miss_km
-    method = f"{METHOD}, {dyn.label} ({model})"
+    method = (f"{METHOD}, {dyn.label} ({model})" if not hasattr(rhs, "solve") else
+              f"{integrator_label(rhs.label)} re-propagation (the correction's: {integrator_label(CORRECTION)}), "
+              f"{dyn.label} ({model})")
     targets = _TargetStates(scenario, rhs)
     fail = _Failures(c)
     stop = _plan_level_failures(scenario, plan, targets, model, fail)
@@ -377,7 +433,9 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         return {"ok": False, "method": method, "model": model, "legs": [], "failures": [stop]}
     rows = []
     y = np.concatenate([sv.r0, sv.v0])
-    y_open = y.copy()                 # the open-loop chain, for information
+    # the open-loop chain, for information (not in the full model: it would double the flights; the
+    # open loop there is bench/hifi.py's)
+    y_open = np.full(6, np.nan) if hasattr(rhs, "solve") else y.copy()
     t = total = max_miss = 0.0
     pre = []                          # (leg, impulse, t, the state just before it) for the drift check
     coasts = []                       # (leg, t_from, t_to, states over it) for the keep-out check
@@ -407,7 +465,8 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
             what = "the target's aim point" if scenario.flyby.standoff_km else "the target"
             fail(k, f"misses {what} by {miss:.3f} km (> {miss_km} km)")
         approach = _approach(k, plan, y, t_e, targets, rhs, scenario)
-        _check_flyby(k, leg, y, (r_t, v_t), s, after, miss_km, fail, row, approach)
+        _check_flyby(k, leg, y, (r_t, v_t), s, after, (miss_km, getattr(dyn, "verify_v_km_s", TOL["report_v_km_s"])),
+                     fail, row, approach)
         rows.append(row)
         # the next leg starts from this leg's verified flyby state
         y = np.concatenate([aim, np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])
@@ -463,7 +522,8 @@ def _check_drift(scenario, pre, targets, rhs, fail) -> dict | None:
     found = []
     horizon = c.drift_horizon_h * 3600.0
     batched = dynamics.model(scenario.dynamics_model).autonomous
-    for (k, q, t_i, _), srv in zip(pre, _drifts([(t_i, y) for _, _, t_i, y in pre], horizon, rhs, batched)):
+    drift_rhs = getattr(rhs, "drift", rhs)          # the full model's drift solver (astro/dynamics.py)
+    for (k, q, t_i, _), srv in zip(pre, _drifts([(t_i, y) for _, _, t_i, y in pre], horizon, drift_rhs, batched)):
         try:
             if isinstance(srv, RuntimeError):
                 raise srv
@@ -492,7 +552,7 @@ def _drifts(starts, horizon_s: float, rhs, batched: bool = True):
         if len(chunk) > 1:
             tol = DRIFT_TOL / math.sqrt(len(chunk))
             y0 = np.concatenate([np.asarray(y, dtype=float) for _, y in chunk])
-            sol = solve_ivp(rhs, (0.0, horizon_s), y0, method="DOP853", rtol=tol, atol=tol, dense_output=True)
+            sol = _solve(rhs, 0.0, horizon_s, y0, tol, True)
             if sol.success:
                 table = _Table(sol, sample_offsets(horizon_s))
                 yield from (_shifted(sol, j, t_i, table) for j, (t_i, _) in enumerate(chunk))
@@ -513,7 +573,7 @@ class _Table:
 
     def states(self):
         if self._states is None:
-            self._states = self.sol.sol(self.offsets).T
+            self._states = self.sol.states(self.offsets).T
         return self._states
 
 
@@ -525,7 +585,7 @@ def _shifted(sol, j: int, t_i: float, table: _Table):
         if tau.shape == table.offsets.shape and np.allclose(tau, table.offsets, rtol=0.0, atol=1e-6):
             out = table.states()[:, 6 * j:6 * j + 6]
         else:
-            out = sol.sol(tau)[6 * j:6 * j + 6].T
+            out = sol.states(tau)[6 * j:6 * j + 6].T
         return out[:, :3], out[:, 3:]
     return states
 

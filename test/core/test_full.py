@@ -78,3 +78,95 @@ def test_a_leg_retargeted_in_the_full_model_hits_its_aim_when_the_truth_flies_it
     assert after.miss_aim_km.max() < 0.2, after.miss_aim_km
     assert np.all(np.abs(after.miss_target_km - standoff) < 0.1 * standoff), after.miss_target_km
     assert after.miss_target_km.min() > keep_out
+
+
+@pytest.fixture(scope="module")
+def full_plan():
+    """(scenario, plan): the TLE demo's targets 1-3 by the decomposition search, seed 1, in the full
+    model (the J2 correction, then every leg re-solved there), verified."""
+    import warnings
+
+    from msfi_core.model.scenario import builtin_scenario
+    from msfi_core.pipeline import optimize
+    warnings.filterwarnings("ignore", message=".*dubious year.*")
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"], optimizer=dict(algorithm="beam"),
+                                                     dynamics={"model": "full"})
+    return sc, optimize(sc, seed=1)[0]
+
+
+def test_a_plan_made_in_the_full_model_is_verified_there_and_flies_to_its_aims(full_plan):
+    """The plan is feasible and verified in the full model (brahe at the verifier's own tolerances);
+    flown leg by leg by the truth (another integrator), every flyby is within 0.2 km of its aim
+    point and at the standoff from its target, outside the keep-out. Its J2 solution, which the
+    pipeline answered before, lands kilometres off in the same truth."""
+    sc, plan = full_plan
+    assert plan["feasible"] and plan["verification"]["ok"], plan["verification"]["failures"]
+    assert plan["dynamics"]["model"] == plan["verification"]["model"] == "full"
+    assert plan["verification"]["max_miss_km"] < 0.1
+    assert "RKF78, abs 1e-08 m" in plan["verification"]["method"]
+    y0 = np.concatenate([sc.servicer.r0, sc.servicer.v0])
+    truth = Flight(sc.epoch, Spacecraft(mass_kg=sc.servicer.mass_kg), truth=True)
+    flown = hifi.fly_leg_by_leg(truth, y0, hifi.legs_of(plan))
+    assert flown.miss_aim_km.max() < 0.2, flown.miss_aim_km
+    standoff = sc.flyby.standoff_km
+    assert np.all(np.abs(flown.miss_target_km - standoff) < 0.1 * standoff), flown.miss_target_km
+    assert flown.miss_target_km.min() > sc.safety.keep_out_km
+    as_j2 = [dict(leg, impulses=[dict(i, dv_m_s=dv) for i, dv in zip(leg["impulses"], leg["j2"]["dv_m_s"])],
+                  flyby=dict(leg["flyby"], r_km=leg["j2"]["r_km"], v_servicer_km_s=leg["j2"]["v_servicer_km_s"]))
+             for leg in plan["legs"]]
+    before = hifi.fly_leg_by_leg(truth, y0, hifi.legs_of(dict(plan, legs=as_j2)))
+    assert before.miss_aim_km.max() > 1.0, before.miss_aim_km
+    # the total is the re-solved impulses', beside the J2 plan's
+    total = sum(float(np.linalg.norm(i["dv_m_s"])) for leg in plan["legs"] for i in leg["impulses"])
+    assert plan["total_dv_m_s"] == pytest.approx(total, rel=1e-12)
+    assert plan["dynamics"]["refined"]["j2_total_dv_m_s"] == pytest.approx(
+        sum(float(np.linalg.norm(dv)) for leg in plan["legs"] for dv in leg["j2"]["dv_m_s"]), rel=1e-9)
+
+
+def test_a_full_plan_carries_what_flies_it_again(full_plan, tmp_path):
+    """The plan states the servicer's physical parameters, the force model and the standoff; `msfi
+    verify` on a scenario that leaves the model null re-flies it in its own model with them; a plan
+    whose stated parameter differs from the scenario's fails naming the key."""
+    from msfi_core.cli import main
+    from msfi_core.plans.plan import load_plan, write_plan
+    from msfi_core.plans.verify import as_planned, verify_plan
+    sc, plan = full_plan
+    assert {k: plan["servicer"][k] for k in ("drag_area_m2", "cd", "srp_area_m2", "cr")} == \
+        {"drag_area_m2": 2.0, "cd": 2.2, "srp_area_m2": 2.0, "cr": 1.3}
+    fm = plan["dynamics"]["force_model"]
+    assert (fm["gravity"], fm["gravity_degree"], fm["gravity_order"], fm["atmosphere"]) == \
+        ("EGM2008", 20, 20, "Harris-Priester")
+    assert plan["flyby"] == {"standoff_km": 2.0}
+    path = tmp_path / "plan.json"
+    write_plan(plan, path)
+    assert main(["verify", "tle_demo", str(path)]) == 0
+    # a plan stating another drag coefficient: as planned, the verifier flies it with that one (and the
+    # plan, made with 2.2, misses); against the scenario's 2.2 it fails naming the key
+    other = load_plan(path)
+    other["servicer"]["cd"] = 3.0
+    rep = verify_plan(sc, other)
+    assert not rep["ok"] and any("servicer.cd is 3.0, the scenario's 2.2" in f for f in rep["failures"]), rep["failures"]
+    assert as_planned(sc.with_overrides(dynamics={"model": None}), other).servicer.cd == 3.0
+
+
+@pytest.mark.parametrize("key, value, needle", [
+    ("drag_area_m2", -1.0, "servicer.drag_area_m2"),
+    ("cd", 0.0, "servicer.cd"),
+    ("cr", float("nan"), "servicer.cr"),
+    ("srp_area_m2", "big", "servicer.srp_area_m2"),
+])
+def test_a_scenario_with_a_bad_physical_parameter_is_refused_naming_the_key(key, value, needle):
+    import json
+
+    from msfi_core.model.scenario import DATA, ScenarioError, load_scenario
+    raw = json.loads((DATA / "tle_demo.json").read_text())
+    raw["servicer"][key] = value
+    with pytest.raises(ScenarioError, match=needle.replace(".", r"\.")):
+        load_scenario(raw)
+
+
+def test_element_targets_are_refused_in_the_full_model():
+    from msfi_core.model.scenario import builtin_scenario
+    sc = builtin_scenario("paper_example1").with_overrides(dynamics={"model": "full"})
+    with pytest.raises(ValueError, match="full dynamics model moves TLE targets"):
+        sc.build_targets()

@@ -171,3 +171,22 @@ def test_an_action_goal_becomes_the_same_request_with_every_field():
     back = convert.goal_to_request(goal)
     assert serialize_message(back) == serialize_message(req)          # (== fails on the NaN settings)
     assert [x.id for x in back.extra_servicers] == ["north"] and back.extra_servicers[0].delta_v_budget == 700.0
+
+
+def test_the_full_models_parameters_come_from_the_request_else_the_node():
+    """The servicer's physical parameters and the gravity field: request fields (appended to
+    PlannerSettings), else the node's parameters; a bad one is refused naming the field."""
+    d = convert.scenario_dict(example_request(), _catalogue(), _params(drag_area=4.5, gravity_degree=12))
+    assert (d["servicer"]["drag_area_m2"], d["servicer"]["cd"], d["dynamics"]["gravity_degree"]) == (4.5, 2.2, 12)
+    req = example_request()
+    req.settings.dynamics = "full"
+    req.settings.drag_coefficient, req.settings.srp_area, req.settings.gravity_order = 2.6, 7.0, 8
+    sc = scenario_from_dict({k: v for k, v in convert.scenario_dict(req, _catalogue(), _params()).items()
+                             if k != "runs"})
+    assert (sc.dynamics_model, sc.servicer.cd, sc.servicer.srp_area_m2, sc.dynamics.gravity_order) == \
+        ("full", 2.6, 7.0, 8)
+    for field, value in (("drag_coefficient", -1.0), ("reflectivity", 5.0), ("gravity_degree", 1)):
+        bad = example_request()
+        setattr(bad.settings, field, value)
+        with pytest.raises(convert.RequestError, match=field):
+            convert.scenario_dict(bad, _catalogue(), _params())
