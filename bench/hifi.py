@@ -1,18 +1,17 @@
-"""Plans flown in the high-fidelity force model (msfi_core/astro/full.py: EGM2008 20 x 20,
-Harris-Priester drag, SRP with a conical shadow, Sun and Moon), on generated catalogues of six
-regimes, several seeds each.
+"""Plans made in the full dynamics model (msfi_core/astro/full.py: EGM2008 40 x 40, Harris-Priester
+drag, SRP with a conical shadow, Sun and Moon; the pipeline's J2 correction, then every leg re-solved
+there, plans/hifi.py refine_plan), beside today's j2 default, on generated catalogues of six regimes,
+several seeds each, and flown in a truth other than the correction's own.
 
     . ./env.sh && python bench/hifi.py [--catalogues 1,2,3,9,7,6] [--seeds 1,2,3] [--budget 60] [--json OUT]
 
-Per plan (the CLI's defaults: memetic, j2, 2 km standoff, 1 km keep-out, `--budget` s):
-- leg by leg: each leg flown in the full model from the plan's own state at the previous flyby,
-  with the plan's impulses: each flyby's distance from its aim point and from its target;
-- open loop: the whole chain from the initial state, no re-targeting;
-- re-targeted: plans/hifi.py's retarget (each leg's impulses re-solved in the full model from where
-  the previous leg arrived), then each re-targeted leg flown in the truth (the same force model with
-  another integrator: DP54 at tighter tolerances than the correction's RKF78) from the state the
-  correction started it from; and the whole chain open loop in the truth with those impulses.
-Prints one table (median and max per plan; then per regime over its seeds).
+Per catalogue and seed (the CLI's defaults: memetic, 2 km standoff, 1 km keep-out, `--budget` s):
+- the j2 plan (today's default): feasible and verified, dv, answer time;
+- the full plan: the same, the re-solution's time per leg, and flown by the truth (the same force
+  model at twice the degree and order, 80 x 80, by another integrator: DP54 at tighter tolerances
+  than the correction's RKF78): leg by leg from the plan's own state at each previous flyby, each
+  flyby's distance from its aim point and from its target; and the whole chain open loop.
+Prints one table, then the totals against the goals of the issue.
 """
 from __future__ import annotations
 
@@ -31,50 +30,45 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from catalogue_gen import REGIMES, catalogue  # noqa: E402
 
-from msfi_core.astro.full import Flight, Spacecraft  # noqa: E402
+from msfi_core.astro.full import TRUTH, Flight, ForceModel, spacecraft_of  # noqa: E402
 from msfi_core.model.scenario import scenario_from_dict  # noqa: E402
 from msfi_core.pipeline import optimize  # noqa: E402
 from msfi_core.plans import hifi  # noqa: E402
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
+#: the truth's gravity field: twice the plan's default degree and order
+TRUTH_FIELD = ForceModel(degree=2 * ForceModel.degree, order=2 * ForceModel.order)
 
-def _dv_m_s(x) -> float:
-    return float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:])) * 1000.0
+
+def _plan(sc, model: str, seed: int):
+    t0 = time.perf_counter()
+    plan = optimize(sc.with_overrides(dynamics={"model": model}), seed=seed)[0]
+    return plan, time.perf_counter() - t0
 
 
 def one(k: int, seed: int, budget: float) -> dict:
     sc = scenario_from_dict(catalogue(k)).with_overrides(optimizer={"seed": seed, "time_limit_s": budget})
-    t0 = time.perf_counter()
-    plan = optimize(sc, seed=seed)[0]
-    answer_s = time.perf_counter() - t0
-    row = {"catalogue": k, "regime": REGIMES[k][0], "seed": seed, "answer_s": answer_s,
-           "feasible": bool(plan["feasible"]), "verified": bool(plan.get("verification", {}).get("ok", False)),
-           "dv_m_s": float(plan["total_dv_m_s"]), "legs": len(plan.get("legs", []))}
-    if not plan.get("legs"):
+    j2_plan, j2_s = _plan(sc, "j2", seed)
+    plan, answer_s = _plan(sc, "full", seed)
+    ok = lambda p: (bool(p["feasible"]), bool(p.get("verification", {}).get("ok", False)))  # noqa: E731
+    row = {"catalogue": k, "regime": REGIMES[k][0], "seed": seed, "budget_s": budget,
+           "j2": {"feasible": ok(j2_plan)[0], "verified": ok(j2_plan)[1], "dv_m_s": float(j2_plan["total_dv_m_s"]),
+                  "answer_s": j2_s},
+           "feasible": ok(plan)[0], "verified": ok(plan)[1], "dv_m_s": float(plan["total_dv_m_s"]),
+           "answer_s": answer_s, "legs": len(plan.get("legs", []))}
+    if not plan.get("legs") or plan["dynamics"].get("model") != "full":
         return row
     legs = hifi.legs_of(plan)
     y0 = np.concatenate([sc.servicer.r0, sc.servicer.v0])
-    craft = Spacecraft(mass_kg=sc.servicer.mass_kg)
-    flight, truth = Flight(sc.epoch, craft), Flight(sc.epoch, craft, truth=True)
+    truth = Flight(sc.epoch, spacecraft_of(plan["servicer"]), TRUTH_FIELD, integrator=TRUTH)
     by_leg = hifi.fly_leg_by_leg(truth, y0, legs)
     open_loop = hifi.fly_open_loop(truth, y0, legs)
-    t1 = time.perf_counter()
-    fixed = hifi.retarget(flight, y0, legs, sc.pole())
-    retarget_s = time.perf_counter() - t1
-    # the truth flies each re-targeted leg from the state the correction started it from (leg by leg,
-    # as the plan's own legs above), and the whole chain open loop with the re-targeted impulses
-    starts = [y0] + list(fixed.flown.end[:-1])
-    checked = hifi.fly_each(truth, starts, legs, fixed.dvs)
-    chain = hifi.fly_open_loop(truth, y0, legs, fixed.dvs)
-    standoff = float(sc.flyby.standoff_km)
-    row.update(
-        leg_by_leg_km=by_leg.miss_aim_km.tolist(), open_loop_km=open_loop.miss_aim_km.tolist(),
-        retargeted_km=checked.miss_aim_km.tolist(), retargeted_target_km=checked.miss_target_km.tolist(),
-        retargeted_open_loop_km=chain.miss_aim_km.tolist(),
-        standoff_km=standoff, keep_out_km=float(sc.safety.keep_out_km),
-        retarget_s=retarget_s, retarget_s_per_leg=retarget_s / len(legs), iterations=fixed.iterations,
-        dv_retargeted_m_s=sum(_dv_m_s(x) for x in fixed.dvs))
+    refined = plan["dynamics"]["refined"]
+    row.update(aim_km=by_leg.miss_aim_km.tolist(), target_km=by_leg.miss_target_km.tolist(),
+               open_loop_km=open_loop.miss_aim_km.tolist(), standoff_km=float(sc.flyby.standoff_km),
+               keep_out_km=float(sc.safety.keep_out_km), refine_s_per_leg=refined["seconds"] / len(legs),
+               iterations=refined["iterations"], j2_stage_dv_m_s=refined["j2_total_dv_m_s"])
     return row
 
 
@@ -83,27 +77,42 @@ def _mm(values) -> str:
 
 
 def table(rows) -> str:
-    out = ["| regime (catalogue) | seed | answer s | feasible, verified (j2) | dv m/s: plan -> re-targeted | "
-           "leg by leg km (median / max) | open loop km, last flyby | re-targeted km from aim (median / max) | "
-           "re-targeted km from target (min / max) | re-targeted open loop km, last flyby | re-target s per leg |",
-           "| " + " | ".join(["---"] * 11) + " |"]
+    out = ["| regime (catalogue) | seed | j2: feasible, verified; dv m/s; answer s | full: feasible, verified; dv m/s; "
+           "answer s | from aim km (median / max) | from target km (min / max) | open loop km, last flyby | "
+           "re-solution s per leg |",
+           "| " + " | ".join(["---"] * 8) + " |"]
     for r in rows:
-        if "leg_by_leg_km" not in r:
-            out.append(f"| {r['regime']} ({r['catalogue']}) | {r['seed']} | {r['answer_s']:.1f} | "
-                       f"{r['feasible']}, {r['verified']} | {r['dv_m_s']:.1f} | - | - | - | - | - | - |")
+        j = r["j2"]
+        head = (f"| {r['regime']} ({r['catalogue']}) | {r['seed']} | {j['feasible']}, {j['verified']}; "
+                f"{j['dv_m_s']:.1f}; {j['answer_s']:.1f} | {r['feasible']}, {r['verified']}; {r['dv_m_s']:.1f}; "
+                f"{r['answer_s']:.1f} | ")
+        if "aim_km" not in r:
+            out.append(head + "- | - | - | - |")
             continue
-        tgt = r["retargeted_target_km"]
-        out.append(f"| {r['regime']} ({r['catalogue']}) | {r['seed']} | {r['answer_s']:.1f} | {r['feasible']}, "
-                   f"{r['verified']} | {r['dv_m_s']:.1f} -> {r['dv_retargeted_m_s']:.1f} | {_mm(r['leg_by_leg_km'])} | "
-                   f"{r['open_loop_km'][-1]:.1f} | {_mm(r['retargeted_km'])} | {min(tgt):.3f} / {max(tgt):.3f} | "
-                   f"{r['retargeted_open_loop_km'][-1]:.1f} | {r['retarget_s_per_leg']:.2f} |")
-    flown = [r for r in rows if "retargeted_km" in r]
+        tgt = r["target_km"]
+        out.append(head + f"{_mm(r['aim_km'])} | {min(tgt):.3f} / {max(tgt):.3f} | {r['open_loop_km'][-1]:.1f} | "
+                          f"{r['refine_s_per_leg']:.2f} |")
+    flown = [r for r in rows if "aim_km" in r]
     if flown:
-        every = [x for r in flown for x in r["retargeted_km"]]
-        by_leg = [x for r in flown for x in r["leg_by_leg_km"]]
-        out.append(f"\nall {len(flown)} plans, {len(every)} flybys: leg by leg {_mm(by_leg)} km from the aim; "
-                   f"re-targeted {_mm(every)} km (goal: every one <= 0.2 km); "
-                   f"re-target {statistics.median([r['retarget_s_per_leg'] for r in flown]):.2f} s per leg (median)")
+        aim = [x for r in flown for x in r["aim_km"]]
+        tgt = [abs(x - r["standoff_km"]) / r["standoff_km"] for r in flown for x in r["target_km"]]
+        inside = sum(x < r["keep_out_km"] for r in flown for x in r["target_km"])
+        limit = max(r["budget_s"] for r in rows) * 1.05
+        share = lambda f: sum(f(r) for r in rows)  # noqa: E731
+        dv = [r["dv_m_s"] / r["j2"]["dv_m_s"] - 1.0 for r in rows if r["feasible"] and r["j2"]["feasible"]]
+        out.append("")
+        out.append(f"- {len(flown)} full plans, {len(aim)} flybys in the truth: from the aim {_mm(aim)} km "
+                   f"(goal: every one <= 0.2 km: {sum(x > 0.2 for x in aim)} above); from the target within "
+                   f"{100 * max(tgt):.1f} % of the standoff at worst (goal 10 %); inside the keep-out: {inside}")
+        out.append(f"- feasible and verified: full {share(lambda r: r['feasible'] and r['verified'])} of {len(rows)}, "
+                   f"j2 {share(lambda r: r['j2']['feasible'] and r['j2']['verified'])} of {len(rows)}")
+        if dv:
+            out.append(f"- dv, full against j2 (both feasible, {len(dv)}): median {100 * statistics.median(dv):+.1f} %, "
+                       f"range {100 * min(dv):+.1f} to {100 * max(dv):+.1f} %")
+        out.append(f"- answer time of the full plans: median {statistics.median([r['answer_s'] for r in rows]):.1f} s, "
+                   f"max {max(r['answer_s'] for r in rows):.1f} s (goal <= {limit:.1f} s); re-solution "
+                   f"{statistics.median([r['refine_s_per_leg'] for r in flown]):.2f} s per leg (median), "
+                   f"{max(r['refine_s_per_leg'] for r in flown):.2f} max")
     return "\n".join(out)
 
 

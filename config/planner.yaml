@@ -41,13 +41,19 @@ msfi_planner:
     penalty_asl: 10000000.0  # Penalty factor of the sun exclusion angle [per rad]
     penalty_rel_vel: 10000.0  # Penalty factor of the relative speed bound [per m/s]
     penalty_flyby_distance: 100000.0  # Penalty factor of the keep-out bound on a flyby's closest approach [per m]
-    dynamics: ""  # Dynamics of the servicer and of element targets: two_body (the paper's) or j2 (two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its target under J2, and verified so); null (node: ""): j2 if a target is a TLE, else two_body. TLE targets always move by SGP4
+    dynamics: ""  # Dynamics of the servicer and of element targets: two_body (the paper's), j2 (two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its target under J2, and verified so) or full (after the J2 correction every leg re-solved in EGM2008 gravity, drag, SRP and the Sun and Moon, checked and verified there; TLE targets only); null (node: ""): j2 if a target is a TLE, else two_body. TLE targets always move by SGP4
     j2_margin_asl: 0.003490658503988659  # j2 model: the search holds the sun exclusion angle this far above its bound, since the J2 correction moves each flyby's ASL (0.15-0.17 deg measured lost on an SSO catalogue; docs/MODEL-DECISIONS.md); the corrected plan is checked against the bound itself [rad]
     j2_margin_relative_speed: 0.0  # j2 model: the search holds the relative speed this far below its bound; checked against the bound itself after correction (0: 0.05 km/s left example 2's targets 1, 2 without a feasible plan, their crossings sit at 10.38-10.50 km/s) [m/s]
     j2_margin_perigee: -1.0  # j2 model: the search holds the two-body perigee this far above its bound; checked against the bound itself after correction. null (node: -1): by the servicer plane's inclination i, 25 + 100 x max(0, 8 cos^2 i - 2) / 6 km (25 km from 60 deg up, 124 km near the equator: the J2 drift the search's legs leave to the correction; docs/MODEL-DECISIONS.md) [m]
+    gravity_degree: 40  # full model: the degree of the EGM2008 gravity field (astro/full.py)
+    gravity_order: 40  # full model: the order of the EGM2008 gravity field (at most the degree)
     mass: 2000.0  # Servicer initial mass (node: when the request gives 0) [kg]
     specific_impulse: 290.82  # Engine specific impulse (node: when the request gives 0) [s]
     standard_gravity: 9.80665  # g0 of the propellant formula [m/s^2]
+    drag_area: 2.0  # full model: the servicer's drag area (Harris-Priester drag; 0: no drag) [m^2]
+    drag_coefficient: 2.2  # full model: the servicer's drag coefficient
+    srp_area: 2.0  # full model: the servicer's area to the Sun (SRP with a conical Earth shadow; 0: none) [m^2]
+    reflectivity: 1.3  # full model: the servicer's reflectivity coefficient (SRP)
     campaign_objective: "total_dv"  # What a campaign of several servicers minimises: total_dv (the sum over servicers), duration (the last flyby of any servicer) or max_dv (the largest per-servicer dv)
     campaign_assign_width: 12  # The campaign beam (search/assign.py): partial campaigns kept per leg while the targets are shared among the servicers
     campaign_assign_ga: False  # The campaign GA (search/campaign_ga.py: a servicer gene per target) after the campaign beam, in a time share of its own (half the beam's); false: the beam's assignment alone (measured better: docs/RESULTS.md)

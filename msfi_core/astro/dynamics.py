@@ -142,7 +142,7 @@ class FullModel(J2Model):
     physical parameters: bind it to a plan (or a scenario) before propagating."""
     name = "full"
     label = "high fidelity (EGM2008 gravity, Harris-Priester drag, SRP, Sun and Moon; brahe)"
-    doc = ("the j2 model's search and correction, then every leg re-solved in EGM2008 gravity (20 x 20 by "
+    doc = ("the j2 model's search and correction, then every leg re-solved in EGM2008 gravity (40 x 40 by "
            "default), Harris-Priester drag, SRP with the Earth's shadow and the Sun and Moon (brahe); the "
            "checks, the trajectory and the verification in that model. TLE targets only")
     refined = True
@@ -151,12 +151,13 @@ class FullModel(J2Model):
     #: the verifier's tolerance on each reported flyby velocity: its integrator is not the
     #: correction's (11 m and 1e-5 km/s apart after a day, astro/full.py)
     verify_v_km_s = 1e-4
-    #: the j2 model's 0.6 s, the re-solution (about 1 s a leg: three or four flights of it), the mission
-    #: checks' and the verification's flights (0.3-0.5 s a day each; docs/RESULTS.md, The full model)
-    reserve_s_per_leg = 2.6
-    #: the re-solution of the chosen plan (0.8 s a leg) and the verification's full-model flights
-    #: (0.4 s a leg, and 0.35 s an impulse for the missed-burn drifts) beyond the j2 model's share
-    refine_s_per_leg = 1.9
+    #: the j2 model's 0.6 s, the re-solution of the chosen plan (1.2-1.8 s a leg: three or four flights
+    #: of it), the verification's flights (0.7 s a day, and the missed-burn drifts 0.5 s a day each):
+    #: 4.5 s a leg measured after the search of an 8-target 400 km catalogue (docs/RESULTS.md)
+    reserve_s_per_leg = 3.8
+    #: of which kept after the candidates' correction: the re-solution and the verification beyond
+    #: the j2 model's share (pipeline.py)
+    refine_s_per_leg = 3.0
 
     def element_target(self, tid, name, elements, pole):
         raise ValueError(f"target {tid}: the full dynamics model moves TLE targets (by SGP4); a target given by "

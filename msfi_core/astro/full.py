@@ -1,5 +1,5 @@
 """The high-fidelity force model, through brahe (a maintained astrodynamics library, Rust core):
-EGM2008 gravity to a set degree and order (default 20 x 20), Harris-Priester drag, solar radiation
+EGM2008 gravity to a set degree and order (default 40 x 40), Harris-Priester drag, solar radiation
 pressure with a conical Earth shadow, and the Sun and Moon as third bodies.
 
 Everything it needs is in brahe's wheel, so nothing is fetched at run time: the EGM2008
@@ -60,9 +60,11 @@ class Spacecraft:
 @dataclass(frozen=True)
 class ForceModel:
     """Which forces act: gravity to (degree, order), and drag, SRP and the Sun and Moon on or off;
-    ``zonal_j2`` replaces the gravity field by brahe's J2-only one (the cross-check of astro/j2.py)."""
-    degree: int = 20
-    order: int = 20
+    ``zonal_j2`` replaces the gravity field by brahe's J2-only one (the cross-check of astro/j2.py).
+    40 x 40 by default: on day-long legs at 250-400 km the 20 x 20 field lands up to 0.18 km from the
+    120 x 120 one, 40 x 40 within 0.04 km (60 x 60: 0.005 km) at the same cost (docs/RESULTS.md)."""
+    degree: int = 40
+    order: int = 40
     drag: bool = True
     srp: bool = True
     third_body: bool = True
@@ -84,10 +86,11 @@ class ForceModel:
 
 
 #: the integrators (method, absolute tolerance in m, relative): the correction's (plans/hifi.py); the
-#: verifier's, the same method at tolerances 100 times tighter (plans/verify.py); and the truth of
-#: bench/hifi.py, another method. Measured on a day of a 600 km SSO orbit in the 20 x 20 model:
-#: CORRECTION 0.39 s and 11 m from VERIFY (0.54 s); TRUTH 2.5 s and 0.2 m from VERIFY
-CORRECTION = ("RKF78", 1e-6, 1e-10)
+#: verifier's, the same method at tolerances 10 times tighter (plans/verify.py); and the truth of
+#: bench/hifi.py, another method. Measured over a day at 400 km, 28.5 deg, with drag, against RKF78
+#: at 1e-10 m / 1e-14: CORRECTION 1.5 m (0.52 s), VERIFY 0.2 m (0.68 s), TRUTH 0.008 m (3.6 s); RKF78
+#: at 1e-6 / 1e-10 was 11 m (0.35 s), and 63 m on a day-long leg whose perigee dips to 290 km
+CORRECTION = ("RKF78", 1e-7, 1e-11)
 VERIFY = ("RKF78", 1e-8, 1e-12)
 TRUTH = ("DP54", 1e-9, 1e-12)
 

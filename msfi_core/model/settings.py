@@ -255,9 +255,9 @@ SETTINGS: tuple[Setting, ...] = (
             "plane's inclination i, 25 + 100 x max(0, 8 cos^2 i - 2) / 6 km (25 km from 60 deg up, 124 km near "
             "the equator: the J2 drift the search's legs leave to the correction; docs/MODEL-DECISIONS.md)", "km",
             lo=0.0, hi=2000.0, null=True, param="j2_margin_perigee", param_null=-1.0),
-    Setting(_D, "gravity_degree", 20, "full model: the degree of the EGM2008 gravity field (astro/full.py)",
+    Setting(_D, "gravity_degree", 40, "full model: the degree of the EGM2008 gravity field (astro/full.py)",
             kind="int", lo=2, hi=360, param="gravity_degree", request=True, cli="--gravity-degree"),
-    Setting(_D, "gravity_order", 20, "full model: the order of the EGM2008 gravity field (at most the degree)",
+    Setting(_D, "gravity_order", 40, "full model: the order of the EGM2008 gravity field (at most the degree)",
             kind="int", lo=0, hi=360, param="gravity_order", request=True, cli="--gravity-order"),
     # ---- servicer (the node's defaults when a request gives 0) ----
     Setting(_S, "mass_kg", 2000.0, "Servicer initial mass (node: when the request gives 0)", "kg", lo=0.0,

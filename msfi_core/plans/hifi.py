@@ -35,6 +35,7 @@ class Leg:
     aim: np.ndarray           # (3,) km: where the flyby is aimed (the target plus the standoff)
     v_flyby: np.ndarray       # (3,) km/s: the plan's servicer velocity at the flyby
     target: np.ndarray        # (3,) km: the target at the flyby
+    r_flyby: np.ndarray       # (3,) km: the plan's servicer position at the flyby (the aim, to a metre)
 
 
 def legs_of(plan: dict) -> list[Leg]:
@@ -45,7 +46,7 @@ def legs_of(plan: dict) -> list[Leg]:
         out.append(Leg((float(leg["t_start_s"]), float(i1["t_s"]), float(i2["t_s"]), float(leg["flyby_s"])),
                        np.concatenate([i1["dv_m_s"], i2["dv_m_s"]]) / 1000.0,
                        np.asarray(fb.get("aim_km", fb["r_km"]), float), np.asarray(fb["v_servicer_km_s"], float),
-                       np.asarray(fb.get("r_target_km", fb["r_km"]), float)))
+                       np.asarray(fb.get("r_target_km", fb["r_km"]), float), np.asarray(fb["r_km"], float)))
     return out
 
 
@@ -75,8 +76,10 @@ def fly_each(flight: Flight, starts, legs: list[Leg], dvs=None) -> Flown:
 
 
 def fly_leg_by_leg(flight: Flight, y_init, legs: list[Leg]) -> Flown:
-    """Each leg from the plan's own state at the previous flyby (the initial state for the first)."""
-    starts = [y_init] + [np.concatenate([lg.aim, lg.v_flyby]) for lg in legs[:-1]]
+    """Each leg from the plan's own state at the previous flyby (the initial state for the first): its
+    recorded position and velocity (a metre from the aim point after a re-solution in the full model,
+    and a metre's start error grows to a hundred over a day-long leg)."""
+    starts = [y_init] + [np.concatenate([lg.r_flyby, lg.v_flyby]) for lg in legs[:-1]]
     return fly_each(flight, starts, legs)
 
 
@@ -89,10 +92,51 @@ def fly_open_loop(flight: Flight, y_init, legs: list[Leg], dvs=None) -> Flown:
 
 
 def _j2_jacobian(y0, lg: Leg, x, pole) -> np.ndarray:
-    """d(flyby position)/d(impulses) (3, 6) in two-body + J2, forward differences."""
+    """d(flyby state)/d(impulses) (6, 6) in two-body + J2, forward differences: rows 0-2 the
+    position (km), 3-5 the velocity (km/s) per km/s of each impulse component."""
     st = shooting.fd_states(np.asarray(y0, float)[None], np.array([lg.times], float), np.asarray(x, float)[None],
                             pole, 1.0, np.zeros(3), (False,))
-    return ((st.imp[0][:, :3] - st.end[0][:3]) / shooting.EPS_KM_S).T
+    return ((st.imp[0][:, :6] - st.end[0][:6]) / shooting.EPS_KM_S).T
+
+
+#: a re-solved leg that holds its flyby velocity holds it within this (km/s): the J2 plan's relative
+#: speed and sun angle, checked against their bounds there, then move by under a thousandth of a degree
+HOLD_V_KM_S = 1e-5
+
+
+def _solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, hold_velocity: bool):
+    """(miss km, impulses, end state, states after the impulses, iterations) of one leg re-solved
+    from y: the flyby at its aim point, and with hold_velocity also at the plan's flyby velocity (six
+    equations in the six impulse components), else by minimum-norm steps on the position alone."""
+    x = lg.dv.copy()
+    after: list = []
+    end = _fly(flight, y, lg, x, after)
+
+    def misses(end):
+        return float(np.linalg.norm(end[:3] - lg.aim)), float(np.linalg.norm(end[3:] - lg.v_flyby))
+
+    def done(m):
+        return m[0] <= tol_km and (not hold_velocity or m[1] <= HOLD_V_KM_S)
+
+    m = misses(end)
+    best = (m, x, end, after)
+    it = 0
+    while not done(best[0]) and it < max_iter:
+        it += 1
+        jac = _j2_jacobian(y, lg, x, pole)
+        if hold_velocity:
+            step = np.linalg.solve(jac, np.concatenate([lg.aim - end[:3], lg.v_flyby - end[3:]]))
+        else:
+            step = np.linalg.lstsq(jac[:3], lg.aim - end[:3], rcond=None)[0]
+        x = x + step
+        after = []
+        end = _fly(flight, y, lg, x, after)
+        m = misses(end)
+        if (m[0], m[1] if hold_velocity else 0.0) < (best[0][0], best[0][1] if hold_velocity else 0.0) or \
+                (done(m) and not done(best[0])):
+            best = (m, x, end, after)
+    (miss, _), x, end, after = best
+    return miss, x, end, after, it, done(best[0])
 
 
 @dataclass
@@ -104,28 +148,20 @@ class Retargeted:
     after: list               # per leg: the states just after its two impulses
 
 
-def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3, max_iter: int = 8) -> Retargeted:
+def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3, max_iter: int = 8,
+             hold_velocity: bool = False) -> Retargeted:
     """Each leg's impulses re-solved in the full model from where the previous leg arrived (module
-    docstring). A leg that does not reach tol_km in max_iter iterations keeps its best iterate."""
+    docstring); hold_velocity: each flyby also at the plan's flyby velocity (_solve_leg), a leg where
+    that does not converge re-solved on its position alone. A leg that does not reach tol_km in
+    max_iter iterations keeps its best iterate."""
     pole = np.ascontiguousarray(pole, float)
     y, dvs, ends, its, secs, afters = np.asarray(y_init, float), [], [], [], [], []
     for lg in legs:
         t = time.perf_counter()
-        x = lg.dv.copy()
-        after: list = []
-        end = _fly(flight, y, lg, x, after)
-        best = (float(np.linalg.norm(end[:3] - lg.aim)), x, end, after)
-        it = 0
-        while best[0] > tol_km and it < max_iter:
-            it += 1
-            jac = _j2_jacobian(y, lg, x, pole)
-            x = x + np.linalg.lstsq(jac, lg.aim - end[:3], rcond=None)[0]
-            after = []
-            end = _fly(flight, y, lg, x, after)
-            miss = float(np.linalg.norm(end[:3] - lg.aim))
-            if miss < best[0]:
-                best = (miss, x, end, after)
-        _, x, end, after = best
+        miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, hold_velocity)
+        if hold_velocity and not ok:
+            miss, x, end, after, more, _ = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
+            it += more
         dvs.append(x)
         ends.append(end)
         afters.append(tuple(after))
@@ -150,7 +186,8 @@ J2_SCREENS = ("safety screen", "missed-burn drift", "conjunction screen")
 def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
     """A copy of a plan corrected under J2 (plans/correct.py) with every leg re-solved in the full
     model (``retarget``: the chain from the servicer's initial state, each leg from where the one
-    before it arrived), its constraints measured again on the legs as flown there and its approaches
+    before it arrived, to its aim point at the J2 plan's flyby velocity, whose relative speed and sun
+    angle were checked there; on its position alone where that fails), its constraints measured again on the legs as flown there and its approaches
     found there. The J2 solution stays in each leg's "j2" section; plan["dynamics"]["refined"] says
     what was done. The plan's mission-level screens stay those of the J2 stage (J2_SCREENS, its
     "safety" section marked so); the dv budget is the caller's (plans/safety.py add_budget)."""
@@ -161,7 +198,7 @@ def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
     pole = scenario.pole()
     y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
     legs = legs_of(out)
-    done = retarget(bound.flight(), y_init, legs, pole, tol_km=RETARGET_TOL_KM)
+    done = retarget(bound.flight(), y_init, legs, pole, tol_km=RETARGET_TOL_KM, hold_velocity=True)
     targets = {t.id: t for t in scenario.build_targets([leg["target"] for leg in out["legs"]])}
     # kept: a missing transfer, and the screens' findings of the J2 stage (the verifier screens again in
     # the full model); the legs' bounds and the dv budget are measured again here and by the caller

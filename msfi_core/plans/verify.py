@@ -468,8 +468,10 @@ def verify_plan(scenario: Scenario, plan: dict, sun_at=None) -> dict:
         _check_flyby(k, leg, y, (r_t, v_t), s, after, (miss_km, getattr(dyn, "verify_v_km_s", TOL["report_v_km_s"])),
                      fail, row, approach)
         rows.append(row)
-        # the next leg starts from this leg's verified flyby state
-        y = np.concatenate([aim, np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])
+        # the next leg starts from this leg's verified flyby state: the aim point, or in a refined model
+        # (whose legs are chained from where each arrived, a metre from it) the plan's own flyby position
+        start = leg["flyby"]["r_km"] if dyn.refined else aim
+        y = np.concatenate([np.asarray(start, dtype=float), np.asarray(leg["flyby"]["v_servicer_km_s"], dtype=float)])
     fuel = _check_totals(plan, total, sv, fail, scenario.constraints.mission_time_max_h)
     drift = _check_drift(scenario, pre, targets, rhs, fail)
     keep_out = _check_keep_out(scenario, coasts, targets, rhs, fail)

@@ -135,7 +135,7 @@ def test_a_full_plan_carries_what_flies_it_again(full_plan, tmp_path):
         {"drag_area_m2": 2.0, "cd": 2.2, "srp_area_m2": 2.0, "cr": 1.3}
     fm = plan["dynamics"]["force_model"]
     assert (fm["gravity"], fm["gravity_degree"], fm["gravity_order"], fm["atmosphere"]) == \
-        ("EGM2008", 20, 20, "Harris-Priester")
+        ("EGM2008", 40, 40, "Harris-Priester")
     assert plan["flyby"] == {"standoff_km": 2.0}
     path = tmp_path / "plan.json"
     write_plan(plan, path)

@@ -172,6 +172,31 @@ def test_a_campaign_request_gets_one_verified_schedule_per_servicer(planner):
     assert [x.id for x in logged.extra_servicers] == ["north"]
 
 
+def test_a_full_model_request_is_answered_in_the_full_model(planner):
+    """dynamics "full" and a drag area in the request: the schedule's impulses are the full model's,
+    verified there; the plan file states the servicer's parameters and the force model; the
+    published path passes through each flyby (the trajectory sampled in the full model)."""
+    import json
+
+    proc, client, rec = planner
+    req = example_request(population=30, generations=3, seed=13)
+    req.settings.dynamics, req.settings.drag_area = "full", 3.0
+    resp = client.call(req)
+    assert resp.error_code == CODES.SUCCESS, resp.message
+    s = resp.schedule
+    plan = json.loads(s.plan_json)
+    assert s.dynamics == plan["dynamics"]["model"] == "full" and s.verified and s.feasible
+    assert plan["servicer"]["drag_area_m2"] == 3.0 and plan["dynamics"]["force_model"]["gravity_degree"] == 40
+    assert "RKF78" in plan["verification"]["method"]
+    assert client.spin_until(lambda: client.paths and client.schedules and client.schedules[-1] == s, 10.0)
+    path = client.paths[-1]
+    for f in s.flybys:
+        d = min(math.dist((q.pose.position.x, q.pose.position.y, q.pose.position.z),
+                          (f.position.x, f.position.y, f.position.z)) for q in path.poses)
+        assert d < 1000.0
+    _check_markers(resp, plan)
+
+
 def _check_markers(resp, plan):
     """plan_markers as recorded, decoded as Foxglove decodes it (mcap_ros2's decoder of the log's
     own schema, no rclpy): the scene in frame gcrf, finite, every kind where the plan says."""
