@@ -47,14 +47,16 @@ def _plan(sc, model: str, seed: int):
     return plan, time.perf_counter() - t0
 
 
-def one(k: int, seed: int, budget: float) -> dict:
+def one(k: int, seed: int, budget: float, with_j2: bool = True) -> dict:
     sc = scenario_from_dict(catalogue(k)).with_overrides(optimizer={"seed": seed, "time_limit_s": budget})
-    j2_plan, j2_s = _plan(sc, "j2", seed)
-    plan, answer_s = _plan(sc, "full", seed)
     ok = lambda p: (bool(p["feasible"]), bool(p.get("verification", {}).get("ok", False)))  # noqa: E731
-    row = {"catalogue": k, "regime": REGIMES[k][0], "seed": seed, "budget_s": budget,
-           "j2": {"feasible": ok(j2_plan)[0], "verified": ok(j2_plan)[1], "dv_m_s": float(j2_plan["total_dv_m_s"]),
-                  "answer_s": j2_s},
+    j2 = None
+    if with_j2:
+        j2_plan, j2_s = _plan(sc, "j2", seed)
+        j2 = {"feasible": ok(j2_plan)[0], "verified": ok(j2_plan)[1], "dv_m_s": float(j2_plan["total_dv_m_s"]),
+              "answer_s": j2_s}
+    plan, answer_s = _plan(sc, "full", seed)
+    row = {"catalogue": k, "regime": REGIMES[k][0], "seed": seed, "budget_s": budget, "j2": j2,
            "feasible": ok(plan)[0], "verified": ok(plan)[1], "dv_m_s": float(plan["total_dv_m_s"]),
            "answer_s": answer_s, "legs": len(plan.get("legs", []))}
     if not plan.get("legs") or plan["dynamics"].get("model") != "full":
@@ -83,9 +85,9 @@ def table(rows) -> str:
            "| " + " | ".join(["---"] * 8) + " |"]
     for r in rows:
         j = r["j2"]
-        head = (f"| {r['regime']} ({r['catalogue']}) | {r['seed']} | {j['feasible']}, {j['verified']}; "
-                f"{j['dv_m_s']:.1f}; {j['answer_s']:.1f} | {r['feasible']}, {r['verified']}; {r['dv_m_s']:.1f}; "
-                f"{r['answer_s']:.1f} | ")
+        j2 = f"{j['feasible']}, {j['verified']}; {j['dv_m_s']:.1f}; {j['answer_s']:.1f}" if j else "-"
+        head = (f"| {r['regime']} ({r['catalogue']}) | {r['seed']} | {j2} | {r['feasible']}, {r['verified']}; "
+                f"{r['dv_m_s']:.1f}; {r['answer_s']:.1f} | ")
         if "aim_km" not in r:
             out.append(head + "- | - | - | - |")
             continue
@@ -99,13 +101,14 @@ def table(rows) -> str:
         inside = sum(x < r["keep_out_km"] for r in flown for x in r["target_km"])
         limit = max(r["budget_s"] for r in rows) * 1.05
         share = lambda f: sum(f(r) for r in rows)  # noqa: E731
-        dv = [r["dv_m_s"] / r["j2"]["dv_m_s"] - 1.0 for r in rows if r["feasible"] and r["j2"]["feasible"]]
+        dv = [r["dv_m_s"] / r["j2"]["dv_m_s"] - 1.0 for r in rows if r["j2"] and r["feasible"] and r["j2"]["feasible"]]
         out.append("")
         out.append(f"- {len(flown)} full plans, {len(aim)} flybys in the truth: from the aim {_mm(aim)} km "
                    f"(goal: every one <= 0.2 km: {sum(x > 0.2 for x in aim)} above); from the target within "
                    f"{100 * max(tgt):.1f} % of the standoff at worst (goal 10 %); inside the keep-out: {inside}")
         out.append(f"- feasible and verified: full {share(lambda r: r['feasible'] and r['verified'])} of {len(rows)}, "
-                   f"j2 {share(lambda r: r['j2']['feasible'] and r['j2']['verified'])} of {len(rows)}")
+                   f"j2 {share(lambda r: bool(r['j2'] and r['j2']['feasible'] and r['j2']['verified']))} of "
+                   f"{sum(bool(r['j2']) for r in rows)}")
         if dv:
             out.append(f"- dv, full against j2 (both feasible, {len(dv)}): median {100 * statistics.median(dv):+.1f} %, "
                        f"range {100 * min(dv):+.1f} to {100 * max(dv):+.1f} %")
@@ -122,11 +125,12 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("--budget", type=float, default=60.0)
     ap.add_argument("--json", help="write every row here")
+    ap.add_argument("--no-j2", action="store_true", help="plan in the full model only (no j2 plan beside)")
     a = ap.parse_args(argv)
     rows = []
     for k in [int(x) for x in a.catalogues.split(",")]:
         for seed in [int(x) for x in a.seeds.split(",")]:
-            rows.append(one(k, seed, a.budget))
+            rows.append(one(k, seed, a.budget, with_j2=not a.no_j2))
             print(table(rows[-1:]).splitlines()[2], flush=True)
     print()
     print(table(rows))

@@ -125,7 +125,9 @@ def _solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, h
         it += 1
         jac = _j2_jacobian(y, lg, x, pole)
         if hold_velocity:
-            step = np.linalg.solve(jac, np.concatenate([lg.aim - end[:3], lg.v_flyby - end[3:]]))
+            # least squares: a singular system (e.g. impulses at the same point of the orbit) takes its
+            # minimum-norm step, and the leg falls back to its position alone if it does not converge
+            step = np.linalg.lstsq(jac, np.concatenate([lg.aim - end[:3], lg.v_flyby - end[3:]]), rcond=None)[0]
         else:
             step = np.linalg.lstsq(jac[:3], lg.aim - end[:3], rcond=None)[0]
         x = x + step

@@ -170,3 +170,17 @@ def test_element_targets_are_refused_in_the_full_model():
     sc = builtin_scenario("paper_example1").with_overrides(dynamics={"model": "full"})
     with pytest.raises(ValueError, match="full dynamics model moves TLE targets"):
         sc.build_targets()
+
+
+def test_a_leg_whose_velocity_cannot_be_held_is_re_solved_on_its_position():
+    """Both impulses at the same time: the six equations (position and flyby velocity) are singular;
+    the re-solution takes least-squares steps and, not converging on both, reaches the aim on the
+    position alone instead of stopping the answer (a singular solve once did)."""
+    y0 = _circular(500.0, 53.0)
+    flight = Flight(EPOCH, Spacecraft(800.0))
+    dv = np.array([0.002, -0.001, 0.0005, 0.0, 0.0, 0.0])
+    end = flight.fly(0.0, y0, 5400.0, [(600.0, dv[:3]), (600.0, dv[3:])])
+    aim = end[:3] + np.array([0.5, -0.3, 0.2])          # a kilometre off: something to solve
+    leg = hifi.Leg((0.0, 600.0, 600.0, 5400.0), dv, aim, end[3:] + 1e-3, end[:3], aim)
+    out = hifi.retarget(flight, y0, [leg], j2.pole_at(MissionClock.from_iso(EPOCH)), hold_velocity=True)
+    assert out.flown.miss_aim_km[0] < 1e-3, out.flown.miss_aim_km
