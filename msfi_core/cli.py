@@ -8,12 +8,15 @@
 The setting flags (from --algorithm to --angle-search) override the scenario's keys; they are
 made from the rows of model/settings.py that name a flag.
     msfi verify SCENARIO.json PLAN.json
-    msfi report PLAN.json --out DIR [--scenario SCENARIO.json]
+    msfi retarget PLAN.json --state R,V|STATE.json [--epoch UTC] -o NEW.json [--scenario S] [--replan SEC]
+    msfi simulate PLAN.json --runs N --seed S -o SIM.json [--tcm-lead H] [--tcm-midcourse] [error flags]
+    msfi report PLAN.json|SIM.json --out DIR [--scenario SCENARIO.json]
     msfi screen PLAN.json CATALOGUE.tle [--threshold KM] [-o APPROACHES.json]
 
 SCENARIO may also name a built-in scenario: paper_example1, paper_example2, tle_demo, leo_mixed_30.
 Exit codes: 0 success (``plan``: also when no feasible plan was found, the plan says so;
-``verify``: the plan holds), 1 ``verify``: the plan does not hold, 2 bad input (one line on stderr),
+``verify``: the plan holds; ``retarget``: the new plan is feasible and verified), 1 ``verify``: the
+plan does not hold (``retarget``: the new plan is not feasible or not verified), 2 bad input (one line on stderr),
 3 ``plan``: no plan can exist (the pre-check names each impossible target, its bound and the value
 that would admit it; the plan file is written, without legs).
 
@@ -240,6 +243,9 @@ def cmd_verify(args) -> int:
             print(f"campaign: {line}")
         print(f"campaign: {'verified' if rep['ok'] else 'NOT verified'} ({len(rep['servicers'])} servicer plans)")
         return 0 if rep["ok"] else 1
+    if plan.get("retarget"):                 # a re-targeted plan: on the scenario it was made on
+        from msfi_core.plans.retarget import scenario_of
+        sc = scenario_of(sc, plan)
     ids = list(plan["sequence"])
     if sorted(ids) != sorted(sc.target_ids()):
         known = set(sc.target_ids())
@@ -251,6 +257,147 @@ def cmd_verify(args) -> int:
     rep = verify_plan(sc, plan)
     print(format_report(rep))
     return 0 if rep["ok"] else 1
+
+
+def _state_arg(args):
+    """(r, v, epoch) of --state (r1,r2,r3,v1,v2,v3 in km and km/s, or a JSON file with r_km, v_km_s
+    and epoch) and --epoch (required with the six numbers; overrides the file's)."""
+    import json
+
+    text = args.state.strip()
+    parts = text.split(",")
+    if len(parts) == 6 and not Path(text).exists():
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            raise UsageError(f"--state: expected six numbers (km, km/s) or a JSON file, got {text[:80]!r}") from None
+        r, v, epoch = values[:3], values[3:], None
+    else:
+        try:
+            raw = json.loads(Path(text).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise UsageError(f"--state {text[:80]}: {exc.strerror or exc}") from None
+        except ValueError as exc:
+            raise UsageError(f"--state {text[:80]}: not JSON ({exc})") from None
+        if not isinstance(raw, dict) or "r_km" not in raw or "v_km_s" not in raw:
+            raise UsageError(f"--state {text[:80]}: a JSON object with r_km, v_km_s (GCRF) and epoch (UTC)")
+        r, v, epoch = raw["r_km"], raw["v_km_s"], raw.get("epoch")
+    epoch = args.epoch or epoch
+    if not epoch:
+        raise UsageError("--epoch UTC: the time of the state (e.g. 2021-08-01T18:39:25Z)")
+    try:
+        r = [float(q) for q in r]
+        v = [float(q) for q in v]
+    except (TypeError, ValueError):
+        raise UsageError("--state: r_km and v_km_s must be three numbers each") from None
+    return r, v, str(epoch)
+
+
+def _plan_scenario(given: str | None, plan: dict):
+    """The scenario of --scenario, else the built-in scenario the plan names (by its key or its name)."""
+    from msfi_core.model.scenario import BUILTIN, builtin_scenario
+    if given:
+        return _scenario(given)
+    name = plan.get("scenario")
+    if name in BUILTIN:
+        return builtin_scenario(name)
+    for key in BUILTIN:
+        sc = builtin_scenario(key)
+        if sc.name == name:
+            return sc
+    raise UsageError(f"the plan's scenario {str(name)[:60]!r} is not built in: give --scenario FILE")
+
+
+def cmd_retarget(args) -> int:
+    from msfi_core.plans.plan import load_plan, write_plan
+    from msfi_core.plans.retarget import RetargetError, retarget_plan
+    from msfi_core.plans.verify import format_report
+
+    plan = load_plan(args.plan)
+    sc = _plan_scenario(args.scenario, plan)
+    r, v, epoch = _state_arg(args)
+    out = Path(args.output)
+    if out.exists() and out.is_dir():
+        raise UsageError(f"-o {out}: is a directory")
+    objects = _screen_objects(args.screen) if args.screen else None
+    try:
+        new = retarget_plan(sc, plan, r, v, epoch, screen=objects, replan_s=args.replan)
+    except RetargetError as exc:
+        raise UsageError(str(exc)) from None
+    write_plan(new, out)
+    rep = new["verification"]
+    print(format_report(rep), file=sys.stderr)
+    rt = new["retarget"]
+    for v_ in new["violations"]:
+        print(f"  leg {v_.get('leg')}: {v_['constraint']} {v_.get('value')} (limit {v_.get('limit')})", file=sys.stderr)
+    fallback = rt.get("fallback")
+    if isinstance(fallback, dict) and fallback.get("replanned"):
+        how = "re-planned (the re-targeted legs were not feasible)"
+    else:
+        how = f"re-targeted from leg {rt['first_leg']} of the plan"
+    status = "feasible" if new["feasible"] else f"NOT feasible ({len(new['violations'])} violations)"
+    print(f"{out}: {how}, {status}, total dv {new['total_dv_m_s']:.2f} m/s (the plan's remaining legs "
+          f"{rt['previous_remaining_dv_m_s']:.2f}), sequence {','.join(new['sequence'])}, verified "
+          f"{'yes' if rep['ok'] else 'no'}, {rt['seconds']:.1f} s", file=sys.stderr)
+    if isinstance(fallback, str):
+        print(f"msfi retarget: {fallback}", file=sys.stderr)
+    return 0 if new["feasible"] and rep["ok"] else 1
+
+
+def _json_file(path: str):
+    """The JSON document of a file (None if it is not JSON: the plan loader then says why)."""
+    import json
+    try:
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)
+    except ValueError:
+        return None
+
+
+def cmd_simulate(args) -> int:
+    import json
+
+    from msfi_core.model.errors import ERRORS, Errors
+    from msfi_core.plans.montecarlo import simulate
+    from msfi_core.plans.plan import load_plan, write_text_atomic
+
+    plan = load_plan(args.plan)
+    sc = _plan_scenario(args.scenario, plan)
+    try:
+        errors = Errors.of({r.key: getattr(args, "error:" + r.key) for r in ERRORS})
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    out = Path(args.output)
+    if out.exists() and out.is_dir():
+        raise UsageError(f"-o {out}: is a directory")
+    tty = sys.stderr.isatty()
+    last = [0.0]
+
+    def progress(done, total):
+        now = time.perf_counter()
+        if done != total and now - last[0] < (0.2 if tty else 10.0):
+            return
+        last[0] = now
+        width = 24
+        bar = "#" * int(width * done / total) + "." * (width - int(width * done / total))
+        sys.stderr.write((f"\r[{bar}] run {done}/{total}" if tty else f"[{bar}] run {done}/{total}\n"))
+        if tty and done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    print(f"msfi simulate: {args.runs} runs of {args.plan} ({len(plan['legs'])} legs, model "
+          f"{(plan.get('dynamics') or {}).get('model')}), seed {args.seed}", file=sys.stderr)
+    try:
+        sim = simulate(sc, plan, args.runs, seed=args.seed, errors=errors, workers=args.workers, progress=progress)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    write_text_atomic(out, json.dumps(sim, indent=1))
+    s = sim["summary"]
+    c, o = s["closest_km"], s["dv_overhead_pct"]
+    print(f"{out}: {s['runs']} runs, {s['flybys']} flybys: closest approach median {c['median']:.3f} km "
+          f"(p1 {c['p1']:.3f}, p99 {c['p99']:.3f}); within 0.5-1.5 x the standoff {100 * s['within_band_share']:.1f} %; "
+          f"keep-out entries {s['keep_out_entries']}; dv over planned median {o['median']:+.1f} % (p99 {o['p99']:+.1f} %); "
+          f"{sim['seconds']:.1f} s", file=sys.stderr)
+    return 0
 
 
 def cmd_screen(args) -> int:
@@ -303,8 +450,13 @@ def _one_servicer_plan(plan: dict, servicer: str | None) -> dict:
 def cmd_report(args) -> int:
     from msfi_core.campaign import file_name, is_campaign
     from msfi_core.plans.plan import load_plan
-    from msfi_core.plans.report import write_report
+    from msfi_core.plans.report import is_simulation, write_report, write_simulation_report
 
+    doc = _json_file(args.plan)
+    if is_simulation(doc):
+        for p in write_simulation_report(doc, Path(args.out)):
+            print(p)
+        return 0
     plan = load_plan(args.plan)
     sc = _scenario(args.scenario) if args.scenario else None
     if is_campaign(plan):                           # one directory of figures per servicer
@@ -355,6 +507,49 @@ def _examples(*lines: str) -> str:
     return "examples:\n" + "\n".join(f"  {line}" for line in lines)
 
 
+def _add_operations(sub) -> None:
+    """The operations commands: retarget and simulate (their errors' flags from model/errors.py)."""
+    t = sub.add_parser("retarget", help="re-target a plan's remaining legs from the servicer's measured state",
+                       formatter_class=_Examples,
+                       epilog=_examples("msfi retarget plan.json --state state.json -o plan2.json",
+                                        "msfi retarget plan.json --state 1504.28,3322.82,-6017.80,4.4485,4.8088,3.6972 "
+                                        "--epoch 2021-08-01T18:39:25Z -o plan2.json --replan 60"))
+    t.add_argument("plan")
+    t.add_argument("--state", required=True, metavar="R1,R2,R3,V1,V2,V3|FILE",
+                   help="the servicer's state, GCRF km and km/s (--state=-1.2,... when it starts with a minus), or a "
+                        "JSON file with r_km, v_km_s and epoch")
+    t.add_argument("--epoch", metavar="UTC", help="the state's time, ISO 8601 UTC (overrides the file's)")
+    t.add_argument("-o", "--output", required=True, help="the re-targeted plan to write (JSON)")
+    t.add_argument("--scenario", help="the plan's scenario (its targets' TLEs; default: the built-in one it names)")
+    t.add_argument("--replan", type=float, metavar="SECONDS",
+                   help="when the re-targeted legs are not feasible, plan the remaining targets again from the "
+                        "state within this time")
+    t.add_argument("--screen", metavar="FILE", help="screen the new plan against this TLE/3LE catalogue")
+    t.set_defaults(func=cmd_retarget)
+
+    m = sub.add_parser("simulate", help="Monte Carlo of a plan flown in the full force model with burn, navigation "
+                       "and density errors, re-targeted after each flyby", formatter_class=_Examples,
+                       epilog=_examples("msfi simulate plan.json --runs 200 --seed 1 -o sim.json",
+                                        "msfi simulate plan.json --runs 200 --tcm-midcourse --tcm-lead 1 -o sim.json",
+                                        "msfi report sim.json --out figures/"))
+    m.add_argument("plan")
+    m.add_argument("--runs", type=_positive_int, default=100, help="Monte Carlo runs (default 100)")
+    m.add_argument("--seed", type=_int_at_least(0), default=0, help="the first run's seed (runs seed, seed+1, ...)")
+    m.add_argument("-o", "--output", required=True, help="the runs and their summary (JSON)")
+    m.add_argument("--scenario", help="the plan's scenario (its targets' TLEs; default: the built-in one it names)")
+    m.add_argument("--workers", type=_positive_int, help="processes (default one per core)")
+    from msfi_core.model.errors import ERRORS
+    for row in ERRORS:
+        unit = f" [{row.unit}]" if row.unit else ""
+        if row.kind == "bool":
+            m.add_argument(row.cli, dest="error:" + row.key, action=argparse.BooleanOptionalAction, default=None,
+                           help=f"{row.doc}; default {'on' if row.default else 'off'}")
+        else:
+            m.add_argument(row.cli, dest="error:" + row.key, type=_setting_type(row), metavar=row.key.upper(),
+                           help=f"{row.doc}{unit}; default {row.default:g}")
+    m.set_defaults(func=cmd_simulate)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from msfi_core.astro import dynamics
     parser = argparse.ArgumentParser(
@@ -390,6 +585,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "and the force model the plan states)")
     v.set_defaults(func=cmd_verify)
 
+    _add_operations(sub)
+
     s = sub.add_parser("screen", help="screen a plan's trajectory against a TLE catalogue (conjunctions)",
                        formatter_class=_Examples,
                        epilog=_examples("msfi screen plan.json catalogue.tle -o approaches.json --threshold 5"))
@@ -412,7 +609,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--servicer", metavar="ID", help="of a campaign plan, the plan of this servicer")
     e.set_defaults(func=cmd_export)
 
-    r = sub.add_parser("report", help="PNG figures of a plan", formatter_class=_Examples,
+    r = sub.add_parser("report", help="PNG figures of a plan or of a simulation (msfi simulate)", formatter_class=_Examples,
                        epilog=_examples("msfi report plan.json --out figures/"))
     r.add_argument("plan")
     r.add_argument("--out", required=True, help="output directory")
@@ -431,8 +628,8 @@ def main(argv: list[str] | None = None) -> int:
     # the node's default kernels (portable_kernels): the same seed gives the node's plan; numba reads
     # this when it is first imported, which the commands do only from here on (a caller that has
     # imported numba already, e.g. a test calling main(), keeps its kernels and its environment)
-    if args.command == "plan" and "numba" not in sys.modules:
-        if args.host_kernels:
+    if args.command in ("plan", "retarget", "simulate") and "numba" not in sys.modules:
+        if getattr(args, "host_kernels", False):
             os.environ.pop("NUMBA_CPU_NAME", None)
         else:
             os.environ.setdefault("NUMBA_CPU_NAME", "generic")

@@ -86,6 +86,7 @@ def request_bytes(request) -> int:
         total += len(t.id) + len(t.name) + len(t.line1) + len(t.line2) + 16
     for s in [request.servicer, *list(getattr(request, "extra_servicers", []) or [])]:
         total += len(s.id) + 96
+    total += len(getattr(request, "previous_plan_json", "") or "")
     st = request.settings
     total += sum(len(getattr(st, f)) for f, kind in st.get_fields_and_field_types().items() if kind == "string")
     return total + 8 * len(st.get_fields_and_field_types())

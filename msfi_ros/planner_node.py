@@ -479,13 +479,14 @@ class PlannerBase:
             catalogue = dict(self.catalogue)
             sun = self.sun_vector
         log.write("targets/tle", TargetTleArray(targets=list(catalogue.values())), LATCHED)
+        previous = self._previous_plan(request)
         sc_dict, runs, scenario = self._scenario(request, catalogue, params)
         log.request(request)
         job_sun, sun_note, sun_used = _sun_model(request, sun, scenario)
         log.write("sun_vector", sun_used, STREAM)
         held = {**catalogue, **{t.id: t for t in request.extra_targets}}     # every TLE known to this request
         job = Job(scenario=sc_dict, runs=runs, workers=_workers(params["workers"], runs), sun=job_sun,
-                  screen=[(t.id, t.name, t.line1, t.line2) for t in held.values()])
+                  screen=[(t.id, t.name, t.line1, t.line2) for t in held.values()], previous_plan=previous)
         outcome, deadline_hit = self._run_worker(job, log, feedback, cancelled, t_start, deadline_s)
         if outcome.error is not None:
             if outcome.error == "internal":
@@ -493,6 +494,33 @@ class PlannerBase:
             code = CODES.INVALID_REQUEST if outcome.error == "invalid" else CODES.INTERNAL_ERROR
             return _response(code, outcome.message, path)
         return self._publish(outcome, request, scenario, params, log, path, sun_note, deadline_hit, deadline_s)
+
+    @staticmethod
+    def _previous_plan(request) -> dict | None:
+        """A re-target request's plan (previous_plan_json), its remaining targets made the request's
+        target_ids; None for a plan request. Refused (_Refusal) when it cannot be read or re-targeted."""
+        text = getattr(request, "previous_plan_json", "") or ""
+        if not text:
+            return None
+        import json
+
+        from msfi_core.plans.plan import PlanError, load_plan
+        from msfi_core.plans.retarget import RetargetError, remaining_targets
+        if len(getattr(request, "extra_servicers", []) or []):
+            raise _Refusal(CODES.INVALID_REQUEST, "previous_plan_json: re-target one servicer's plan (no "
+                                                  "extra_servicers)")
+        try:
+            try:
+                raw = json.loads(text)
+            except (ValueError, RecursionError) as exc:
+                raise PlanError(f"not a plan's JSON ({str(exc)[:120]})") from None
+            plan = load_plan(raw)
+            if plan.get("plans") is not None:
+                raise RetargetError("a campaign plan: give the plan_json of one servicer's schedule")
+            request.target_ids = remaining_targets(plan, convert.time_to_iso(request.servicer.epoch))
+        except (PlanError, RetargetError, ValueError) as exc:
+            raise _Refusal(CODES.INVALID_REQUEST, f"previous_plan_json: {str(exc)[:300]}") from None
+        return plan
 
     def _scenario(self, request, catalogue, params):
         """Step 1: the request as a checked scenario (dict, runs, Scenario), its seed fixed so that

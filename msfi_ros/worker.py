@@ -28,6 +28,7 @@ class Job:
     workers: int = 1                # processes for the runs (1: one after another, each on every core)
     sun: SunAnchor | None = None    # None: the analytic ephemeris
     screen: list | None = None      # [(id, name, line1, line2)]: every TLE the node holds, screened against
+    previous_plan: dict | None = None   # re-target this plan from the scenario's servicer (plans/retarget.py)
 
 
 @dataclass
@@ -67,6 +68,16 @@ def run_job(job: Job, progress, cancel, result) -> None:
             return cancel.is_set() or os.getppid() != parent
 
         runs = Runs(job.runs, workers=job.workers, callback=callback, inline=job.workers <= 1, interrupt=interrupt)
+        if job.previous_plan is not None:       # re-target: the plan's remaining legs from the servicer's state
+            from msfi_core.plans.retarget import RetargetError, retarget_plan
+            try:
+                plan = retarget_plan(sc, job.previous_plan, sc.servicer.r0, sc.servicer.v0, sc.epoch, screen=screen,
+                                     sun_at=sun, replan_s=sc.optimizer.time_limit_s)
+            except RetargetError as exc:
+                result.put(Outcome(error="invalid", message=f"previous_plan_json: {exc}"))
+                return
+            result.put(Outcome(plan=plan, stopped="retargeted"))
+            return
         if len(sc.servicers) > 1:               # a campaign: every servicer's plan in one file
             plan = plan_campaign(sc, runs=runs, sun_at=sun, screen=screen)
             result.put(Outcome(plan=plan, stopped=plan["stats"]["stopped"]))

@@ -12,6 +12,8 @@ A model says:
   move by SGP4);
 - ``propagate(r, v, dt, pole, t0=0.0)``: coast states dt after t0 (the trajectory samples,
   plans/trajectory.py); ``samples(r, v, t0, times, pole)``: a coast's states at several times;
+- ``leg_flight(pole)``: legs flown with their impulses (``fly(t0, y0, t_end, impulses, after)``,
+  astro/full.py Flight's interface): what re-targeting solves in (plans/retarget.py);
 - ``refined``: the corrected plan is re-solved once more in this model (plans/hifi.py refine_plan);
 - ``bind(epoch, servicer, force_model)``: the model for one plan (its epoch, its servicer section and
   its ``dynamics.force_model`` section): itself for the models that need neither; ``of_plan`` and
@@ -46,6 +48,16 @@ class _Unbound:
     def bind(self, epoch=None, servicer=None, force_model=None):
         return self
 
+    #: the J2 term's weight in the compiled leg flights of leg_flight (two-body 0, j2 1)
+    zonal = 1.0
+
+    def leg_flight(self, pole):
+        """Legs flown with their impulses in this model (the interface of astro/full.py Flight):
+        the compiled propagation the correction flies (astro/j2.py LegFlight); the full model's, brahe at
+        the correction's tolerances."""
+        from msfi_core.astro import j2
+        return j2.LegFlight(pole, self.zonal)
+
     def samples(self, r, v, t0, times, pole):
         """(r (n, 3), v (n, 3)) at times (s) of the coast from (r, v) at t0, each sample from the one
         before it (a propagation from the start to every sample grows as the square of the span)."""
@@ -67,6 +79,7 @@ class TwoBody(_Unbound):
     corrected = False
     needs_pole = False
     autonomous = True
+    zonal = 0.0
     verify_miss_km = 1.0
     reserve_s_per_leg = 0.1
 
@@ -171,7 +184,7 @@ class FullModel(J2Model):
     def _unbound(self, *_, **__):
         raise RuntimeError("the full dynamics model needs a plan's epoch and servicer: dynamics.of_plan(plan)")
 
-    propagate = samples = rhs = _unbound
+    propagate = samples = rhs = leg_flight = _unbound
 
 
 class BoundFull(FullModel):
@@ -191,6 +204,9 @@ class BoundFull(FullModel):
         if key not in self._flights:
             self._flights[key] = full.Flight(self.epoch, self.craft, self.force_model, integrator=key)
         return self._flights[key]
+
+    def leg_flight(self, pole):
+        return self.flight()
 
     def propagate(self, r, v, dt, pole, t0=0.0):
         dt = np.asarray(dt, float)

@@ -158,6 +158,40 @@ def propagate(r0, v0, dt, pole, mu: float = MU_EARTH, h_max: float = H_MAX):
     return out[:, :3].reshape(dt.shape + (3,)), out[:, 3:].reshape(dt.shape + (3,))
 
 
+class LegFlight:
+    """Arcs flown in the compiled propagation of ``fly_legs`` behind astro/full.py Flight's interface
+    (``fly(t0, y0, t_end, impulses, after)``): two-body + J2 (j2 1, the j2 model's legs as the
+    correction flies them) or two-body alone (j2 0). Re-targeting (plans/retarget.py) and the Monte
+    Carlo's re-targets (plans/montecarlo.py) fly the plan's model through it."""
+
+    def __init__(self, pole, j2: float = 1.0):
+        self.pole = np.ascontiguousarray(pole if pole is not None else (0.0, 0.0, 1.0), dtype=float)
+        self.j2 = float(j2)
+        self.integrator = ("RK4", H_MAX, 0.0)
+
+    def fly(self, t0: float, y0, t_end: float, impulses=(), after: list | None = None) -> np.ndarray:
+        """The state at t_end of the servicer at y0 at t0 given each impulse (t, dv km/s) of impulses
+        (in time order) at its time; after (a list): the state just after each appended."""
+        imps = [(float(t), np.asarray(dv, float)) for t, dv in impulses]
+        y, t = np.asarray(y0, float).copy(), float(t0)
+        while True:
+            two = imps[:2]
+            imps = imps[2:]
+            t_end_here = float(t_end) if not imps else imps[0][0]
+            times = [t] + [ti for ti, _ in two] + [two[-1][0] if two else t] * (2 - len(two)) + [t_end_here]
+            dvs = np.zeros((1, 6))
+            for q, (_, dv) in enumerate(two):
+                dvs[0, 3 * q:3 * q + 3] = dv
+            out, before, aft = np.empty((1, 6)), np.empty((1, 2, 6)), np.empty((1, 2, 6))
+            fly_legs(y[None], np.array([times], float), dvs, self.pole, MU_EARTH, J2 * self.j2, R_EARTH, H_MAX,
+                     np.zeros(3), out, before, aft)
+            if after is not None:
+                after += [aft[0, q].copy() for q in range(len(two))]
+            y, t = out[0], t_end_here
+            if not imps:
+                return y
+
+
 def secular_rates(a_km: float, e: float, i_rad: float, mu: float = MU_EARTH):
     """The secular J2 rates (rad/s) of the node and of the argument of perigee of a mean orbit."""
     n = math.sqrt(mu / a_km ** 3)

@@ -104,7 +104,8 @@ def _j2_jacobian(y0, lg: Leg, x, pole) -> np.ndarray:
 HOLD_V_KM_S = 1e-5
 
 
-def _solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, hold_velocity: bool):
+def _solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, hold_velocity: bool,
+               v_tol: float = HOLD_V_KM_S):
     """(miss km, impulses, end state, states after the impulses, iterations) of one leg re-solved
     from y: the flyby at its aim point, and with hold_velocity also at the plan's flyby velocity (six
     equations in the six impulse components), else by minimum-norm steps on the position alone."""
@@ -116,7 +117,7 @@ def _solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, h
         return float(np.linalg.norm(end[:3] - lg.aim)), float(np.linalg.norm(end[3:] - lg.v_flyby))
 
     def done(m):
-        return m[0] <= tol_km and (not hold_velocity or m[1] <= HOLD_V_KM_S)
+        return m[0] <= tol_km and (not hold_velocity or m[1] <= v_tol)
 
     m = misses(end)
     best = (m, x, end, after)
@@ -151,16 +152,16 @@ class Retargeted:
 
 
 def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3, max_iter: int = 8,
-             hold_velocity: bool = False) -> Retargeted:
+             hold_velocity: bool = False, v_tol: float = HOLD_V_KM_S) -> Retargeted:
     """Each leg's impulses re-solved in the full model from where the previous leg arrived (module
     docstring); hold_velocity: each flyby also at the plan's flyby velocity (_solve_leg), a leg where
-    that does not converge re-solved on its position alone. A leg that does not reach tol_km in
+    that does not converge re-solved on its position alone (v_tol: how close, km/s). A leg that does not reach tol_km in
     max_iter iterations keeps its best iterate."""
     pole = np.ascontiguousarray(pole, float)
     y, dvs, ends, its, secs, afters = np.asarray(y_init, float), [], [], [], [], []
     for lg in legs:
         t = time.perf_counter()
-        miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, hold_velocity)
+        miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, hold_velocity, v_tol)
         if hold_velocity and not ok:
             miss, x, end, after, more, _ = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
             it += more
@@ -185,68 +186,82 @@ REFINE_TOL_KM = 1e-2
 J2_SCREENS = ("safety screen", "missed-burn drift", "conjunction screen")
 
 
-def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
-    """A copy of a plan corrected under J2 (plans/correct.py) with every leg re-solved in the full
-    model (``retarget``: the chain from the servicer's initial state, each leg from where the one
-    before it arrived, to its aim point at the J2 plan's flyby velocity, whose relative speed and sun
-    angle were checked there; on its position alone where that fails), its constraints measured again on the legs as flown there and its approaches
-    found there. The J2 solution stays in each leg's "j2" section; plan["dynamics"]["refined"] says
-    what was done. The plan's mission-level screens stay those of the J2 stage (J2_SCREENS, its
-    "safety" section marked so); the dv budget is the caller's (plans/safety.py add_budget)."""
-    t_start = time.perf_counter()
-    out = copy.deepcopy(plan)
+def write_resolved(scenario, out: dict, legs: list[Leg], done: Retargeted, bound, pole, sun_at=None, *,
+                   prior: str, record: str, after: str) -> tuple[list, float]:
+    """Legs re-solved by ``retarget`` into plan ``out`` (in place): each leg's impulses, its flyby
+    state, its constraints measured again on the legs as flown, its approach found on the bound
+    model's coast (plans/plan.py add_approaches); the values before under leg[prior] (dv, flyby
+    state, sun angle, relative speed, perigee), the solve under leg[record] (iterations, miss,
+    seconds). Returns (the violations found, after ``after``; a leg left beyond REFINE_TOL_KM of its
+    aim is a "correction" one, the total dv m/s); the plan's total dv and propellant are set."""
     c = scenario.constraints
-    bound = dynamics.of_scenario(scenario)
-    pole = scenario.pole()
-    y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
-    legs = legs_of(out)
-    done = retarget(bound.flight(), y_init, legs, pole, tol_km=RETARGET_TOL_KM, hold_velocity=True)
     targets = {t.id: t for t in scenario.build_targets([leg["target"] for leg in out["legs"]])}
-    # kept: a missing transfer, and the screens' findings of the J2 stage (the verifier screens again in
-    # the full model); the legs' bounds and the dv budget are measured again here and by the caller
-    violations = [v for v in out.get("violations", [])
-                  if v.get("constraint") == "transfer" or v.get("after") in J2_SCREENS]
-    total, rows = 0.0, []
-    for k, (leg, lg, x, end, after) in enumerate(zip(out["legs"], legs, done.dvs, done.flown.end, done.after),
-                                                 start=1):
+    violations, total, rows = [], 0.0, []
+    for k, (leg, x, end, aft) in enumerate(zip(out["legs"], done.dvs, done.flown.end, done.after), start=1):
         fb = leg["flyby"]
         te = float(leg["flyby_s"])
         i1, i2 = leg["impulses"]
-        leg["j2"] = {"dv_m_s": [list(i1["dv_m_s"]), list(i2["dv_m_s"])], "r_km": list(fb["r_km"]),
-                     "v_servicer_km_s": list(fb["v_servicer_km_s"]), "asl_deg": fb["asl_deg"],
-                     "rel_vel_km_s": fb["rel_vel_km_s"], "perigee_alt_min_km": leg.get("perigee_alt_min_km")}
+        leg[prior] = {"dv_m_s": [list(i1["dv_m_s"]), list(i2["dv_m_s"])], "r_km": list(fb["r_km"]),
+                      "v_servicer_km_s": list(fb["v_servicer_km_s"]), "asl_deg": fb["asl_deg"],
+                      "rel_vel_km_s": fb["rel_vel_km_s"], "perigee_alt_min_km": leg.get("perigee_alt_min_km")}
         i1["dv_m_s"] = [float(q) * 1000.0 for q in x[:3]]
         i2["dv_m_s"] = [float(q) * 1000.0 for q in x[3:]]
         r_t, v_t = (np.asarray(a, float)[0] for a in targets[leg["target"]].states(np.array([te])))
         sun = np.asarray(sun_at(np.array([te]))[0] if sun_at is not None else sun_direction(*scenario.clock.tt(te)),
                          float)
         values = measured(FlownLeg(np.asarray(i1["dv_m_s"]), np.asarray(i2["dv_m_s"]), end[3:] - v_t, end[:3] - r_t,
-                                   sun, after))
+                                   sun, aft))
         rows.append(values)
         fb.update(r_km=[float(q) for q in end[:3]], v_servicer_km_s=[float(q) for q in end[3:]],
                   v_target_km_s=[float(q) for q in v_t], r_target_km=[float(q) for q in r_t],
-                  asl_deg=values["asl"], rel_vel_km_s=values["relative_velocity"])
+                  aim_km=[float(q) for q in legs[k - 1].aim], asl_deg=values["asl"],
+                  rel_vel_km_s=values["relative_velocity"])
         leg["perigee_alt_min_km"] = values["perigee"]
         miss = float(done.flown.miss_aim_km[k - 1])
-        leg["refinement"] = {"iterations": int(done.iterations[k - 1]), "miss_km": miss,
-                             "seconds": float(done.seconds[k - 1])}
+        leg[record] = {"iterations": int(done.iterations[k - 1]), "miss_km": miss,
+                       "seconds": float(done.seconds[k - 1])}
         total += float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:])) * 1000.0
         if miss > REFINE_TOL_KM:
             violations.append({"leg": k, "constraint": "correction", "value": miss, "limit": REFINE_TOL_KM,
-                               "target": leg["target"], "after": "full correction"})
-    # the closest approach about each flyby, found on the full model's coast (plans/plan.py)
+                               "target": leg["target"], "after": after})
+    # the closest approach about each flyby, found on the model's coast (plans/plan.py)
     add_approaches(scenario, out["legs"], targets, bound.propagate, pole)
     for k, (leg, values) in enumerate(zip(out["legs"], rows), start=1):
         values["flyby_distance"] = leg["flyby"]["distance_km"] = float(leg["approach"]["distance_km"])
         for name, value in values.items():
             if not holds(name, value, c):
                 violations.append({"leg": k, "constraint": name, "value": value, "limit": limit(name, c),
-                                   "target": leg["target"], "after": "full correction"})
+                                   "target": leg["target"], "after": after})
     sv = scenario.servicer
     out["total_dv_m_s"] = total
     out["fuel_kg"] = float(propellant_kg(sv.mass_kg, exhaust_m_s(sv), total))
-    out["violations"] = violations
-    out["feasible"] = not violations and len(out["legs"]) == len(plan["sequence"])
+    return violations, total
+
+
+def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
+    """A copy of a plan corrected under J2 (plans/correct.py) with every leg re-solved in the full
+    model (``retarget``: the chain from the servicer's initial state, each leg from where the one
+    before it arrived, to its aim point at the J2 plan's flyby velocity, whose relative speed and sun
+    angle were checked there; on its position alone where that fails), its constraints measured
+    again on the legs as flown there and its approaches found there (``write_resolved``). The J2
+    solution stays in each leg's "j2" section; plan["dynamics"]["refined"] says what was done. The
+    plan's mission-level screens stay those of the J2 stage (J2_SCREENS, its "safety" section marked
+    so); the dv budget is the caller's (plans/safety.py add_budget)."""
+    t_start = time.perf_counter()
+    out = copy.deepcopy(plan)
+    bound = dynamics.of_scenario(scenario)
+    pole = scenario.pole()
+    y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
+    legs = legs_of(out)
+    done = retarget(bound.flight(), y_init, legs, pole, tol_km=RETARGET_TOL_KM, hold_velocity=True)
+    # kept: a missing transfer, and the screens' findings of the J2 stage (the verifier screens again in
+    # the full model); the legs' bounds and the dv budget are measured again here and by the caller
+    kept = [v for v in out.get("violations", [])
+            if v.get("constraint") == "transfer" or v.get("after") in J2_SCREENS]
+    found, _ = write_resolved(scenario, out, legs, done, bound, pole, sun_at, prior="j2", record="refinement",
+                              after="full correction")
+    out["violations"] = kept + found
+    out["feasible"] = not out["violations"] and len(out["legs"]) == len(plan["sequence"])
     if "safety" in out:
         out["safety"]["model"] = dynamics.J2.name
     out["dynamics"] = dict(plan.get("dynamics", {}), model=dynamics.FULL.name,

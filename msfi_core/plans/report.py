@@ -220,3 +220,63 @@ def write_report(plan: dict, out_dir: Path, scenario=None) -> list[Path]:
         paths.append(out_dir / "flybys.png")
         _flybys_figure(plan, scenario, paths[-1], plt)
     return paths
+
+
+def is_simulation(doc: dict) -> bool:
+    """Whether a JSON document is `msfi simulate`'s output (plans/montecarlo.py simulate)."""
+    return isinstance(doc, dict) and isinstance(doc.get("runs"), list) and "summary" in doc and "errors" in doc
+
+
+def write_simulation_report(sim: dict, out_dir: Path) -> list[Path]:
+    """The figures of a Monte Carlo (plans/montecarlo.py): the closest approach of every run per leg
+    (a box per leg, every run a dot) against the standoff band (0.5-1.5 x) and the keep-out, and the
+    distribution of the dv executed over the dv planned."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    s = sim["summary"]
+    runs = sim["runs"]
+    n_legs = len(runs[0]["legs"]) if runs else 0
+    title = (f"{sim['plan'].get('scenario')} - {s['runs']} runs, tcm lead {sim['policy'].get('tcm_lead_h', 0):g} h"
+             f"{', midcourse' if sim['policy'].get('tcm_midcourse') else ''} - within the band "
+             f"{100 * (s['within_band_share'] or 0):.1f} %, keep-out entries {s['keep_out_entries']}")
+    paths = []
+    fig, ax = plt.subplots(figsize=(max(6, 1.0 * n_legs + 3), 4.5))
+    data = [[r["legs"][k]["closest_km"] for r in runs] for k in range(n_legs)]
+    if data:
+        ax.boxplot(data, whis=(1, 99), showfliers=False)
+        rng = np.random.default_rng(0)
+        for k, d in enumerate(data, start=1):
+            ax.plot(k + 0.15 * rng.standard_normal(len(d)), d, ".", color="tab:blue", alpha=0.3, markersize=3)
+    sto, ko = s["standoff_km"], s["keep_out_km"]
+    if sto:
+        ax.axhspan(0.5 * sto, 1.5 * sto, color="green", alpha=0.12, label="0.5-1.5 x the standoff")
+        ax.axhline(sto, color="green", linewidth=0.8)
+    if ko:
+        ax.axhspan(0.0, ko, color="red", alpha=0.15, label="keep-out")
+    ax.set_yscale("log")
+    ax.set_xlabel("leg")
+    ax.set_ylabel("closest approach to the target [km]")
+    ax.set_title(title, fontsize=8)
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    paths.append(out_dir / "flyby_distances.png")
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    over = [(r["dv_executed_m_s"] / r["dv_planned_m_s"] - 1.0) * 100.0 for r in runs if r["dv_planned_m_s"] > 0]
+    ax.hist(over, bins=min(40, max(5, len(over) // 5)))
+    ax.set_xlabel("dv executed over dv planned [%]")
+    ax.set_ylabel("runs")
+    ax.set_title(title, fontsize=8)
+    ax.grid(True, alpha=0.3)
+    paths.append(out_dir / "dv_overhead.png")
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths

@@ -17,6 +17,7 @@ from ros_client import Client, example_request, example_tles, extra_servicer, st
 
 from msfi_msgs.srv import PlanInspection
 from msfi_ros import convert
+from msfi_ros.convert import iso_to_time
 from msfi_ros.mcap_log import message_class, read_log
 
 CODES = PlanInspection.Response
@@ -195,6 +196,51 @@ def test_a_full_model_request_is_answered_in_the_full_model(planner):
                           (f.position.x, f.position.y, f.position.z)) for q in path.poses)
         assert d < 1000.0
     _check_markers(resp, plan)
+
+
+def test_a_plan_flown_one_leg_is_retargeted_through_the_service(planner):
+    """Plan; fly its first leg in simulation (the plan's own model, from its initial state with its
+    impulses, arriving 30 m off); ask again with the previous plan's plan_json and the servicer's
+    state at the first flyby: the answer is the rest of the plan re-solved from that state, feasible
+    and verified, its schedule starting at the state's time. A plan_json that is not a plan is
+    refused by name."""
+    import json
+
+    from msfi_core.astro import dynamics
+    from msfi_core.astro.timescales import MissionClock
+    from msfi_core.plans.hifi import legs_of
+
+    proc, client, rec = planner
+    req = example_request(population=30, generations=3, seed=13)
+    first = client.call(req)
+    assert first.error_code == CODES.SUCCESS, first.message
+    plan = json.loads(first.schedule.plan_json)
+    leg = legs_of(plan)[0]
+    from msfi_core.astro import j2
+    flight = dynamics.of_plan(plan).leg_flight(j2.pole_at(MissionClock.from_iso(plan["epoch"])))
+    y0 = np.concatenate([plan["servicer"]["r_km"], plan["servicer"]["v_km_s"]])
+    y = flight.fly(leg.times[0], y0, leg.times[3], [(leg.times[1], leg.dv[:3]), (leg.times[2], leg.dv[3:])])
+    assert np.linalg.norm(y[:3] - leg.aim) < 1e-3                     # the leg flies as planned
+    y[:3] += np.array([0.02, -0.02, 0.01])
+    again = copy.deepcopy(req)
+    again.servicer.epoch = iso_to_time(MissionClock.from_iso(plan["epoch"]).iso(leg.times[3], 6))
+    (again.servicer.position.x, again.servicer.position.y, again.servicer.position.z) = (float(q) * 1000.0 for q in y[:3])
+    (again.servicer.velocity.x, again.servicer.velocity.y, again.servicer.velocity.z) = (float(q) * 1000.0 for q in y[3:])
+    again.previous_plan_json = first.schedule.plan_json
+    resp = client.call(again)
+    assert resp.error_code == CODES.SUCCESS, resp.message
+    s = resp.schedule
+    new = json.loads(s.plan_json)
+    assert s.feasible and s.verified and list(s.sequence) == plan["sequence"][1:]
+    assert new["retarget"]["first_leg"] == 2 and new["verification"]["ok"]
+    assert (s.header.stamp.sec, s.header.stamp.nanosec) == (again.servicer.epoch.sec, again.servicer.epoch.nanosec)
+    old_clock, new_clock = MissionClock.from_iso(plan["epoch"]), MissionClock.from_iso(new["epoch"])
+    assert [new_clock.iso(x["flyby_s"], 2) for x in new["legs"]] == [old_clock.iso(x["flyby_s"], 2)
+                                                                       for x in plan["legs"][1:]]
+    bad = copy.deepcopy(again)
+    bad.previous_plan_json = "{not json"
+    resp = client.call(bad)
+    assert resp.error_code == CODES.INVALID_REQUEST and "previous_plan_json" in resp.message
 
 
 def _check_markers(resp, plan):

@@ -1,0 +1,54 @@
+"""The Monte Carlo's error model and correction-burn policy (plans/montecarlo.py): one row per
+setting (model/settings.py's Setting: its default, unit, bounds and `msfi simulate` flag), and the
+``Errors`` the runs take. No numba here: the CLI reads the table before it chooses its kernels."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from msfi_core.model.settings import Setting
+
+#: the error model and the policy: one row each (docs/spec/MODEL.md, Operations); `msfi simulate`
+#: has a flag per row
+ERRORS = (
+    Setting("simulate", "magnitude_sigma", 0.01, "burn magnitude error, 1-sigma fraction", lo=0.0, hi=0.5,
+            cli="--magnitude-sigma"),
+    Setting("simulate", "pointing_sigma_deg", 1.0, "burn pointing error, 1-sigma", unit="deg", lo=0.0, hi=30.0,
+            cli="--pointing-sigma"),
+    Setting("simulate", "nav_pos_sigma_km", 0.1, "navigation position error at each re-target, 1-sigma per axis",
+            unit="km", lo=0.0, hi=100.0, cli="--nav-pos-sigma"),
+    Setting("simulate", "nav_vel_sigma_m_s", 0.1, "navigation velocity error at each re-target, 1-sigma per axis",
+            unit="m/s", lo=0.0, hi=100.0, cli="--nav-vel-sigma"),
+    Setting("simulate", "density_sigma", 0.2, "atmospheric density scale error per leg, 1-sigma fraction", lo=0.0,
+            hi=0.9, cli="--density-sigma"),
+    Setting("simulate", "tcm_lead_h", 0.0, "a correction burn this long before each flyby (0: none)", unit="h",
+            lo=0.0, hi=48.0, cli="--tcm-lead"),
+    Setting("simulate", "tcm_midcourse", False, "a correction burn midway between each leg's impulses", kind="bool",
+            cli="--tcm-midcourse"),
+)
+
+
+_D = {r.key: r.default for r in ERRORS}
+
+
+@dataclass(frozen=True)
+class Errors:
+    """The settings of one Monte Carlo (the rows of ERRORS, their defaults)."""
+    magnitude_sigma: float = _D["magnitude_sigma"]
+    pointing_sigma_deg: float = _D["pointing_sigma_deg"]
+    nav_pos_sigma_km: float = _D["nav_pos_sigma_km"]
+    nav_vel_sigma_m_s: float = _D["nav_vel_sigma_m_s"]
+    density_sigma: float = _D["density_sigma"]
+    tcm_lead_h: float = _D["tcm_lead_h"]
+    tcm_midcourse: bool = _D["tcm_midcourse"]
+
+    @classmethod
+    def of(cls, values: dict) -> "Errors":
+        """From {key: value} in the rows' units, each checked against its row (ValueError names it)."""
+        rows = {r.key: r for r in ERRORS}
+        unknown = [k for k in values if k not in rows]
+        if unknown:
+            raise ValueError(f"unknown error setting(s) {', '.join(unknown)}; the settings are {', '.join(rows)}")
+        return cls(**{k: rows[k].check(v) for k, v in values.items() if v is not None})
+
+
+assert tuple(Errors.__dataclass_fields__) == tuple(_D), "one field per row of ERRORS"

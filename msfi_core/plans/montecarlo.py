@@ -1,0 +1,351 @@
+"""A Monte Carlo of a plan flown as operations fly it: errors in the burns, in the navigation and in
+the atmosphere, with a re-target after each flyby and, if set, a correction burn before each flyby.
+
+One run (``fly_run``), from the plan's initial state, leg after leg:
+
+1. **Navigation**: at the leg's start (the previous flyby; for the first leg the plan's epoch) the
+   servicer's estimated state is the true one plus a Gaussian error per axis (``nav_pos_sigma_km``,
+   ``nav_vel_sigma_m_s``).
+2. **Re-target**: the leg's two impulses re-solved from that estimate in the plan's own dynamics
+   model to the leg's aim point at the plan's flyby velocity (plans/hifi.py ``retarget``, as
+   plans/retarget.py does for a measured state); only this leg is flown before the next re-target.
+3. **Execution**: each impulse given with a magnitude error (``magnitude_sigma``, a fraction) and a
+   pointing error (``pointing_sigma_deg``, about an axis perpendicular to it, in a random direction).
+4. **Correction burns** (``tcm_lead_h`` > 0: that long before the flyby; ``tcm_midcourse``:
+   midway between the leg's impulses): each held ``constraints.min_impulse_spacing_s`` from the
+   other burns and the flyby (moved before the second impulse when it would fall within that of it;
+   skipped, and said, where the leg has no room); at each, a new estimate of the state and one
+   impulse solved on the position alone in the plan's model so that the flyby reaches its aim point
+   with the leg's second impulse (if later) as re-targeted; executed with the same errors, its dv
+   counted.
+5. **Truth**: the servicer flies the full force model (astro/full.py; the plan's own settings when
+   it was made in it, else the defaults: EGM2008 40 x 40, Harris-Priester, SRP, Sun and Moon) with
+   its mass after the impulses so far and the leg's atmospheric density scaled by a Gaussian factor
+   1 + ``density_sigma`` N(0, 1) (through the drag area: the drag acceleration is proportional to
+   density x area), at the correction's tolerances (astro/full.py CORRECTION).
+6. **Outcome**: the closest approach to the target about the flyby (distance and time, on the
+   truth's dense output against the target's SGP4 states), whether it is inside the keep-out, and
+   the dv executed against the dv planned. The next leg starts from the true state at the flyby.
+
+Every run records its sampled errors and the impulses it executed (time, dv in GCRF km/s), so that
+anyone can fly it again. ``simulate`` runs many through a process pool (the same seam as the
+search's runs: any concurrent.futures executor, e.g. dask.distributed's) and summarises them
+(percentiles per leg and over all flybys).
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+import multiprocessing as mp
+import os
+import time
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from msfi_core.astro import dynamics
+from msfi_core.astro.full import CORRECTION, Flight, force_model_of, spacecraft_of
+from msfi_core.model.errors import ERRORS, Errors  # noqa: F401  (re-exported: the table of the runs)
+from msfi_core.plans.hifi import HOLD_V_KM_S, RETARGET_TOL_KM, Leg, _j2_jacobian, _solve_leg, legs_of
+
+def _executed(dv, rng, err: Errors):
+    """An impulse as given: its magnitude scaled by 1 + magnitude_sigma N, turned by pointing_sigma N
+    about a random axis perpendicular to it. Returns (dv given, (magnitude factor, angle deg, axis))."""
+    dv = np.asarray(dv, float)
+    n = float(np.linalg.norm(dv))
+    scale = 1.0 + err.magnitude_sigma * rng.standard_normal()
+    angle = err.pointing_sigma_deg * rng.standard_normal()
+    axis = rng.standard_normal(3)
+    if n == 0.0:
+        return dv.copy(), (scale, angle, [0.0, 0.0, 0.0])
+    u = dv / n
+    axis = axis - (axis @ u) * u
+    axis /= max(float(np.linalg.norm(axis)), 1e-300)
+    a = math.radians(angle)
+    turned = u * math.cos(a) + np.cross(axis, u) * math.sin(a)
+    return turned * n * scale, (scale, angle, [float(q) for q in axis])
+
+
+def _nav(y, rng, err: Errors) -> tuple[np.ndarray, list]:
+    e = np.concatenate([err.nav_pos_sigma_km * rng.standard_normal(3), err.nav_vel_sigma_m_s / 1000.0 *
+                        rng.standard_normal(3)])
+    return y + e, [float(q) for q in e]
+
+
+@dataclass
+class Context:
+    """What every run of one plan shares: its legs, targets, models and bounds (picklable inputs)."""
+    plan: dict
+    tles: dict              # target id -> (line 1, line 2)
+    errors: Errors
+    keep_out_km: float
+    min_spacing_s: float
+    truth_force: dict       # the truth's force-model section (astro/full.py force_model_of)
+
+
+def context(scenario, plan: dict, errors: Errors) -> Context:
+    """The shared inputs of the runs of plan (the scenario gives its targets' TLEs and bounds)."""
+    by_id = {t.id: t for t in scenario.targets}
+    missing = [i for i in plan["sequence"] if i not in by_id or by_id[i].tle is None]
+    if missing:
+        raise ValueError(f"target(s) {','.join(missing)}: the Monte Carlo flies TLE targets of the plan's scenario")
+    dyn = plan.get("dynamics") or {}
+    truth = dyn.get("force_model") if dyn.get("model") == dynamics.FULL.name else None
+    return Context(plan, {i: tuple(by_id[i].tle) for i in plan["sequence"]}, errors,
+                   float(scenario.constraints.keep_out_km), float(scenario.constraints.min_impulse_spacing_s),
+                   truth or {})
+
+
+class _Runner:
+    """The models of one process: the plan's own (re-targets), the truth's, the targets."""
+
+    def __init__(self, ctx: Context):
+        from msfi_core.astro.targets import TleTarget
+        from msfi_core.astro.timescales import MissionClock
+        from msfi_core.astro.tle import parse_tle
+        from msfi_core.astro import j2
+        self.ctx = ctx
+        plan = ctx.plan
+        self.clock = MissionClock.from_iso(plan["epoch"])
+        self.pole = j2.pole_at(self.clock)
+        self.planner = dynamics.of_plan(plan).leg_flight(self.pole)
+        self.refined = dynamics.of_plan(plan).refined
+        self.legs = legs_of(plan)
+        self.targets = {i: TleTarget(i, i, parse_tle(*tle), self.clock) for i, tle in ctx.tles.items()}
+        self.craft = spacecraft_of(plan["servicer"])
+        self.force = force_model_of(ctx.truth_force)
+        sv = plan["servicer"]
+        self.ve = float(sv["isp_s"]) * float(sv["g0_m_s2"])        # model/rocket.py exhaust_m_s
+
+    def truth(self, mass_kg: float, density_factor: float) -> Flight:
+        craft = replace(self.craft, mass_kg=mass_kg, drag_area_m2=self.craft.drag_area_m2 * density_factor)
+        return Flight(self.ctx.plan["epoch"], craft, self.force, integrator=CORRECTION)
+
+    def solve(self, y, lg: Leg) -> np.ndarray:
+        """The leg's impulses re-solved from y in the plan's model (held flyby velocity)."""
+        tol = (RETARGET_TOL_KM, HOLD_V_KM_S) if self.refined else (1e-5, 1e-8)
+        _, x, _, _, _, ok = _solve_leg(self.planner, y, lg, self.pole, tol[0], 12, True, tol[1])
+        if not ok:
+            _, x, _, _, _, _ = _solve_leg(self.planner, y, lg, self.pole, tol[0], 12, False)
+        return x
+
+    def tcm(self, y, t_c: float, lg: Leg, x) -> np.ndarray:
+        """The correction burn at t_c from y (3, km/s), solved on the position alone in the plan's
+        model so that the flyby reaches lg's aim, the leg's second impulse x[3:] still given at its
+        time if it comes later (Newton on the model's J2 Jacobian, plans/hifi.py)."""
+        t2, te = lg.times[2], lg.times[3]
+        later = t2 > t_c
+        times = (t_c, t_c, t2 if later else t_c, te)
+        z = np.concatenate([np.zeros(3), np.asarray(x[3:], float) if later else np.zeros(3)])
+        step = Leg(times, z, lg.aim, lg.v_flyby, lg.target, lg.r_flyby)
+        tol = RETARGET_TOL_KM if self.refined else 1e-5
+        for _ in range(12):
+            end = self.planner.fly(t_c, y, te, [(times[1], z[:3]), (times[2], z[3:])])
+            miss = lg.aim - end[:3]
+            if float(np.linalg.norm(miss)) <= tol:
+                break
+            jac = _j2_jacobian(y, replace(step, dv=z), z, self.pole)[:3, :3]
+            z[:3] += np.linalg.lstsq(jac, miss, rcond=None)[0]
+        return z[:3]
+
+    @staticmethod
+    def tcm_times(lg: Leg, err: Errors, spacing_s: float) -> tuple[list, list]:
+        """The correction burns' times on a leg (in order) and the ones skipped (why): midway between
+        its impulses (tcm_midcourse) and tcm_lead_h before the flyby, each moved to spacing_s before
+        the second impulse when it would fall within spacing_s of it, skipped without room (within
+        spacing_s of the first impulse, of the flyby or of the burn before it)."""
+        _, t1, t2, te = lg.times
+        wanted = []
+        if err.tcm_midcourse:
+            wanted.append(("midcourse", 0.5 * (t1 + t2)))
+        if err.tcm_lead_h > 0.0:
+            wanted.append((f"{err.tcm_lead_h:g} h before the flyby", te - err.tcm_lead_h * 3600.0))
+        times, skipped, last = [], [], t1
+        for what, t_c in sorted(wanted, key=lambda w: w[1]):
+            if abs(t_c - t2) < spacing_s:
+                t_c = t2 - spacing_s
+            if t_c < last + spacing_s or t_c > te - spacing_s:
+                skipped.append(f"{what}: no room (within {spacing_s:g} s of another burn or of the flyby)")
+                continue
+            times.append(t_c)
+            last = t_c
+        return times, skipped
+
+    def approach(self, flight: Flight, y_end, t_e: float, target_id: str):
+        """(distance km, time s) of the closest approach to the target about t_e, on the truth's dense
+        output over +-120 s, refined to the millisecond."""
+        _, states = flight.dense(t_e, y_end, t_e - 120.0)
+        _, after = flight.dense(t_e, y_end, t_e + 120.0)
+        tgt = self.targets[target_id]
+
+        def dist(ts):
+            ts = np.asarray(ts, float)
+            lo, hi = ts[ts <= t_e], ts[ts > t_e]
+            r = np.concatenate([states(lo)[0] if lo.size else np.empty((0, 3)),
+                                after(hi)[0] if hi.size else np.empty((0, 3))])
+            rt = np.asarray(tgt.states(ts)[0]).reshape(-1, 3)
+            return np.linalg.norm(r - rt, axis=1)
+        ts = t_e + np.arange(-120.0, 120.5, 1.0)
+        d = dist(ts)
+        best = float(ts[int(np.argmin(d))])
+        for half in (1.0, 0.01):                   # 10 ms, then 0.1 ms steps about the best
+            ts = np.clip(best + np.linspace(-half, half, 201), t_e - 120.0, t_e + 120.0)
+            d = dist(ts)
+            best = float(ts[int(np.argmin(d))])
+        return float(d.min()), best
+
+
+def fly_run(ctx: Context, seed: int, runner: _Runner | None = None) -> dict:
+    """One Monte Carlo run (module docstring), its errors drawn from numpy's default generator seeded
+    by seed (the correction burns' by [seed, 1])."""
+    t_wall = time.perf_counter()
+    run = runner or _Runner(ctx)
+    err = ctx.errors
+    rng = np.random.default_rng(seed)
+    # the correction burns' errors from a stream of their own: a run with them has the same burn,
+    # navigation and density errors as the run of the same seed without
+    rng_tcm = np.random.default_rng([seed, 1])
+    plan = ctx.plan
+    sv = plan["servicer"]
+    y = np.concatenate([sv["r_km"], sv["v_km_s"]]).astype(float)
+    mass = float(sv["mass_kg"])
+    out_legs, total_exec, total_plan = [], 0.0, 0.0
+    for k, (leg, lg) in enumerate(zip(plan["legs"], run.legs), start=1):
+        t0, t1, t2, te = lg.times
+        nav, nav_err = _nav(y, rng, err)
+        x = run.solve(nav, lg)
+        density = max(0.0, 1.0 + err.density_sigma * rng.standard_normal())
+        burns, samples = [], {"nav_km_km_s": nav_err, "density_factor": density, "burns": []}
+        truth = run.truth(mass, density)
+        mass_start = mass
+        given = []
+        for t_i, dv in ((t1, x[:3]), (t2, x[3:])):
+            g, e = _executed(dv, rng, err)
+            given.append((t_i, g))
+            samples["burns"].append({"t_s": t_i, "magnitude_factor": e[0], "pointing_deg": e[1], "axis": e[2]})
+        # the truth to each correction burn in turn (each sees a new estimate; the second impulse, if
+        # later, is given as re-targeted), then to the flyby
+        tcms, skipped = run.tcm_times(lg, err, ctx.min_spacing_s)
+        y_t, t_cur, pending, done_burns, tcm_rows = y.copy(), t0, list(given), [], []
+        for t_c in tcms:
+            now = [b for b in pending if b[0] <= t_c]
+            pending = [b for b in pending if b[0] > t_c]
+            y_t = truth.fly(t_cur, y_t, t_c, now)
+            done_burns += now
+            nav_c, nav_c_err = _nav(y_t, rng_tcm, err)
+            dv_c = run.tcm(nav_c, t_c, lg, x)
+            g, e = _executed(dv_c, rng_tcm, err)
+            y_t = truth.fly(t_c, y_t, t_c, [(t_c, g)])
+            done_burns.append((t_c, g))
+            t_cur = t_c
+            samples.setdefault("tcm", []).append({"t_s": t_c, "nav_km_km_s": nav_c_err, "magnitude_factor": e[0],
+                                                  "pointing_deg": e[1], "axis": e[2]})
+            tcm_rows.append({"t_s": t_c, "dv_m_s": float(np.linalg.norm(g)) * 1000.0})
+        y_e = truth.fly(t_cur, y_t, te, pending)
+        given = done_burns + pending
+        tcm = None if not (tcms or skipped) else {"burns": tcm_rows, "skipped": skipped}
+        dist, t_ca = run.approach(truth, y_e, te, leg["target"])
+        executed = sum(float(np.linalg.norm(g)) for _, g in given) * 1000.0
+        planned = float(sum(np.linalg.norm(i["dv_m_s"]) for i in leg["impulses"]))
+        total_exec += executed
+        total_plan += planned
+        mass *= math.exp(-executed / run.ve)
+        row = {"leg": k, "target": leg["target"], "mass_kg": mass_start, "closest_km": dist, "closest_t_s": t_ca,
+               "closest_dt_s": t_ca - te, "miss_aim_km": float(np.linalg.norm(y_e[:3] - lg.aim)),
+               "keep_out": bool(dist < ctx.keep_out_km), "dv_executed_m_s": executed, "dv_planned_m_s": planned,
+               "impulses": [{"t_s": float(t), "dv_km_s": [float(q) for q in g]} for t, g in given],
+               "errors": samples}
+        if tcm is not None:
+            row["tcm"] = tcm
+        out_legs.append(row)
+        y = y_e
+    return {"seed": int(seed), "legs": out_legs, "dv_executed_m_s": total_exec, "dv_planned_m_s": total_plan,
+            "seconds": time.perf_counter() - t_wall}
+
+
+_RUNNER: dict = {}
+
+
+def _worker_run(ctx: Context, seed: int) -> dict:
+    """A run in a pool's process, its models built once per process and plan."""
+    key = id(ctx.plan), ctx.plan.get("epoch"), ctx.errors
+    if _RUNNER.get("key") != key:
+        _RUNNER.update(key=key, runner=_Runner(ctx))
+    return fly_run(ctx, seed, _RUNNER["runner"])
+
+
+def _percentiles(values) -> dict:
+    a = np.asarray(values, float)
+    if a.size == 0:
+        return {}
+    q = np.percentile(a, [1, 5, 50, 95, 99])
+    return {"p1": float(q[0]), "p5": float(q[1]), "median": float(q[2]), "p95": float(q[3]), "p99": float(q[4]),
+            "min": float(a.min()), "max": float(a.max()), "mean": float(a.mean())}
+
+
+def summary(runs: list[dict], standoff_km: float, keep_out_km: float) -> dict:
+    """Percentiles per leg and over every flyby: closest approach, its time, the dv overhead; the
+    share of flybys within 0.5-1.5 x the standoff and the keep-out entries."""
+    dists = [leg["closest_km"] for r in runs for leg in r["legs"]]
+    band = [0.5 * standoff_km <= d <= 1.5 * standoff_km for d in dists]
+    over = [(r["dv_executed_m_s"] / r["dv_planned_m_s"] - 1.0) * 100.0 for r in runs if r["dv_planned_m_s"] > 0]
+    per_leg = []
+    for k in range(len(runs[0]["legs"]) if runs else 0):
+        legs = [r["legs"][k] for r in runs]
+        per_leg.append({"leg": k + 1, "target": legs[0]["target"], "closest_km": _percentiles([x["closest_km"] for x in legs]),
+                        "closest_dt_s": _percentiles([x["closest_dt_s"] for x in legs]),
+                        "keep_out_entries": int(sum(x["keep_out"] for x in legs)),
+                        "dv_executed_m_s": _percentiles([x["dv_executed_m_s"] for x in legs]),
+                        "dv_planned_m_s": float(legs[0]["dv_planned_m_s"])})
+    return {"runs": len(runs), "flybys": len(dists), "standoff_km": standoff_km, "keep_out_km": keep_out_km,
+            "within_band_share": float(np.mean(band)) if band else None,
+            "keep_out_entries": int(sum(d < keep_out_km for d in dists)),
+            "closest_km": _percentiles(dists), "dv_overhead_pct": _percentiles(over),
+            "dv_executed_m_s": _percentiles([r["dv_executed_m_s"] for r in runs]), "legs": per_leg}
+
+
+def simulate(scenario, plan: dict, runs: int, seed: int = 0, errors: Errors = Errors(), workers: int | None = None,
+             executor: cf.Executor | None = None, progress=None) -> dict:
+    """runs Monte Carlo runs of plan (seeds seed .. seed + runs - 1) in a process pool of workers
+    (default one per core; 1: here) or through executor; progress(done, runs) after each. Returns
+    {"plan": what was flown, "errors", "policy", "truth", "runs": [...], "summary"}."""
+    if plan.get("plans") is not None:
+        raise ValueError("a campaign plan: simulate the plan of one servicer")
+    if not plan.get("legs"):
+        raise ValueError("the plan has no legs: nothing to simulate")
+    ctx = context(scenario, plan, errors)
+    seeds = [int(seed) + k for k in range(int(runs))]
+    t0 = time.perf_counter()
+    out_runs: list[dict] = []
+    n = min(workers or os.cpu_count() or 1, len(seeds))
+    if executor is None and n <= 1:
+        runner = _Runner(ctx)
+        for s in seeds:
+            out_runs.append(fly_run(ctx, s, runner))
+            if progress:
+                progress(len(out_runs), len(seeds))
+    else:
+        own = executor is None
+        pool = executor or cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"))
+        try:
+            futures = [pool.submit(_worker_run, ctx, s) for s in seeds]
+            for fut in cf.as_completed(futures):
+                out_runs.append(fut.result())
+                if progress:
+                    progress(len(out_runs), len(seeds))
+        finally:
+            if own:
+                pool.shutdown(wait=True, cancel_futures=True)
+        out_runs.sort(key=lambda r: r["seed"])
+    force = force_model_of(ctx.truth_force)
+    return {"plan": {"scenario": plan.get("scenario"), "epoch": plan["epoch"], "sequence": list(plan["sequence"]),
+                     "total_dv_m_s": float(plan["total_dv_m_s"]), "model": (plan.get("dynamics") or {}).get("model")},
+            "errors": asdict(errors),
+            "policy": {"retarget": "after each flyby (the first leg: at the plan's epoch), in the plan's model",
+                       "tcm_lead_h": errors.tcm_lead_h, "tcm_midcourse": errors.tcm_midcourse},
+            "truth": {"force_model": {"gravity_degree": force.degree, "gravity_order": force.order,
+                                      "drag": "Harris-Priester x the run's density factor", "srp": force.srp,
+                                      "third_body": force.third_body},
+                      "integrator": list(CORRECTION)},
+            "seed": int(seed), "seconds": time.perf_counter() - t0, "runs": out_runs,
+            "summary": summary(out_runs, float((plan.get("flyby") or {}).get("standoff_km", 0.0)), ctx.keep_out_km)}

@@ -1,0 +1,214 @@
+"""Operations: re-targeting a plan from a measured state (msfi_core/plans/retarget.py) and the Monte
+Carlo of a plan flown with errors (msfi_core/plans/montecarlo.py)."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from msfi_core.astro import dynamics
+from msfi_core.astro.full import TRUTH, Flight, force_model_of, spacecraft_of
+from msfi_core.astro.timescales import MissionClock
+from msfi_core.model.errors import ERRORS, Errors
+from msfi_core.plans import montecarlo as mc
+from msfi_core.plans.hifi import Leg
+from msfi_core.plans.retarget import RetargetError, retarget_plan, scenario_of
+
+
+@pytest.fixture(scope="module")
+def j2_plan(tle_demo_beam_plan):
+    sc, plan = tle_demo_beam_plan
+    assert plan["feasible"] and len(plan["legs"]) == 3 and plan["dynamics"]["model"] == "j2"
+    return sc, plan
+
+
+def _after_flyby(sc, plan, k, dt_s=0.0, dr=(0.0, 0.0, 0.0), dv=(0.0, 0.0, 0.0)):
+    """The servicer dt_s after leg k's flyby (0-based), flown in the plan's model from its flyby state
+    moved by dr (km), dv (km/s); (r, v, UTC)."""
+    leg = plan["legs"][k]
+    t_e = float(leg["flyby_s"])
+    r = np.asarray(leg["flyby"]["r_km"], float) + dr
+    v = np.asarray(leg["flyby"]["v_servicer_km_s"], float) + dv
+    if dt_s:
+        r, v = dynamics.of_plan(plan).propagate(r, v, dt_s, sc.pole(), t0=t_e)
+    return np.ravel(r), np.ravel(v), MissionClock.from_iso(plan["epoch"]).iso(t_e + dt_s, 6)
+
+
+def test_a_retarget_from_the_plans_own_state_is_the_plan_itself(j2_plan):
+    """From the plan's own state at its first flyby the re-targeted plan is the rest of the plan: the
+    same order, flyby times (UTC), impulses (within 1 mm/s); the mass is what the first leg left."""
+    sc, plan = j2_plan
+    r, v, utc = _after_flyby(sc, plan, 0)
+    new = retarget_plan(sc, plan, r, v, utc)
+    assert new["feasible"] and new["verification"]["ok"], (new["violations"], new["verification"]["failures"])
+    assert new["sequence"] == plan["sequence"][1:]
+    assert new["epoch"].startswith(utc[:19])
+    old_clock, new_clock = MissionClock.from_iso(plan["epoch"]), MissionClock.from_iso(new["epoch"])
+    for a, b in zip(new["legs"], plan["legs"][1:]):
+        assert new_clock.iso(a["flyby_s"], 3) == old_clock.iso(b["flyby_s"], 3)
+        for ia, ib in zip(a["impulses"], b["impulses"]):
+            assert np.linalg.norm(np.subtract(ia["dv_m_s"], ib["dv_m_s"])) < 1e-3
+    sv = sc.servicer
+    used = sum(np.linalg.norm(i["dv_m_s"]) for i in plan["legs"][0]["impulses"])
+    assert new["servicer"]["mass_kg"] == pytest.approx(sv.mass_kg * math.exp(-used / (sv.isp_s * sv.g0_m_s2)), rel=1e-12)
+    assert new["retarget"]["first_leg"] == 2 and new["retarget"]["legs_flown"] == 1
+
+
+def test_a_retarget_from_an_off_state_hits_the_aims_and_verifies(j2_plan):
+    """From a state 0.3 km and 0.3 m/s off, a minute after the first flyby: the first impulse moved to
+    the initial slide after the new start, every flyby at its aim (the verifier's independent DOP853
+    within a centimetre), every check run, the dv changed by the off state."""
+    sc, plan = j2_plan
+    r, v, utc = _after_flyby(sc, plan, 0, 60.0, dr=(0.2, -0.2, 0.1), dv=(2e-4, -2e-4, 1e-4))
+    new = retarget_plan(sc, plan, r, v, utc)
+    assert new["feasible"] and new["verification"]["ok"], (new["violations"], new["verification"]["failures"])
+    assert new["verification"]["max_miss_km"] < 1e-4
+    assert new["legs"][0]["t_start_s"] == 0.0
+    t1 = new["legs"][0]["impulses"][0]["t_s"]
+    moved = new["retarget"]["moved_impulses"]
+    assert t1 >= sc.constraints.initial_slide_s - 1e-6
+    assert bool(moved) == (plan["legs"][1]["impulses"][0]["t_s"] - plan["legs"][0]["flyby_s"] - 60.0
+                           < sc.constraints.initial_slide_s)
+    assert abs(new["total_dv_m_s"] - new["retarget"]["previous_remaining_dv_m_s"]) > 0.01
+    assert sorted(new["safety"]["screened"]) == sorted(new["sequence"]) and new["safety"]["missed_burn"]["impulses"] == 4
+    # the re-targeted plan holds its start: its state is the measured one
+    assert np.allclose(new["servicer"]["r_km"], r) and np.allclose(new["servicer"]["v_km_s"], v)
+
+
+def test_a_retargeted_plan_is_checked_by_msfi_verify_and_retargeted_again(j2_plan, tmp_path):
+    """`msfi retarget` with a state file writes the plan; `msfi verify` checks it on the scenario it
+    was made on; re-targeting it again after its own first flyby works from it."""
+    from msfi_core.cli import main
+    from msfi_core.plans.plan import load_plan, write_plan
+    sc, plan = j2_plan
+    write_plan(plan, tmp_path / "plan.json")
+    r, v, utc = _after_flyby(sc, plan, 0, 30.0, dr=(0.1, 0.0, 0.0))
+    (tmp_path / "state.json").write_text(json.dumps({"epoch": utc, "r_km": list(r), "v_km_s": list(v)}))
+    assert main(["retarget", str(tmp_path / "plan.json"), "--state", str(tmp_path / "state.json"),
+                 "-o", str(tmp_path / "new.json")]) == 0
+    assert main(["verify", "tle_demo", str(tmp_path / "new.json")]) == 0
+    new = load_plan(tmp_path / "new.json")
+    r2, v2, utc2 = _after_flyby(sc, new, 0)
+    again = retarget_plan(sc, new, r2, v2, utc2)
+    assert again["feasible"] and again["verification"]["ok"] and again["sequence"] == plan["sequence"][2:]
+    assert again["servicer"]["mass_kg"] < new["servicer"]["mass_kg"]
+    assert scenario_of(sc, again).epoch == again["epoch"]
+
+
+@pytest.mark.parametrize("case, needle", [
+    ("between", "between leg 2's impulses"),
+    ("after", "no leg of the plan is left"),
+    ("before", "before the plan's epoch"),
+    ("not an orbit", "not an Earth orbit"),
+    ("bad epoch", "not an ISO 8601 UTC time"),
+])
+def test_a_retarget_that_cannot_be_made_says_why(j2_plan, case, needle):
+    sc, plan = j2_plan
+    clock = MissionClock.from_iso(plan["epoch"])
+    leg2 = plan["legs"][1]
+    r, v = np.asarray(leg2["flyby"]["r_km"]), np.asarray(leg2["flyby"]["v_servicer_km_s"])
+    t = {"between": 0.5 * sum(i["t_s"] for i in leg2["impulses"]), "after": plan["legs"][-1]["flyby_s"] + 10.0,
+         "before": -100.0, "not an orbit": 0.0, "bad epoch": 0.0}[case]
+    utc = "yesterday" if case == "bad epoch" else clock.iso(t, 3)
+    if case == "not an orbit":
+        r = r / 10.0
+    with pytest.raises(RetargetError, match=needle):
+        retarget_plan(sc, plan, r, v, utc)
+
+
+def test_the_cli_refuses_a_bad_state_in_one_line(j2_plan, tmp_path, capsys):
+    from msfi_core.cli import main
+    from msfi_core.plans.plan import write_plan
+    sc, plan = j2_plan
+    write_plan(plan, tmp_path / "plan.json")
+    assert main(["retarget", str(tmp_path / "plan.json"), "--state", "1,2,3", "-o", str(tmp_path / "x.json")]) == 2
+    assert main(["retarget", str(tmp_path / "plan.json"), "--state=7000,0,0,0,7.5,0", "-o",
+                 str(tmp_path / "x.json")]) == 2
+    err = capsys.readouterr().err
+    assert "--state" in err and "--epoch UTC" in err
+    assert not (tmp_path / "x.json").exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# the Monte Carlo
+
+def test_an_executed_burn_has_the_sampled_magnitude_and_pointing_error():
+    rng = np.random.default_rng(5)
+    dv = np.array([0.01, -0.02, 0.005])
+    for _ in range(50):
+        g, (scale, angle, axis) = mc._executed(dv, rng, Errors(magnitude_sigma=0.05, pointing_sigma_deg=3.0))
+        assert np.linalg.norm(g) == pytest.approx(abs(scale) * np.linalg.norm(dv), rel=1e-12)
+        cos = float(g @ dv) / (np.linalg.norm(g) * np.linalg.norm(dv)) * math.copysign(1.0, scale)
+        assert math.degrees(math.acos(min(1.0, cos))) == pytest.approx(abs(angle), abs=1e-6)
+        assert abs(np.dot(axis, dv)) < 1e-12
+    exact, _ = mc._executed(dv, rng, Errors(magnitude_sigma=0.0, pointing_sigma_deg=0.0))
+    assert np.array_equal(exact, dv)
+
+
+def test_correction_burn_times_keep_their_spacing():
+    lg = Leg((0.0, 300.0, 80000.0, 80300.0), np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    times, skipped = mc._Runner.tcm_times(lg, Errors(tcm_lead_h=1.0), 300.0)
+    assert times == [80300.0 - 3600.0] and not skipped
+    # within the spacing of the second impulse: moved before it
+    times, _ = mc._Runner.tcm_times(lg, Errors(tcm_lead_h=0.1), 300.0)
+    assert times == [80000.0 - 300.0]
+    times, _ = mc._Runner.tcm_times(lg, Errors(tcm_lead_h=1.0, tcm_midcourse=True), 300.0)
+    assert times == [40150.0, 80300.0 - 3600.0]
+    times, _ = mc._Runner.tcm_times(lg, Errors(tcm_lead_h=0.01), 300.0)
+    assert times == [80000.0 - 300.0]
+    short = Leg((0.0, 300.0, 500.0, 1000.0), np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    times, skipped = mc._Runner.tcm_times(short, Errors(tcm_lead_h=0.2, tcm_midcourse=True), 300.0)
+    assert times == [] and len(skipped) == 2 and all("no room" in x for x in skipped)
+
+
+def test_the_error_settings_are_checked_by_name():
+    assert Errors.of({"tcm_lead_h": 2}) == Errors(tcm_lead_h=2.0)
+    with pytest.raises(ValueError, match="simulate.density_sigma"):
+        Errors.of({"density_sigma": -0.1})
+    with pytest.raises(ValueError, match="unknown error setting"):
+        Errors.of({"wind": 1.0})
+    assert [r.key for r in ERRORS] == list(Errors.__dataclass_fields__)
+
+
+def test_a_run_records_what_flies_it_again(j2_plan):
+    """A run is its seed's (the same seed, the same run) and records its errors and executed
+    impulses: flown again from them by another integrator (DP54 at the truth's tolerances instead of
+    the runs' RKF78), each flyby's closest approach comes within 0.05 km."""
+    sc, plan = j2_plan
+    ctx = mc.context(sc, plan, Errors(tcm_lead_h=1.0))
+    run = mc.fly_run(ctx, 7)
+    assert run == dict(mc.fly_run(ctx, 7), seconds=run["seconds"])
+    assert mc.fly_run(ctx, 8)["legs"][0]["closest_km"] != run["legs"][0]["closest_km"]
+    craft = spacecraft_of(plan["servicer"])
+    from dataclasses import replace
+    y = np.concatenate([plan["servicer"]["r_km"], plan["servicer"]["v_km_s"]]).astype(float)
+    runner = mc._Runner(ctx)
+    for leg, row in zip(plan["legs"], run["legs"]):
+        assert row["errors"]["burns"] and "nav_km_km_s" in row["errors"]
+        c = replace(craft, mass_kg=row["mass_kg"], drag_area_m2=craft.drag_area_m2 * row["errors"]["density_factor"])
+        flight = Flight(plan["epoch"], c, force_model_of({}), integrator=TRUTH)
+        burns = [(i["t_s"], np.asarray(i["dv_km_s"])) for i in row["impulses"]]
+        y = flight.fly(float(leg["t_start_s"]), y, float(leg["flyby_s"]), burns)
+        dist, _ = runner.approach(flight, y, float(leg["flyby_s"]), leg["target"])
+        assert abs(dist - row["closest_km"]) < 0.05, (dist, row["closest_km"])
+
+
+def test_simulate_summarises_and_the_cli_writes_and_draws_it(j2_plan, tmp_path):
+    from msfi_core.cli import main
+    from msfi_core.plans.plan import write_plan
+    sc, plan = j2_plan
+    write_plan(plan, tmp_path / "plan.json")
+    out = tmp_path / "sim.json"
+    assert main(["simulate", str(tmp_path / "plan.json"), "--runs", "3", "--seed", "4", "--workers", "1",
+                 "--tcm-lead", "1", "--tcm-midcourse", "-o", str(out)]) == 0
+    sim = json.loads(out.read_text())
+    s = sim["summary"]
+    assert s["runs"] == 3 and s["flybys"] == 9 and [r["seed"] for r in sim["runs"]] == [4, 5, 6]
+    dists = [leg["closest_km"] for r in sim["runs"] for leg in r["legs"]]
+    assert s["closest_km"]["median"] == pytest.approx(float(np.median(dists)))
+    assert s["within_band_share"] == pytest.approx(np.mean([1.0 <= d <= 3.0 for d in dists]))
+    assert sim["errors"]["tcm_lead_h"] == 1.0 and sim["errors"]["tcm_midcourse"] is True
+    assert all(r["dv_executed_m_s"] > 0 for r in sim["runs"])
+    assert main(["report", str(out), "--out", str(tmp_path / "fig")]) == 0
+    assert (tmp_path / "fig" / "flyby_distances.png").stat().st_size > 1000
+    assert (tmp_path / "fig" / "dv_overhead.png").stat().st_size > 1000
