@@ -3,14 +3,15 @@ Monte Carlo of each plan flown in the full force model with burn, navigation and
 (plans/montecarlo.py), re-targeted after each flyby, under several correction-burn policies.
 
     . ./env.sh && python bench/operations.py [--catalogues 1,3,9,7] [--runs 200] [--model j2]
-        [--policies none,lead1,mid+lead1] [--budget 60] [--workers 2] [--json OUT]
+        [--policies none,mid+1h,mid+3h+0.5h] [--budget 60] [--workers 2] [--json OUT]
 
 Per catalogue (bench/catalogue_gen.py REGIMES rows; the CLI's defaults, seed 1, `--budget` s, in
 `--model`):
 - the re-target's answer time from the initial state (every leg re-solved, checked and verified) and
   from the state at the first flyby (the rest), each state the plan's own plus a navigation error;
-- per policy (none: re-target after each flyby only; lead1: and a correction burn 1 h before each
-  flyby; mid+lead1: and one midway between the impulses too), `--runs` runs at the default errors:
+- per policy (none: re-target after each flyby only; 1h: and a correction burn 1 h before each
+  flyby; mid+1h: and one midway between the impulses too; mid+3h+0.5h: midway, 3 h and 0.5 h
+  before), `--runs` runs at the default errors:
   the share of flybys within 0.5-1.5 x the standoff, the keep-out entries, the closest approach's
   percentiles and the dv executed over the dv planned.
 Prints one table, then the goals of the issue against it.
@@ -40,7 +41,8 @@ from msfi_core.plans.retarget import retarget_plan  # noqa: E402
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
-POLICIES = {"none": Errors(), "lead1": Errors(tcm_lead_h=1.0), "mid+lead1": Errors(tcm_lead_h=1.0, tcm_midcourse=True)}
+POLICIES = {"none": Errors(), "1h": Errors(tcm_lead_h=1.0), "mid+1h": Errors(tcm_lead_h=1.0, tcm_midcourse=True),
+            "mid+3h+0.5h": Errors(tcm_lead_h=(3.0, 0.5), tcm_midcourse=True)}
 
 
 def _retarget_times(sc, plan, rng) -> dict:
@@ -62,6 +64,9 @@ def _retarget_times(sc, plan, rng) -> dict:
     return out
 
 
+WARM: list = []
+
+
 def one(k: int, args) -> list[dict]:
     sc = scenario_from_dict(catalogue(k)).with_overrides(optimizer={"seed": 1, "time_limit_s": args.budget},
                                                         dynamics={"model": args.model})
@@ -78,6 +83,9 @@ def one(k: int, args) -> list[dict]:
             "dv_m_s": float(plan["total_dv_m_s"])}
     if not plan["feasible"]:
         return [dict(base, policy=None)]
+    if not WARM:                       # the kernels compiled (and cached for the pool) before anything is timed
+        _retarget_times(sc, plan, np.random.default_rng(0))
+        WARM.append(True)
     base["retarget"] = _retarget_times(sc, plan, np.random.default_rng(k))
     rows = []
     for name in args.policies.split(","):
@@ -117,7 +125,7 @@ def main(argv=None) -> int:
     ap.add_argument("--catalogues", default="1,3,9,7", help="rows of bench/catalogue_gen.py REGIMES")
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--model", default="j2", choices=("j2", "full"))
-    ap.add_argument("--policies", default="none,lead1,mid+lead1")
+    ap.add_argument("--policies", default="none,mid+1h,mid+3h+0.5h", help=", ".join(POLICIES))
     ap.add_argument("--budget", type=float, default=60.0)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--plans", help="a directory to keep the plans in (made once, read again)")

@@ -507,6 +507,15 @@ def _examples(*lines: str) -> str:
     return "examples:\n" + "\n".join(f"  {line}" for line in lines)
 
 
+def _hours_list(row):
+    """argparse type: comma-separated numbers, each checked against row."""
+    one = _setting_type(row)
+
+    def parse(text):
+        return [one(x) for x in text.split(",") if x.strip()]
+    return parse
+
+
 def _add_operations(sub) -> None:
     """The operations commands: retarget and simulate (their errors' flags from model/errors.py)."""
     t = sub.add_parser("retarget", help="re-target a plan's remaining legs from the servicer's measured state",
@@ -544,6 +553,9 @@ def _add_operations(sub) -> None:
         if row.kind == "bool":
             m.add_argument(row.cli, dest="error:" + row.key, action=argparse.BooleanOptionalAction, default=None,
                            help=f"{row.doc}; default {'on' if row.default else 'off'}")
+        elif row.key == "tcm_lead_h":
+            m.add_argument(row.cli, dest="error:" + row.key, type=_hours_list(row), metavar="H[,H...]",
+                           help=f"{row.doc}{unit}; default none")
         else:
             m.add_argument(row.cli, dest="error:" + row.key, type=_setting_type(row), metavar=row.key.upper(),
                            help=f"{row.doc}{unit}; default {row.default:g}")

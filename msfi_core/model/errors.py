@@ -20,8 +20,8 @@ ERRORS = (
             unit="m/s", lo=0.0, hi=100.0, cli="--nav-vel-sigma"),
     Setting("simulate", "density_sigma", 0.2, "atmospheric density scale error per leg, 1-sigma fraction", lo=0.0,
             hi=0.9, cli="--density-sigma"),
-    Setting("simulate", "tcm_lead_h", 0.0, "a correction burn this long before each flyby (0: none)", unit="h",
-            lo=0.0, hi=48.0, cli="--tcm-lead"),
+    Setting("simulate", "tcm_lead_h", 0.0, "correction burns this long before each flyby (0: none; several: "
+            "comma-separated, e.g. 2,0.3)", unit="h", lo=0.0, hi=48.0, cli="--tcm-lead"),
     Setting("simulate", "tcm_midcourse", False, "a correction burn midway between each leg's impulses", kind="bool",
             cli="--tcm-midcourse"),
 )
@@ -38,7 +38,7 @@ class Errors:
     nav_pos_sigma_km: float = _D["nav_pos_sigma_km"]
     nav_vel_sigma_m_s: float = _D["nav_vel_sigma_m_s"]
     density_sigma: float = _D["density_sigma"]
-    tcm_lead_h: float = _D["tcm_lead_h"]
+    tcm_lead_h: tuple = ()             # the leads (h) of the correction burns before each flyby
     tcm_midcourse: bool = _D["tcm_midcourse"]
 
     @classmethod
@@ -48,7 +48,21 @@ class Errors:
         unknown = [k for k in values if k not in rows]
         if unknown:
             raise ValueError(f"unknown error setting(s) {', '.join(unknown)}; the settings are {', '.join(rows)}")
-        return cls(**{k: rows[k].check(v) for k, v in values.items() if v is not None})
+        out = {}
+        for k, v in values.items():
+            if v is None:
+                continue
+            if k == "tcm_lead_h":
+                leads = [v] if isinstance(v, (int, float)) else list(v)
+                out[k] = tuple(sorted({rows[k].check(x) for x in leads if x != 0}, reverse=True))
+            else:
+                out[k] = rows[k].check(v)
+        return cls(**out)
+
+    def __post_init__(self):
+        lead = self.tcm_lead_h
+        leads = () if lead in (None, 0, 0.0) else (lead,) if isinstance(lead, (int, float)) else tuple(lead)
+        object.__setattr__(self, "tcm_lead_h", tuple(sorted((float(x) for x in leads if x), reverse=True)))
 
 
 assert tuple(Errors.__dataclass_fields__) == tuple(_D), "one field per row of ERRORS"

@@ -11,7 +11,7 @@ One run (``fly_run``), from the plan's initial state, leg after leg:
    plans/retarget.py does for a measured state); only this leg is flown before the next re-target.
 3. **Execution**: each impulse given with a magnitude error (``magnitude_sigma``, a fraction) and a
    pointing error (``pointing_sigma_deg``, about an axis perpendicular to it, in a random direction).
-4. **Correction burns** (``tcm_lead_h`` > 0: that long before the flyby; ``tcm_midcourse``:
+4. **Correction burns** (``tcm_lead_h``: each lead, that long before the flyby; ``tcm_midcourse``:
    midway between the leg's impulses): each held ``constraints.min_impulse_spacing_s`` from the
    other burns and the flyby (moved before the second impulse when it would fall within that of it;
    skipped, and said, where the leg has no room); at each, a new estimate of the state and one
@@ -47,6 +47,10 @@ from msfi_core.astro import dynamics
 from msfi_core.astro.full import CORRECTION, Flight, force_model_of, spacecraft_of
 from msfi_core.model.errors import ERRORS, Errors  # noqa: F401  (re-exported: the table of the runs)
 from msfi_core.plans.hifi import HOLD_V_KM_S, RETARGET_TOL_KM, Leg, _j2_jacobian, _solve_leg, legs_of
+
+#: the longest step of a correction burn's Newton iteration (km/s)
+MAX_TCM_STEP_KM_S = 0.5
+
 
 def _executed(dv, rng, err: Errors):
     """An impulse as given: its magnitude scaled by 1 + magnitude_sigma N, turned by pointing_sigma N
@@ -139,14 +143,25 @@ class _Runner:
         z = np.concatenate([np.zeros(3), np.asarray(x[3:], float) if later else np.zeros(3)])
         step = Leg(times, z, lg.aim, lg.v_flyby, lg.target, lg.r_flyby)
         tol = RETARGET_TOL_KM if self.refined else 1e-5
+        best = (math.inf, z[:3].copy())
         for _ in range(12):
             end = self.planner.fly(t_c, y, te, [(times[1], z[:3]), (times[2], z[3:])])
             miss = lg.aim - end[:3]
-            if float(np.linalg.norm(miss)) <= tol:
+            size = float(np.linalg.norm(miss))
+            if not math.isfinite(size) or size >= best[0]:
+                break                                  # diverging (or through the Earth): keep the best
+            best = (size, z[:3].copy())
+            if size <= tol:
                 break
             jac = _j2_jacobian(y, replace(step, dv=z), z, self.pole)[:3, :3]
-            z[:3] += np.linalg.lstsq(jac, miss, rcond=None)[0]
-        return z[:3]
+            if not np.all(np.isfinite(jac)):
+                break
+            dz = np.linalg.lstsq(jac, miss, rcond=None)[0]
+            n = float(np.linalg.norm(dz))
+            if n > MAX_TCM_STEP_KM_S:                   # a trust radius: half a km/s a step
+                dz *= MAX_TCM_STEP_KM_S / n
+            z[:3] += dz
+        return best[1]
 
     @staticmethod
     def tcm_times(lg: Leg, err: Errors, spacing_s: float) -> tuple[list, list]:
@@ -158,8 +173,8 @@ class _Runner:
         wanted = []
         if err.tcm_midcourse:
             wanted.append(("midcourse", 0.5 * (t1 + t2)))
-        if err.tcm_lead_h > 0.0:
-            wanted.append((f"{err.tcm_lead_h:g} h before the flyby", te - err.tcm_lead_h * 3600.0))
+        for lead in err.tcm_lead_h:
+            wanted.append((f"{lead:g} h before the flyby", te - lead * 3600.0))
         times, skipped, last = [], [], t1
         for what, t_c in sorted(wanted, key=lambda w: w[1]):
             if abs(t_c - t2) < spacing_s:
@@ -342,7 +357,7 @@ def simulate(scenario, plan: dict, runs: int, seed: int = 0, errors: Errors = Er
                      "total_dv_m_s": float(plan["total_dv_m_s"]), "model": (plan.get("dynamics") or {}).get("model")},
             "errors": asdict(errors),
             "policy": {"retarget": "after each flyby (the first leg: at the plan's epoch), in the plan's model",
-                       "tcm_lead_h": errors.tcm_lead_h, "tcm_midcourse": errors.tcm_midcourse},
+                       "tcm_lead_h": list(errors.tcm_lead_h), "tcm_midcourse": errors.tcm_midcourse},
             "truth": {"force_model": {"gravity_degree": force.degree, "gravity_order": force.order,
                                       "drag": "Harris-Priester x the run's density factor", "srp": force.srp,
                                       "third_body": force.third_body},

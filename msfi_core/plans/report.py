@@ -240,7 +240,8 @@ def write_simulation_report(sim: dict, out_dir: Path) -> list[Path]:
     s = sim["summary"]
     runs = sim["runs"]
     n_legs = len(runs[0]["legs"]) if runs else 0
-    title = (f"{sim['plan'].get('scenario')} - {s['runs']} runs, tcm lead {sim['policy'].get('tcm_lead_h', 0):g} h"
+    leads = ",".join(f"{x:g}" for x in sim["policy"].get("tcm_lead_h") or []) or "none"
+    title = (f"{sim['plan'].get('scenario')} - {s['runs']} runs, tcm leads {leads} h"
              f"{', midcourse' if sim['policy'].get('tcm_midcourse') else ''} - within the band "
              f"{100 * (s['within_band_share'] or 0):.1f} %, keep-out entries {s['keep_out_entries']}")
     paths = []

@@ -154,6 +154,8 @@ def test_correction_burn_times_keep_their_spacing():
     assert times == [80000.0 - 300.0]
     times, _ = mc._Runner.tcm_times(lg, Errors(tcm_lead_h=1.0, tcm_midcourse=True), 300.0)
     assert times == [40150.0, 80300.0 - 3600.0]
+    times, _ = mc._Runner.tcm_times(lg, Errors(tcm_lead_h=(0.3, 2.0), tcm_midcourse=True), 300.0)
+    assert times == [40150.0, 80300.0 - 7200.0, 80300.0 - 1080.0]            # in time order
     times, _ = mc._Runner.tcm_times(lg, Errors(tcm_lead_h=0.01), 300.0)
     assert times == [80000.0 - 300.0]
     short = Leg((0.0, 300.0, 500.0, 1000.0), np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
@@ -162,7 +164,10 @@ def test_correction_burn_times_keep_their_spacing():
 
 
 def test_the_error_settings_are_checked_by_name():
-    assert Errors.of({"tcm_lead_h": 2}) == Errors(tcm_lead_h=2.0)
+    assert Errors.of({"tcm_lead_h": 2}) == Errors(tcm_lead_h=2.0) == Errors(tcm_lead_h=(2.0,))
+    assert Errors.of({"tcm_lead_h": [0.5, 2, 0]}).tcm_lead_h == (2.0, 0.5)
+    with pytest.raises(ValueError, match="simulate.tcm_lead_h"):
+        Errors.of({"tcm_lead_h": [1.0, 99.0]})
     with pytest.raises(ValueError, match="simulate.density_sigma"):
         Errors.of({"density_sigma": -0.1})
     with pytest.raises(ValueError, match="unknown error setting"):
@@ -207,7 +212,7 @@ def test_simulate_summarises_and_the_cli_writes_and_draws_it(j2_plan, tmp_path):
     dists = [leg["closest_km"] for r in sim["runs"] for leg in r["legs"]]
     assert s["closest_km"]["median"] == pytest.approx(float(np.median(dists)))
     assert s["within_band_share"] == pytest.approx(np.mean([1.0 <= d <= 3.0 for d in dists]))
-    assert sim["errors"]["tcm_lead_h"] == 1.0 and sim["errors"]["tcm_midcourse"] is True
+    assert sim["errors"]["tcm_lead_h"] == [1.0] and sim["errors"]["tcm_midcourse"] is True
     assert all(r["dv_executed_m_s"] > 0 for r in sim["runs"])
     assert main(["report", str(out), "--out", str(tmp_path / "fig")]) == 0
     assert (tmp_path / "fig" / "flyby_distances.png").stat().st_size > 1000
