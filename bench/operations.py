@@ -9,7 +9,8 @@ Per catalogue (bench/catalogue_gen.py REGIMES rows; the CLI's defaults, seed 1, 
 `--model`):
 - the re-target's answer time from the initial state (every leg re-solved, checked and verified) and
   from the state at the first flyby (the rest), each state the plan's own plus a navigation error;
-- per policy (none: re-target after each flyby only; 1h: and a correction burn 1 h before each
+- per policy (open: the planned impulses, no re-target, for contrast; none: re-target after each
+  flyby only; 1h: and a correction burn 1 h before each
   flyby; mid+1h: and one midway between the impulses too; mid+3h+0.5h: midway, 3 h and 0.5 h
   before), `--runs` runs at the default errors:
   the share of flybys within 0.5-1.5 x the standoff, the keep-out entries, the closest approach's
@@ -41,7 +42,7 @@ from msfi_core.plans.retarget import retarget_plan  # noqa: E402
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
-POLICIES = {"none": Errors(), "1h": Errors(tcm_lead_h=1.0), "mid+1h": Errors(tcm_lead_h=1.0, tcm_midcourse=True),
+POLICIES = {"open": Errors(retarget=False), "none": Errors(), "1h": Errors(tcm_lead_h=1.0), "mid+1h": Errors(tcm_lead_h=1.0, tcm_midcourse=True),
             "mid+3h+0.5h": Errors(tcm_lead_h=(3.0, 0.5), tcm_midcourse=True)}
 
 
@@ -125,7 +126,7 @@ def main(argv=None) -> int:
     ap.add_argument("--catalogues", default="1,3,9,7", help="rows of bench/catalogue_gen.py REGIMES")
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--model", default="j2", choices=("j2", "full"))
-    ap.add_argument("--policies", default="none,mid+1h,mid+3h+0.5h", help=", ".join(POLICIES))
+    ap.add_argument("--policies", default="open,none,mid+1h,mid+3h+0.5h", help=", ".join(POLICIES))
     ap.add_argument("--budget", type=float, default=60.0)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--plans", help="a directory to keep the plans in (made once, read again)")

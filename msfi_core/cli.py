@@ -553,6 +553,8 @@ def _add_operations(sub) -> None:
         if row.kind == "bool":
             m.add_argument(row.cli, dest="error:" + row.key, action=argparse.BooleanOptionalAction, default=None,
                            help=f"{row.doc}; default {'on' if row.default else 'off'}")
+        elif row.kind == "choice":
+            m.add_argument(row.cli, dest="error:" + row.key, choices=row.choices, help=f"{row.doc}; default {row.default}")
         elif row.key == "tcm_lead_h":
             m.add_argument(row.cli, dest="error:" + row.key, type=_hours_list(row), metavar="H[,H...]",
                            help=f"{row.doc}{unit}; default none")

@@ -191,6 +191,19 @@ class LegFlight:
             if not imps:
                 return y
 
+    def dense(self, t0: float, y0, t1: float):
+        """(the state at t1, states(ts) -> (r (n, 3), v (n, 3)) for ts between t0 and t1) of the coast
+        from y0 at t0 (astro/full.py Flight.dense's interface; each sample propagated from y0)."""
+        y0 = np.ascontiguousarray(y0, dtype=float)
+        end = self.fly(t0, y0, t1)
+
+        def states(ts):
+            dt = np.ascontiguousarray(np.atleast_1d(np.asarray(ts, float)) - float(t0))
+            out = np.empty((dt.size, 6))
+            coast_many(np.tile(y0, (dt.size, 1)), dt, self.pole, MU_EARTH, J2 * self.j2, R_EARTH, H_MAX, out)
+            return out[:, :3], out[:, 3:]
+        return end, states
+
 
 def secular_rates(a_km: float, e: float, i_rad: float, mu: float = MU_EARTH):
     """The secular J2 rates (rad/s) of the node and of the argument of perigee of a mean orbit."""

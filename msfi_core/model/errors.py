@@ -24,6 +24,11 @@ ERRORS = (
             "comma-separated, e.g. 2,0.3)", unit="h", lo=0.0, hi=48.0, cli="--tcm-lead"),
     Setting("simulate", "tcm_midcourse", False, "a correction burn midway between each leg's impulses", kind="bool",
             cli="--tcm-midcourse"),
+    Setting("simulate", "retarget", True, "each leg re-targeted from the navigated state before it (off: its "
+            "planned impulses, open loop)", kind="bool", cli="--retarget"),
+    Setting("simulate", "truth", "full", "the model the runs fly in: full (the full force model) or plan (the "
+            "plan's own, the check that a run without errors is the plan)", kind="choice", choices=("full", "plan"),
+            cli="--truth"),
 )
 
 
@@ -40,6 +45,8 @@ class Errors:
     density_sigma: float = _D["density_sigma"]
     tcm_lead_h: tuple = ()             # the leads (h) of the correction burns before each flyby
     tcm_midcourse: bool = _D["tcm_midcourse"]
+    retarget: bool = _D["retarget"]
+    truth: str = _D["truth"]
 
     @classmethod
     def of(cls, values: dict) -> "Errors":

@@ -121,7 +121,9 @@ class _Runner:
         sv = plan["servicer"]
         self.ve = float(sv["isp_s"]) * float(sv["g0_m_s2"])        # model/rocket.py exhaust_m_s
 
-    def truth(self, mass_kg: float, density_factor: float) -> Flight:
+    def truth(self, mass_kg: float, density_factor: float):
+        if self.ctx.errors.truth == "plan":             # the plan's own model: no mass, no density
+            return self.planner
         craft = replace(self.craft, mass_kg=mass_kg, drag_area_m2=self.craft.drag_area_m2 * density_factor)
         return Flight(self.ctx.plan["epoch"], craft, self.force, integrator=CORRECTION)
 
@@ -228,7 +230,7 @@ def fly_run(ctx: Context, seed: int, runner: _Runner | None = None) -> dict:
     for k, (leg, lg) in enumerate(zip(plan["legs"], run.legs), start=1):
         t0, t1, t2, te = lg.times
         nav, nav_err = _nav(y, rng, err)
-        x = run.solve(nav, lg)
+        x = run.solve(nav, lg) if err.retarget else lg.dv.copy()
         density = max(0.0, 1.0 + err.density_sigma * rng.standard_normal())
         burns, samples = [], {"nav_km_km_s": nav_err, "density_factor": density, "burns": []}
         truth = run.truth(mass, density)
@@ -276,6 +278,11 @@ def fly_run(ctx: Context, seed: int, runner: _Runner | None = None) -> dict:
         y = y_e
     return {"seed": int(seed), "legs": out_legs, "dv_executed_m_s": total_exec, "dv_planned_m_s": total_plan,
             "seconds": time.perf_counter() - t_wall}
+
+
+def runner_integrator(plan: dict):
+    """The integrator of the plan's own model's legs (the truth "plan")."""
+    return dynamics.of_plan(plan).leg_flight(np.array([0.0, 0.0, 1.0])).integrator
 
 
 _RUNNER: dict = {}
@@ -353,14 +360,16 @@ def simulate(scenario, plan: dict, runs: int, seed: int = 0, errors: Errors = Er
                 pool.shutdown(wait=True, cancel_futures=True)
         out_runs.sort(key=lambda r: r["seed"])
     force = force_model_of(ctx.truth_force)
+    truth = ({"model": "the plan's own", "integrator": list(runner_integrator(plan))} if errors.truth == "plan" else
+             {"force_model": {"gravity_degree": force.degree, "gravity_order": force.order,
+                              "drag": "Harris-Priester x the run's density factor", "srp": force.srp,
+                              "third_body": force.third_body}, "integrator": list(CORRECTION)})
     return {"plan": {"scenario": plan.get("scenario"), "epoch": plan["epoch"], "sequence": list(plan["sequence"]),
                      "total_dv_m_s": float(plan["total_dv_m_s"]), "model": (plan.get("dynamics") or {}).get("model")},
             "errors": asdict(errors),
-            "policy": {"retarget": "after each flyby (the first leg: at the plan's epoch), in the plan's model",
+            "policy": {"retarget": ("after each flyby (the first leg: at the plan's epoch), in the plan's model"
+                                    if errors.retarget else "none: the planned impulses (open loop)"),
                        "tcm_lead_h": list(errors.tcm_lead_h), "tcm_midcourse": errors.tcm_midcourse},
-            "truth": {"force_model": {"gravity_degree": force.degree, "gravity_order": force.order,
-                                      "drag": "Harris-Priester x the run's density factor", "srp": force.srp,
-                                      "third_body": force.third_body},
-                      "integrator": list(CORRECTION)},
+            "truth": truth,
             "seed": int(seed), "seconds": time.perf_counter() - t0, "runs": out_runs,
             "summary": summary(out_runs, float((plan.get("flyby") or {}).get("standoff_km", 0.0)), ctx.keep_out_km)}

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from msfi_core.astro import dynamics
-from msfi_core.astro.full import TRUTH, Flight, force_model_of, spacecraft_of
+from msfi_core.astro.full import CORRECTION, TRUTH, Flight, force_model_of, spacecraft_of
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.model.errors import ERRORS, Errors
 from msfi_core.plans import montecarlo as mc
@@ -177,8 +177,8 @@ def test_the_error_settings_are_checked_by_name():
 
 def test_a_run_records_what_flies_it_again(j2_plan):
     """A run is its seed's (the same seed, the same run) and records its errors and executed
-    impulses: flown again from them by another integrator (DP54 at the truth's tolerances instead of
-    the runs' RKF78), each flyby's closest approach comes within 0.05 km."""
+    impulses: flown again from them, each flyby's closest approach comes within 1 m by the runs'
+    integrator, and the first within 0.05 km by another (DP54 at the truth's tolerances, not RKF78)."""
     sc, plan = j2_plan
     ctx = mc.context(sc, plan, Errors(tcm_lead_h=1.0))
     run = mc.fly_run(ctx, 7)
@@ -188,14 +188,19 @@ def test_a_run_records_what_flies_it_again(j2_plan):
     from dataclasses import replace
     y = np.concatenate([plan["servicer"]["r_km"], plan["servicer"]["v_km_s"]]).astype(float)
     runner = mc._Runner(ctx)
+    y_same = y.copy()
     for leg, row in zip(plan["legs"], run["legs"]):
         assert row["errors"]["burns"] and "nav_km_km_s" in row["errors"]
         c = replace(craft, mass_kg=row["mass_kg"], drag_area_m2=craft.drag_area_m2 * row["errors"]["density_factor"])
-        flight = Flight(plan["epoch"], c, force_model_of({}), integrator=TRUTH)
         burns = [(i["t_s"], np.asarray(i["dv_km_s"])) for i in row["impulses"]]
-        y = flight.fly(float(leg["t_start_s"]), y, float(leg["flyby_s"]), burns)
-        dist, _ = runner.approach(flight, y, float(leg["flyby_s"]), leg["target"])
-        assert abs(dist - row["closest_km"]) < 0.05, (dist, row["closest_km"])
+        t0, te = float(leg["t_start_s"]), float(leg["flyby_s"])
+        same = Flight(plan["epoch"], c, force_model_of({}), integrator=CORRECTION)
+        y_same = same.fly(t0, y_same, te, burns)
+        assert abs(runner.approach(same, y_same, te, leg["target"])[0] - row["closest_km"]) < 1e-3
+        if leg is plan["legs"][0]:                    # the other integrator on the first leg (its time)
+            flight = Flight(plan["epoch"], c, force_model_of({}), integrator=TRUTH)
+            dist, _ = runner.approach(flight, flight.fly(t0, y, te, burns), te, leg["target"])
+            assert abs(dist - row["closest_km"]) < 0.05, (dist, row["closest_km"])
 
 
 def test_simulate_summarises_and_the_cli_writes_and_draws_it(j2_plan, tmp_path):
@@ -217,3 +222,71 @@ def test_simulate_summarises_and_the_cli_writes_and_draws_it(j2_plan, tmp_path):
     assert main(["report", str(out), "--out", str(tmp_path / "fig")]) == 0
     assert (tmp_path / "fig" / "flyby_distances.png").stat().st_size > 1000
     assert (tmp_path / "fig" / "dv_overhead.png").stat().st_size > 1000
+
+
+def test_a_run_without_errors_in_the_plans_own_model_is_the_plan(j2_plan):
+    """Every error at zero and the truth the plan's own model: each flyby's closest approach is the
+    plan's own (its leg's approach), the dv executed the dv planned; with the errors, not."""
+    sc, plan = j2_plan
+    none = Errors(magnitude_sigma=0.0, pointing_sigma_deg=0.0, nav_pos_sigma_km=0.0, nav_vel_sigma_m_s=0.0,
+                  density_sigma=0.0, truth="plan")
+    run = mc.fly_run(mc.context(sc, plan, none), 3)
+    for leg, row in zip(plan["legs"], run["legs"]):
+        assert abs(row["closest_km"] - leg["approach"]["distance_km"]) < 1e-3, (row["closest_km"], leg["approach"])
+        assert row["miss_aim_km"] < 1e-4
+        assert abs(row["dv_executed_m_s"] - row["dv_planned_m_s"]) < 1e-4         # m/s: the re-target's own tolerance
+    noisy = mc.fly_run(mc.context(sc, plan, replace_errors(none, magnitude_sigma=0.01)), 3)
+    assert max(abs(a["closest_km"] - b["closest_km"]) for a, b in zip(noisy["legs"], run["legs"])) > 0.1
+
+
+def replace_errors(err, **changes):
+    from dataclasses import replace
+    return replace(err, **changes)
+
+
+def test_open_loop_runs_fly_the_planned_impulses(j2_plan):
+    """--no-retarget: each leg's impulses are the planned ones, as executed (the magnitude error alone)."""
+    sc, plan = j2_plan
+    run = mc.fly_run(mc.context(sc, plan, Errors(retarget=False, pointing_sigma_deg=0.0)), 2)
+    for leg, row in zip(plan["legs"], run["legs"]):
+        for imp, burn, err in zip(leg["impulses"], row["impulses"], row["errors"]["burns"]):
+            assert np.allclose(np.asarray(burn["dv_km_s"]) * 1000.0, np.asarray(imp["dv_m_s"]) * err["magnitude_factor"],
+                               atol=1e-9)
+
+
+def test_a_remainder_that_cannot_be_kept_names_its_leg_and_constraint(j2_plan):
+    """Re-targeted on a scenario whose impulse cap is under the largest remaining impulse: not feasible,
+    the violation names that leg and impulse_1/impulse_2; the answer says how to re-plan; --replan
+    plans the remaining targets afresh from the state."""
+    sc, plan = j2_plan
+    r, v, utc = _after_flyby(sc, plan, 0)
+    rest = plan["legs"][1:]
+    sizes = [(float(np.linalg.norm(i["dv_m_s"])), k, q) for k, leg in enumerate(rest, start=1)
+             for q, i in enumerate(leg["impulses"], start=1)]
+    big, k, q = max(sizes)
+    capped = sc.with_overrides(constraints={"dv_max_m_s": big - 0.5})
+    new = retarget_plan(capped, plan, r, v, utc)
+    assert not new["feasible"]
+    assert {"leg": k, "constraint": f"impulse_{q}"} in [{"leg": x["leg"], "constraint": x["constraint"]}
+                                                        for x in new["violations"]]
+    assert "re-plan" in new["retarget"]["fallback"]
+    fresh = retarget_plan(capped.with_overrides(optimizer={"algorithm": "beam"}), plan, r, v, utc, replan_s=20.0)
+    assert fresh["retarget"]["fallback"]["replanned"] == fresh["feasible"]
+    if fresh["feasible"]:
+        assert sorted(fresh["sequence"]) == sorted(new["sequence"]) and fresh["verification"]["ok"]
+        assert fresh["stats"]["algorithm"] == "beam"
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--runs", "0"], "--runs"),
+    (["--magnitude-sigma", "-0.1"], "--magnitude-sigma"),
+    (["--tcm-lead", "1,99"], "--tcm-lead"),
+    (["--truth", "moon"], "--truth"),
+])
+def test_simulate_refuses_bad_settings_by_name(j2_plan, tmp_path, capsys, args, needle):
+    from msfi_core.cli import main
+    from msfi_core.plans.plan import write_plan
+    write_plan(j2_plan[1], tmp_path / "plan.json")
+    with pytest.raises(SystemExit) as exc:
+        main(["simulate", str(tmp_path / "plan.json"), "-o", str(tmp_path / "s.json")] + args)
+    assert exc.value.code == 2 and needle in capsys.readouterr().err
