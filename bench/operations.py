@@ -12,7 +12,7 @@ Per catalogue (bench/catalogue_gen.py REGIMES rows; the CLI's defaults, seed 1, 
 - per policy (open: the planned impulses, no re-target, for contrast; none: re-target after each
   flyby only; 1h: and a correction burn 1 h before each
   flyby; mid+1h: and one midway between the impulses too; mid+3h+0.5h: midway, 3 h and 0.5 h
-  before), `--runs` runs at the default errors:
+  before; mid+3h+1h+0.2h), `--runs` runs at the default errors:
   the share of flybys within 0.5-1.5 x the standoff, the keep-out entries, the closest approach's
   percentiles and the dv executed over the dv planned.
 Prints one table, then the goals of the issue against it.
@@ -43,7 +43,8 @@ from msfi_core.plans.retarget import retarget_plan  # noqa: E402
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
 POLICIES = {"open": Errors(retarget=False), "none": Errors(), "1h": Errors(tcm_lead_h=1.0), "mid+1h": Errors(tcm_lead_h=1.0, tcm_midcourse=True),
-            "mid+3h+0.5h": Errors(tcm_lead_h=(3.0, 0.5), tcm_midcourse=True)}
+            "mid+3h+0.5h": Errors(tcm_lead_h=(3.0, 0.5), tcm_midcourse=True),
+            "mid+3h+1h+0.2h": Errors(tcm_lead_h=(3.0, 1.0, 0.2), tcm_midcourse=True)}
 
 
 def _retarget_times(sc, plan, rng) -> dict:
