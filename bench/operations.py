@@ -94,7 +94,7 @@ def one(k: int, args) -> list[dict]:
         sim = simulate(sc, plan, args.runs, seed=1, errors=POLICIES[name], workers=args.workers)
         s = sim["summary"]
         rows.append(dict(base, policy=name, runs=s["runs"], flybys=s["flybys"], band=s["within_band_share"],
-                         keep_out=s["keep_out_entries"], closest=s["closest_km"], overhead=s["dv_overhead_pct"],
+                         keep_out=s["keep_out_entries"], lost=s["lost_runs"], closest=s["closest_km"], overhead=s["dv_overhead_pct"],
                          s_per_run=sim["seconds"] / max(1, s["runs"]),
                          tcm_skipped=sum(len((leg.get("tcm") or {}).get("skipped", [])) for r in sim["runs"]
                                          for leg in r["legs"])))
@@ -105,19 +105,19 @@ def one(k: int, args) -> list[dict]:
 
 def table(rows) -> str:
     head = ("| catalogue | legs | plan dv m/s | re-target s: all legs / after flyby 1 | policy | runs | within 0.5-1.5 x "
-            "standoff | keep-out entries | closest km: p1 / median / p99 | dv over planned %: median / p99 | s per run |")
+            "standoff | keep-out entries | runs lost | closest km: p1 / median / p99 | dv over planned %: median / p99 | s per run |")
     lines = [head, "|" + " --- |" * (head.count("|") - 1)]
     for r in rows:
         if r.get("policy") is None:
             lines.append(f"| {r['regime']} ({r['catalogue']}) | {r['legs']} | {r['dv_m_s']:.1f} | - | no feasible plan "
-                         f"| | | | | | |")
+                         f"| | | | | | | |")
             continue
         rt = r["retarget"]
         times = " / ".join(f"{rt[w]['seconds']:.1f}{'' if rt[w]['feasible'] and rt[w]['verified'] else ' (!)'}"
                            for w in ("all legs", "after flyby 1") if w in rt)
         c, o = r["closest"], r["overhead"]
         lines.append(f"| {r['regime']} ({r['catalogue']}) | {r['legs']} | {r['dv_m_s']:.1f} | {times} | {r['policy']} | "
-                     f"{r['runs']} | {100 * r['band']:.1f} % | {r['keep_out']} | {c['p1']:.2f} / {c['median']:.2f} / "
+                     f"{r['runs']} | {100 * r['band']:.1f} % | {r['keep_out']} | {r.get('lost', 0)} | {c['p1']:.2f} / {c['median']:.2f} / "
                      f"{c['p99']:.2f} | {o['median']:+.1f} / {o['p99']:+.1f} | {r['s_per_run']:.1f} |")
     return "\n".join(lines)
 
@@ -147,7 +147,8 @@ def main(argv=None) -> int:
         flybys = sum(r["flybys"] for r in mine)
         band = sum(r["band"] * r["flybys"] for r in mine) / max(1, flybys)
         print(f"{name}: {flybys} flybys, within 0.5-1.5 x the standoff {100 * band:.1f} % (goal >= 99 %), keep-out "
-              f"entries {sum(r['keep_out'] for r in mine)} (goal 0), dv over planned p99 "
+              f"entries {sum(r['keep_out'] for r in mine)} (goal 0), runs lost {sum(r.get('lost', 0) for r in mine)}, "
+              f"dv over planned median {max(r['overhead']['median'] for r in mine):+.1f} % at worst (goal 5 %), p99 "
               f"{max(r['overhead']['p99'] for r in mine):+.1f} % at worst")
     rts = [v["seconds"] for r in done[::max(1, len(args.policies.split(',')))] for v in r["retarget"].values()]
     if rts:

@@ -359,7 +359,7 @@ def cmd_simulate(args) -> int:
 
     from msfi_core.model.errors import ERRORS, Errors
     from msfi_core.plans.montecarlo import simulate
-    from msfi_core.plans.plan import load_plan, write_text_atomic
+    from msfi_core.plans.plan import _jsonable, load_plan, write_text_atomic
 
     plan = load_plan(args.plan)
     sc = _plan_scenario(args.scenario, plan)
@@ -390,7 +390,7 @@ def cmd_simulate(args) -> int:
         sim = simulate(sc, plan, args.runs, seed=args.seed, errors=errors, workers=args.workers, progress=progress)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    write_text_atomic(out, json.dumps(sim, indent=1))
+    write_text_atomic(out, json.dumps(_jsonable(sim), indent=1, allow_nan=False))
     s = sim["summary"]
     c, o = s["closest_km"], s["dv_overhead_pct"]
     print(f"{out}: {s['runs']} runs, {s['flybys']} flybys: closest approach median {c['median']:.3f} km "

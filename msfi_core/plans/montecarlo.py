@@ -26,6 +26,9 @@ One run (``fly_run``), from the plan's initial state, leg after leg:
 6. **Outcome**: the closest approach to the target about the flyby (distance and time, on the
    truth's dense output against the target's SGP4 states), whether it is inside the keep-out, and
    the dv executed against the dv planned. The next leg starts from the true state at the flyby.
+   A run that asks for a burn over the impulse cap (``constraints.dv_max_m_s``: no operator would
+   give it) or leaves orbit is lost there: that flyby and the ones after it are recorded lost
+   (NaN distances, the reason), outside the band in the summary, and counted.
 
 Every run records its sampled errors and the impulses it executed (time, dv in GCRF km/s), so that
 anyone can fly it again. ``simulate`` runs many through a process pool (the same seam as the
@@ -44,6 +47,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from msfi_core.astro import dynamics
+from msfi_core.astro.constants import R_EARTH
 from msfi_core.astro.full import CORRECTION, Flight, force_model_of, spacecraft_of
 from msfi_core.model.errors import ERRORS, Errors  # noqa: F401  (re-exported: the table of the runs)
 from msfi_core.plans.hifi import HOLD_V_KM_S, RETARGET_TOL_KM, Leg, _j2_jacobian, _solve_leg, legs_of
@@ -84,6 +88,7 @@ class Context:
     errors: Errors
     keep_out_km: float
     min_spacing_s: float
+    dv_max_km_s: float      # the impulse cap: a run asking for more is lost there
     truth_force: dict       # the truth's force-model section (astro/full.py force_model_of)
 
 
@@ -97,6 +102,7 @@ def context(scenario, plan: dict, errors: Errors) -> Context:
     truth = dyn.get("force_model") if dyn.get("model") == dynamics.FULL.name else None
     return Context(plan, {i: tuple(by_id[i].tle) for i in plan["sequence"]}, errors,
                    float(scenario.constraints.keep_out_km), float(scenario.constraints.min_impulse_spacing_s),
+                   float(scenario.constraints.dv_max_m_s) / 1000.0,
                    truth or {})
 
 
@@ -231,6 +237,7 @@ def fly_run(ctx: Context, seed: int, runner: _Runner | None = None) -> dict:
         t0, t1, t2, te = lg.times
         nav, nav_err = _nav(y, rng, err)
         x = run.solve(nav, lg) if err.retarget else lg.dv.copy()
+        asked = [float(np.linalg.norm(x[:3])), float(np.linalg.norm(x[3:]))]
         density = max(0.0, 1.0 + err.density_sigma * rng.standard_normal())
         burns, samples = [], {"nav_km_km_s": nav_err, "density_factor": density, "burns": []}
         truth = run.truth(mass, density)
@@ -251,6 +258,7 @@ def fly_run(ctx: Context, seed: int, runner: _Runner | None = None) -> dict:
             done_burns += now
             nav_c, nav_c_err = _nav(y_t, rng_tcm, err)
             dv_c = run.tcm(nav_c, t_c, lg, x)
+            asked.append(float(np.linalg.norm(dv_c)))
             g, e = _executed(dv_c, rng_tcm, err)
             y_t = truth.fly(t_c, y_t, t_c, [(t_c, g)])
             done_burns.append((t_c, g))
@@ -274,10 +282,33 @@ def fly_run(ctx: Context, seed: int, runner: _Runner | None = None) -> dict:
                "errors": samples}
         if tcm is not None:
             row["tcm"] = tcm
+        why = _lost(asked, y_e, ctx.dv_max_km_s)
+        if why:                          # the run ends here: its flyby and the legs after it are lost
+            row.update(closest_km=math.nan, closest_t_s=math.nan, closest_dt_s=math.nan, keep_out=False, lost=why)
+            out_legs.append(row)
+            out_legs += [{"leg": j, "target": later["target"], "closest_km": math.nan, "closest_t_s": math.nan,
+                          "closest_dt_s": math.nan, "keep_out": False, "dv_executed_m_s": 0.0,
+                          "dv_planned_m_s": float(sum(np.linalg.norm(i["dv_m_s"]) for i in later["impulses"])),
+                          "lost": f"not flown: the run was lost at leg {k}"}
+                         for j, later in enumerate(plan["legs"][k:], start=k + 1)]
+            total_plan += sum(r["dv_planned_m_s"] for r in out_legs[k:])
+            return {"seed": int(seed), "legs": out_legs, "dv_executed_m_s": total_exec, "dv_planned_m_s": total_plan,
+                    "lost": {"leg": k, "why": why}, "seconds": time.perf_counter() - t_wall}
         out_legs.append(row)
         y = y_e
     return {"seed": int(seed), "legs": out_legs, "dv_executed_m_s": total_exec, "dv_planned_m_s": total_plan,
             "seconds": time.perf_counter() - t_wall}
+
+
+def _lost(asked_km_s, y_end, cap_km_s: float) -> str | None:
+    """Why a run is lost at a leg (None: it is not): a burn asked for over the impulse cap (no
+    operator would give it), or the servicer not in orbit at the flyby."""
+    big = max(asked_km_s, default=0.0)
+    if not math.isfinite(big) or big > cap_km_s:
+        return f"a burn of {big * 1000.0:.1f} m/s asked for, over the impulse cap of {cap_km_s * 1000.0:g} m/s"
+    if not np.all(np.isfinite(y_end)) or float(np.linalg.norm(y_end[:3])) < R_EARTH:
+        return "the servicer is not in orbit at the flyby"
+    return None
 
 
 def runner_integrator(plan: dict):
@@ -307,22 +338,28 @@ def _percentiles(values) -> dict:
 
 def summary(runs: list[dict], standoff_km: float, keep_out_km: float) -> dict:
     """Percentiles per leg and over every flyby: closest approach, its time, the dv overhead; the
-    share of flybys within 0.5-1.5 x the standoff and the keep-out entries."""
+    share of flybys within 0.5-1.5 x the standoff (a lost flyby is outside), the keep-out entries and
+    the runs lost (a burn over the impulse cap, or out of orbit: module docstring)."""
     dists = [leg["closest_km"] for r in runs for leg in r["legs"]]
-    band = [0.5 * standoff_km <= d <= 1.5 * standoff_km for d in dists]
-    over = [(r["dv_executed_m_s"] / r["dv_planned_m_s"] - 1.0) * 100.0 for r in runs if r["dv_planned_m_s"] > 0]
+    band = [0.5 * standoff_km <= d <= 1.5 * standoff_km for d in dists]       # NaN: outside
+    finite = [d for d in dists if math.isfinite(d)]
+    over = [(r["dv_executed_m_s"] / r["dv_planned_m_s"] - 1.0) * 100.0 for r in runs
+            if r["dv_planned_m_s"] > 0 and "lost" not in r]
     per_leg = []
     for k in range(len(runs[0]["legs"]) if runs else 0):
         legs = [r["legs"][k] for r in runs]
-        per_leg.append({"leg": k + 1, "target": legs[0]["target"], "closest_km": _percentiles([x["closest_km"] for x in legs]),
-                        "closest_dt_s": _percentiles([x["closest_dt_s"] for x in legs]),
-                        "keep_out_entries": int(sum(x["keep_out"] for x in legs)),
-                        "dv_executed_m_s": _percentiles([x["dv_executed_m_s"] for x in legs]),
+        flown = [x for x in legs if math.isfinite(x["closest_km"])]
+        per_leg.append({"leg": k + 1, "target": legs[0]["target"],
+                        "closest_km": _percentiles([x["closest_km"] for x in flown]),
+                        "closest_dt_s": _percentiles([x["closest_dt_s"] for x in flown]),
+                        "keep_out_entries": int(sum(x["keep_out"] for x in legs)), "lost": len(legs) - len(flown),
+                        "dv_executed_m_s": _percentiles([x["dv_executed_m_s"] for x in flown]),
                         "dv_planned_m_s": float(legs[0]["dv_planned_m_s"])})
     return {"runs": len(runs), "flybys": len(dists), "standoff_km": standoff_km, "keep_out_km": keep_out_km,
             "within_band_share": float(np.mean(band)) if band else None,
-            "keep_out_entries": int(sum(d < keep_out_km for d in dists)),
-            "closest_km": _percentiles(dists), "dv_overhead_pct": _percentiles(over),
+            "keep_out_entries": int(sum(d < keep_out_km for d in finite)),
+            "lost_runs": int(sum("lost" in r for r in runs)), "lost_flybys": len(dists) - len(finite),
+            "closest_km": _percentiles(finite), "dv_overhead_pct": _percentiles(over),
             "dv_executed_m_s": _percentiles([r["dv_executed_m_s"] for r in runs]), "legs": per_leg}
 
 

@@ -243,10 +243,12 @@ def write_simulation_report(sim: dict, out_dir: Path) -> list[Path]:
     leads = ",".join(f"{x:g}" for x in sim["policy"].get("tcm_lead_h") or []) or "none"
     title = (f"{sim['plan'].get('scenario')} - {s['runs']} runs, tcm leads {leads} h"
              f"{', midcourse' if sim['policy'].get('tcm_midcourse') else ''} - within the band "
-             f"{100 * (s['within_band_share'] or 0):.1f} %, keep-out entries {s['keep_out_entries']}")
+             f"{100 * (s['within_band_share'] or 0):.1f} %, keep-out entries {s['keep_out_entries']}, runs lost "
+             f"{s.get('lost_runs', 0)}")
     paths = []
     fig, ax = plt.subplots(figsize=(max(6, 1.0 * n_legs + 3), 4.5))
-    data = [[r["legs"][k]["closest_km"] for r in runs] for k in range(n_legs)]
+    data = [[d for d in (r["legs"][k]["closest_km"] for r in runs) if d is not None and np.isfinite(d)]
+            for k in range(n_legs)]        # a lost flyby (null) is not drawn; the title counts them
     if data:
         ax.boxplot(data, whis=(1, 99), showfliers=False)
         rng = np.random.default_rng(0)

@@ -196,6 +196,11 @@ def retarget_plan(scenario, plan: dict, r, v, epoch: str, *, screen=None, sun_at
         raise RetargetError("re-targeting needs TLE targets: a target given by orbital elements is given at the "
                             "plan's epoch")
     legs, moved = _shifted_legs(plan, k0, t_s, sc.constraints)
+    clock = sc.clock
+    for leg in legs:                    # the UTC texts of the new times (a moved impulse's is new)
+        leg["flyby_utc"] = clock.iso(leg["flyby_s"])
+        for imp in leg["impulses"]:
+            imp["utc"] = clock.iso(imp["t_s"])
     bound = dynamics.of_scenario(sc)
     pole = sc.pole()
     out = {"scenario": plan.get("scenario", sc.name), "epoch": sc.epoch, "method": plan.get("method"),

@@ -67,6 +67,8 @@ def test_a_retarget_from_an_off_state_hits_the_aims_and_verifies(j2_plan):
     t1 = new["legs"][0]["impulses"][0]["t_s"]
     moved = new["retarget"]["moved_impulses"]
     assert t1 >= sc.constraints.initial_slide_s - 1e-6
+    clock = MissionClock.from_iso(new["epoch"])
+    assert new["legs"][0]["impulses"][0]["utc"] == clock.iso(t1)
     assert bool(moved) == (plan["legs"][1]["impulses"][0]["t_s"] - plan["legs"][0]["flyby_s"] - 60.0
                            < sc.constraints.initial_slide_s)
     assert abs(new["total_dv_m_s"] - new["retarget"]["previous_remaining_dv_m_s"]) > 0.01
@@ -290,3 +292,20 @@ def test_simulate_refuses_bad_settings_by_name(j2_plan, tmp_path, capsys, args, 
     with pytest.raises(SystemExit) as exc:
         main(["simulate", str(tmp_path / "plan.json"), "-o", str(tmp_path / "s.json")] + args)
     assert exc.value.code == 2 and needle in capsys.readouterr().err
+
+
+def test_a_run_that_asks_for_more_than_the_impulse_cap_is_lost_and_counted(j2_plan):
+    """Under an impulse cap below the plan's own first impulse the first leg's re-target is over it:
+    the run is lost there, its flybys NaN and outside the band, the summary counts it; the file
+    holds nulls, not NaN."""
+    from msfi_core.plans.plan import _jsonable
+    sc, plan = j2_plan
+    first = float(np.linalg.norm(plan["legs"][0]["impulses"][0]["dv_m_s"]))
+    capped = sc.with_overrides(constraints={"dv_max_m_s": first - 1.0})
+    ctx = mc.context(capped, plan, Errors())
+    run = mc.fly_run(ctx, 1)
+    assert run["lost"]["leg"] == 1 and "over the impulse cap" in run["lost"]["why"]
+    assert len(run["legs"]) == 3 and all(math.isnan(leg["closest_km"]) for leg in run["legs"])
+    s = mc.summary([run, mc.fly_run(mc.context(sc, plan, Errors()), 1)], 2.0, 1.0)
+    assert s["lost_runs"] == 1 and s["lost_flybys"] == 3 and s["within_band_share"] <= 0.5
+    assert json.loads(json.dumps(_jsonable(run), allow_nan=False))["legs"][0]["closest_km"] is None
