@@ -72,11 +72,11 @@ def run_job(job: Job, progress, cancel, result) -> None:
             from msfi_core.plans.retarget import RetargetError, retarget_plan
             try:
                 plan = retarget_plan(sc, job.previous_plan, sc.servicer.r0, sc.servicer.v0, sc.epoch, screen=screen,
-                                     sun_at=sun, replan_s=sc.optimizer.time_limit_s)
+                                     sun_at=sun, replan_s=sc.optimizer.time_limit_s, runs=runs)
             except RetargetError as exc:
                 result.put(Outcome(error="invalid", message=f"previous_plan_json: {exc}"))
                 return
-            result.put(Outcome(plan=plan, stopped="retargeted"))
+            result.put(Outcome(plan=plan, stopped=plan["stats"].get("stopped") or "retargeted"))
             return
         if len(sc.servicers) > 1:               # a campaign: every servicer's plan in one file
             plan = plan_campaign(sc, runs=runs, sun_at=sun, screen=screen)

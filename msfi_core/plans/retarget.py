@@ -172,10 +172,11 @@ def _section(plan, sc, k0, y, t_s, done_m_s, moved, done) -> dict:
 
 
 def retarget_plan(scenario, plan: dict, r, v, epoch: str, *, screen=None, sun_at=None, verify: bool = True,
-                  replan_s: float | None = None) -> dict:
+                  replan_s: float | None = None, runs=1) -> dict:
     """The re-targeted plan of plan's remaining legs from the servicer's state (r km, v km/s, GCRF) at
     the UTC time epoch (module docstring). scenario: the plan's (its targets' TLEs); screen: the
-    objects of the conjunction screen as for optimize; replan_s: the fallback's time limit."""
+    objects of the conjunction screen as for optimize; replan_s: the fallback's time limit; runs:
+    the fallback's runs (search/runs.py Runs: how they are watched and cancelled, as optimize's)."""
     from msfi_core.pipeline import _checked, add_verification, optimize
     t0 = time.perf_counter()
     if plan.get("plans") is not None:
@@ -239,7 +240,7 @@ def retarget_plan(scenario, plan: dict, r, v, epoch: str, *, screen=None, sun_at
                                            "--replan SECONDS (the node: the request's time_limit)")
         return out
     # the fallback: the remaining targets planned again from the measured state
-    fresh, _, _ = optimize(sc, time_limit_s=float(replan_s), screen=screen, sun_at=sun_at, verify=verify)
+    fresh, _, _ = optimize(sc, runs=runs, time_limit_s=float(replan_s), screen=screen, sun_at=sun_at, verify=verify)
     if not fresh["feasible"]:
         out["retarget"]["fallback"] = {"replanned": False, "total_dv_m_s": float(fresh["total_dv_m_s"]),
                                        "violations": fresh["violations"]}
