@@ -50,7 +50,8 @@ from msfi_core.astro import dynamics
 from msfi_core.astro.constants import R_EARTH
 from msfi_core.astro.full import CORRECTION, Flight, force_model_of, spacecraft_of
 from msfi_core.model.errors import ERRORS, Errors  # noqa: F401  (re-exported: the table of the runs)
-from msfi_core.plans.hifi import HOLD_V_KM_S, RETARGET_TOL_KM, Leg, _j2_jacobian, _solve_leg, legs_of
+from msfi_core.plans.hifi import Leg, _j2_jacobian, _solve_leg, legs_of
+from msfi_core.plans.retarget import tolerances
 
 #: the longest step of a correction burn's Newton iteration (km/s)
 MAX_TCM_STEP_KM_S = 0.5
@@ -118,8 +119,9 @@ class _Runner:
         plan = ctx.plan
         self.clock = MissionClock.from_iso(plan["epoch"])
         self.pole = j2.pole_at(self.clock)
-        self.planner = dynamics.of_plan(plan).leg_flight(self.pole)
-        self.refined = dynamics.of_plan(plan).refined
+        bound = dynamics.of_plan(plan)
+        self.planner = bound.leg_flight(self.pole)
+        self.refined = bound.refined
         self.legs = legs_of(plan)
         self.targets = {i: TleTarget(i, i, parse_tle(*tle), self.clock) for i, tle in ctx.tles.items()}
         self.craft = spacecraft_of(plan["servicer"])
@@ -135,7 +137,7 @@ class _Runner:
 
     def solve(self, y, lg: Leg) -> np.ndarray:
         """The leg's impulses re-solved from y in the plan's model (held flyby velocity)."""
-        tol = (RETARGET_TOL_KM, HOLD_V_KM_S) if self.refined else (1e-5, 1e-8)
+        tol = tolerances(self.refined)
         _, x, _, _, _, ok = _solve_leg(self.planner, y, lg, self.pole, tol[0], 12, True, tol[1])
         if not ok:
             _, x, _, _, _, _ = _solve_leg(self.planner, y, lg, self.pole, tol[0], 12, False)
@@ -150,7 +152,7 @@ class _Runner:
         times = (t_c, t_c, t2 if later else t_c, te)
         z = np.concatenate([np.zeros(3), np.asarray(x[3:], float) if later else np.zeros(3)])
         step = Leg(times, z, lg.aim, lg.v_flyby, lg.target, lg.r_flyby)
-        tol = RETARGET_TOL_KM if self.refined else 1e-5
+        tol = tolerances(self.refined)[0]
         best = (math.inf, z[:3].copy())
         for _ in range(12):
             end = self.planner.fly(t_c, y, te, [(times[1], z[:3]), (times[2], z[3:])])

@@ -62,6 +62,14 @@ def _state(r, v) -> np.ndarray:
     return y
 
 
+def tolerances(refined: bool) -> tuple[float, float]:
+    """(km, km/s) a re-solved leg reaches its aim point and holds its flyby velocity within: the full
+    model's to a metre (its verifier starts each leg from the plan's flyby state); the compiled
+    models' to the correction's centimetre and 0.01 mm/s (their verifier starts each leg from the aim
+    point at the reported velocity, which it checks to 1e-6 km/s)."""
+    return (RETARGET_TOL_KM, HOLD_V_KM_S) if refined else (POS_TOL_KM, VEL_TOL_KM_S)
+
+
 def remaining(plan: dict, t_s: float) -> int:
     """The index of the first leg still to come at mission time t_s (its first impulse at or after
     it); RetargetError when t_s falls between a leg's impulses or no leg is left."""
@@ -210,10 +218,7 @@ def retarget_plan(scenario, plan: dict, r, v, epoch: str, *, screen=None, sun_at
            "mission_time_h": float(legs[-1]["flyby_s"]) / 3600.0,
            "stats": {"algorithm": "retarget", "runs": 0, "evaluations": 0, "generations": 0}}
     lgs = legs_of(out)
-    # the full model's legs to a metre (its verifier starts each leg from the plan's flyby state); the
-    # compiled models' to the correction's centimetre and 0.01 mm/s (their verifier starts each leg
-    # from the aim point at the reported velocity, which it checks to 1e-6 km/s)
-    tols = (RETARGET_TOL_KM, HOLD_V_KM_S) if bound.refined else (POS_TOL_KM, VEL_TOL_KM_S)
+    tols = tolerances(bound.refined)
     done = retarget(bound.leg_flight(pole), y, lgs, pole, tol_km=tols[0], hold_velocity=True, v_tol=tols[1],
                     max_iter=12)
     violations, _ = write_resolved(sc, out, lgs, done, bound, pole, sun_at, prior="previous", record="retarget",
