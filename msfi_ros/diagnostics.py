@@ -56,6 +56,7 @@ class Health:
     tles_accepted: int = 0
     tles_rejected: int = 0
     dropped: Dropped = field(default_factory=Dropped)   # inputs dropped or refused for their size
+    middleware: str = ""                        # what bounds the readers in DDS (inputs.middleware_note)
     last_drop: float | None = None              # time.time() of the last
 
 
@@ -122,7 +123,8 @@ def _input_budget(h: Health, now: float) -> DiagnosticStatus:
                f"{DROP_WARN_S:g} s")
     age = f"{now - h.last_drop:.0f}" if h.last_drop is not None else ""
     return _status("input budget", level, message, _kv(oversized_dropped=d.count, largest_bytes=d.largest,
-                                                       last_drop_age_s=age, last_reason=d.last_reason[:300]))
+                                                       last_drop_age_s=age, last_reason=d.last_reason[:300],
+                                                       middleware=h.middleware))
 
 
 def diagnostics(h: Health, stamp, now: float | None = None, *, deadline_s: float, tle_warn_s: float,

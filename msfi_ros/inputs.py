@@ -1,7 +1,10 @@
 """The node's input budgets: what a message or request may weigh before the node reads it.
 
 rclpy turns every message into Python objects before a callback sees it, and Fast DDS has no
-per-sample byte limit that rmw exposes. So ``targets/tle`` and ``sun_vector`` are taken serialized
+per-sample byte limit that rmw exposes (its only one, a PREALLOCATED reader's payload size, is the
+type's bound, which an unbounded message does not have). What it has is a sample count: the node's
+profile (``use_middleware_profile``, written before rclpy starts) holds the readers of both topics
+to ``tle_reader_samples`` samples not yet taken. And ``targets/tle`` and ``sun_vector`` are taken serialized
 (``raw=True``) and weighed here first, from their CDR bytes alone:
 
 - a ``TargetTleArray`` is dropped unread when it is larger than its entries could be if every one
@@ -17,13 +20,19 @@ flood (glibc keeps it otherwise). Every figure here is documented in docs/spec/R
 """
 from __future__ import annotations
 
+import atexit
 import ctypes
 import ctypes.util
 import os
+import re
 import struct
+import sys
+import tempfile
 import threading
 from collections import deque
 from dataclasses import dataclass
+
+import yaml
 
 MAX_TEXT_CHARS = 256          # an id, a name or a frame_id (convert.MAX_ID_CHARS)
 MAX_LINE_CHARS = 256          # a TLE line, trailing blanks included (69 characters once stripped)
@@ -168,15 +177,167 @@ class Inbox:
 PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds_profiles.xml")
 
 
-def use_middleware_profile(env=os.environ) -> bool:
-    """Before rclpy.init: Fast DDS reads the node's profile (PROFILE: payloads freed once taken),
-    unless the user names a profile file of their own (FASTDDS_DEFAULT_PROFILES_FILE or
-    FASTRTPS_DEFAULT_PROFILES_FILE). True when the node's profile is used."""
+#: the node's subscriptions whose reader the profile bounds (relative names, as the node makes them)
+BOUNDED_TOPICS = ("targets/tle", "sun_vector")
+NODE_NAME = "msfi_planner"
+READER_SAMPLES_PARAM = "tle_reader_samples"
+#: (path, samples, topics) of the profile use_middleware_profile wrote in this process, if it did
+ACTIVE_PROFILE: tuple[str, int, tuple[str, ...]] | None = None
+
+
+def middleware_note(env=os.environ) -> str:
+    """What bounds the readers in DDS, for /diagnostics and the log."""
+    if ACTIVE_PROFILE is not None and env.get("FASTRTPS_DEFAULT_PROFILES_FILE") == ACTIVE_PROFILE[0]:
+        return f"the node's profile: at most {ACTIVE_PROFILE[1]} samples held on {', '.join(ACTIVE_PROFILE[2])}"
+    user = env.get("FASTDDS_DEFAULT_PROFILES_FILE") or env.get("FASTRTPS_DEFAULT_PROFILES_FILE")
+    return f"the user's profile {user}" if user else "the middleware's defaults (no sample limit in DDS)"
+
+
+def _ros_tokens(argv) -> list[str]:
+    """The tokens of every ``--ros-args ... [--]`` section of a command line."""
+    out, inside = [], False
+    for tok in argv or ():
+        if tok == "--ros-args":
+            inside = True
+        elif tok == "--" and inside:
+            inside = False
+        elif inside:
+            out.append(tok)
+    return out
+
+
+def _resolve(name: str, ns: str, node: str) -> str:
+    """A ROS name made fully qualified (rcl's rules: absolute, private ~, or relative to ns)."""
+    if name.startswith("/"):
+        return name
+    if name.startswith("~"):
+        return f"{ns.rstrip('/')}/{node}{name[1:]}"
+    return f"{ns.rstrip('/')}/{name}"
+
+
+def startup_graph(argv, default_samples: int) -> tuple[list[str], int]:
+    """From the node's command line, before rclpy reads it: the fully qualified names its bounded
+    subscriptions will have (namespace ``__ns``, node name ``__node`` and topic remaps applied) and
+    the value of ``tle_reader_samples`` (params files and ``-p`` in their order, the last wins; the
+    node declares the same parameter and reports the value in force)."""
+    toks = _ros_tokens(argv)
+    ns, node, remaps, sources = "/", NODE_NAME, [], []
+    k = 0
+    while k < len(toks):
+        tok, arg = toks[k], toks[k + 1] if k + 1 < len(toks) else ""
+        if tok in ("-r", "--remap") and ":=" in arg:
+            lhs, rhs = arg.split(":=", 1)
+            if ":" in lhs:                      # node-specific rule: "name:from:=to"
+                who, lhs = lhs.split(":", 1)
+                if who != node:
+                    k += 2
+                    continue
+            if lhs == "__ns":
+                ns = rhs if rhs.startswith("/") else "/" + rhs
+            elif lhs == "__node":
+                node = rhs
+            else:
+                remaps.append((lhs, rhs))
+            k += 2
+        elif tok in ("-p", "--param") and ":=" in arg:
+            sources.append(("p", arg))
+            k += 2
+        elif tok == "--params-file":
+            sources.append(("file", arg))
+            k += 2
+        else:
+            k += 1
+    names = []
+    for topic in BOUNDED_TOPICS:
+        full = _resolve(topic, ns, node)
+        for lhs, rhs in remaps:
+            if _resolve(lhs, ns, node) == full:
+                full = _resolve(rhs, ns, node)
+                break
+        names.append(full)
+    samples = int(default_samples)
+    fq_node = f"{ns.rstrip('/')}/{node}"
+    for kind, arg in sources:
+        try:
+            if kind == "p":
+                name, _, value = arg.partition(":=")
+                if name.split(":")[-1] == READER_SAMPLES_PARAM:
+                    samples = int(value)
+            else:
+                for value in _yaml_values(arg, fq_node, READER_SAMPLES_PARAM):
+                    samples = int(value)
+        except (ValueError, TypeError, OSError, yaml.YAMLError):
+            continue                            # rclpy reports a bad file or value itself
+    return names, samples
+
+
+def _node_pattern(key: str) -> re.Pattern:
+    """A params file's node key as rcl matches it: ``**`` any run of names, ``*`` one name."""
+    key = "/" + key.lstrip("/")
+    out = "".join(".*" if part == "**" else "[^/]*" if part == "*" else re.escape(part)
+                  for part in re.split(r"(\*\*|\*)", key))
+    return re.compile(out + "$")
+
+
+def _yaml_values(path: str, fq_node: str, name: str):
+    """The values a params file gives `name` for the node `fq_node`, in the file's order (nested
+    namespace keys joined; wildcards as rcl reads them)."""
+    with open(path, encoding="utf-8") as f:
+        doc = yaml.safe_load(f) or {}
+
+    def walk(node, prefix):
+        if not isinstance(node, dict):
+            return
+        for key, sub in node.items():
+            if key == "ros__parameters":
+                if _node_pattern(prefix).match(fq_node) and isinstance(sub, dict) and name in sub:
+                    yield sub[name]
+            else:
+                yield from walk(sub, f"{prefix}/{str(key).strip('/')}")
+    yield from walk(doc, "")
+
+
+def profile_text(topics, samples: int, base: str = PROFILE) -> str:
+    """The node's Fast DDS profile: the base file, and for each bounded topic a reader profile
+    named by its fully qualified name (rmw_fastrtps looks a reader's profile up by it) holding at
+    most `samples` samples not yet taken. A reliable sender keeps the rest and sends them again
+    once the node has taken these; so DDS holds at most `samples` times the largest message."""
+    with open(base, encoding="utf-8") as f:
+        text = f.read()
+    samples = max(1, int(samples))
+    readers = "".join(
+        f'    <data_reader profile_name="{t}">\n'
+        f"      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>\n"
+        f"      <topic><resourceLimitsQos><max_samples>{samples}</max_samples>"
+        f"<allocated_samples>{min(samples, 100)}</allocated_samples></resourceLimitsQos></topic>\n"
+        f"    </data_reader>\n" for t in topics)
+    return text.replace("  </profiles>", readers + "  </profiles>", 1)
+
+
+def use_middleware_profile(env=os.environ, argv=None, default_samples: int = 16) -> str | None:
+    """Before rclpy.init: Fast DDS reads the node's profile (profile_text: payloads freed once taken,
+    the bounded readers' sample limit from ``tle_reader_samples``), written to a file of its own
+    (removed at exit), unless the user names a profile file of their own (FASTDDS_DEFAULT_PROFILES_FILE
+    or FASTRTPS_DEFAULT_PROFILES_FILE). The path of the node's profile, or None when the user's is used."""
     if env.get("FASTDDS_DEFAULT_PROFILES_FILE") or env.get("FASTRTPS_DEFAULT_PROFILES_FILE"):
-        return False
-    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = PROFILE
+        return None
+    topics, samples = startup_graph(argv if argv is not None else sys.argv, default_samples)
+    fd, path = tempfile.mkstemp(prefix="msfi_fastdds_", suffix=".xml")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(profile_text(topics, samples))
+    atexit.register(_remove, path)
+    global ACTIVE_PROFILE
+    ACTIVE_PROFILE = (path, samples, tuple(topics))
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = path
     env.setdefault("RMW_FASTRTPS_USE_QOS_FROM_XML", "1")   # its memory policy, not rmw's default
-    return True
+    return path
+
+
+def _remove(path: str) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
 
 
 _LIBC = None

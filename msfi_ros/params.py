@@ -26,10 +26,16 @@ NODE_SETTINGS: tuple[Setting, ...] = (
             "plan file are written with it); 0: no CCSDS products", "s", lo=0.0, hi=3600.0, param="export_step"),
     Setting(_N, "max_catalogue", 100000, "Most TLEs the catalogue holds: TLEs of new ids past it are refused (the "
             "public catalogue has about 50,000 tracked objects)", kind="int", lo=1, hi=10_000_000, param="max_catalogue"),
-    Setting(_N, "tle_queue_depth", 1000, "Depth of the targets/tle subscription's queue: a burst of up to this many "
-            "messages arrives whole, past it DDS drops the oldest not yet taken; memory held at most this many times "
-            "the largest message; read when the subscription is made (start, configure)", kind="int", lo=10,
+    Setting(_N, "tle_queue_depth", 1000, "Depth of the targets/tle subscription's queue (KEEP_LAST): past it DDS drops the "
+            "oldest not yet taken; the reader holds at most tle_reader_samples of them at a time; read when the "
+            "subscription is made (start, configure)", kind="int", lo=10,
             hi=100_000, param="tle_queue_depth"),
+    Setting(_N, "tle_reader_samples", 16, "Most targets/tle (and sun_vector) messages the middleware holds before the "
+            "node takes them (Fast DDS max_samples of the reader, in the node's profile): a reliable sender keeps the "
+            "rest and sends them again once these are taken, so DDS holds at most this many times the largest "
+            "message; read at process start from the command line and params files (a user's own "
+            "FASTRTPS_DEFAULT_PROFILES_FILE replaces the node's profile)", kind="int", lo=1, hi=100_000,
+            param="tle_reader_samples"),
     Setting(_N, "tle_max_message_bytes", 64 * 1024 * 1024, "Largest serialized targets/tle message the node reads "
             "(bytes; a message of 100,000 TLEs takes about 20 MB); larger ones, and ones larger than their entries "
             "could validly be, are dropped unread and counted on /diagnostics", kind="int", lo=1024, hi=2**31 - 1,

@@ -113,12 +113,18 @@ class PlannerBase:
         self._opened: list = []
         self._action = None
         self.health = Health()
+        self.health.middleware = inputs.middleware_note()
         self._health_lock = threading.Lock()
         self._throttle = Throttle(1.0)         # the targets/tle callback's log lines
         self._inbox: inputs.Inbox | None = None
         self._merger: threading.Thread | None = None
         self._freed_at = 0.0                   # the last release_memory()
         inputs.fix_mmap_threshold()            # large messages unmapped when freed (inputs.py)
+        held = int(self.get_parameter(inputs.READER_SAMPLES_PARAM).value)
+        if inputs.ACTIVE_PROFILE is not None and held != inputs.ACTIVE_PROFILE[1]:
+            self.get_logger().warning(f"{inputs.READER_SAMPLES_PARAM} is {held}, but the middleware was started "
+                                      f"with {inputs.ACTIVE_PROFILE[1]} (it is read at process start, from the "
+                                      "command line and params files)")
         self.add_on_set_parameters_callback(self._check_parameters)
         if not self.get_parameter("record_directory").value.strip():
             self.get_logger().error("record_directory is empty: using the default "
@@ -765,7 +771,8 @@ def main(args: list[str] | None = None, factory=None) -> int:
         stop.set()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    inputs.use_middleware_profile()
+    inputs.use_middleware_profile(argv=sys.argv if args is None else args,
+                                  default_samples=int(PARAMETERS[inputs.READER_SAMPLES_PARAM][0]))
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = MultiThreadedExecutor(num_threads=4)

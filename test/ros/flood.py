@@ -167,17 +167,31 @@ def flood_tle(n: int, size_mb: float, quiet_after_s: float = 30.0, extra=(), dep
     return {**res, **res_close}
 
 
-def flood_requests(n: int, size_mb: float, quiet_after_s: float = 30.0, extra=()) -> dict:
+def flood_requests(n: int, size_mb: float, quiet_after_s: float = 30.0, extra=(), call_timeout: float = 60.0) -> dict:
     b = Bench(extra)
     codes, messages = [], set()
     try:
         l1, l2 = elements_to_tle(25544, "x", EL, "2026-11-01T00:00:00Z")
         big = TargetTle(id="big", name="n" * int(size_mb * 1_000_000), line1=l1, line2=l2)
         t0 = time.monotonic()
+        late = run = 0
         for _ in range(n):
+            if run >= 3:                 # three in a row unanswered: the rest would be too
+                late += n - len(codes) - late
+                break
             req = example_request(population=40, generations=4)
             req.extra_targets = [big]
-            resp = b.client.call(req, timeout=120)
+            fut = b.client.cli.call_async(req)
+            if not b.client.spin_until(fut.done, call_timeout):
+                # Fast DDS's default transports (UDP + shared memory) on both sides: a run of 50 MB
+                # requests from one writer stalls after 15-20 of them (also at the code before the
+                # node's profile; UDP alone on both sides did not), the node answering others
+                b.client.cli.remove_pending_request(fut)
+                late += 1
+                run += 1
+                continue
+            run = 0
+            resp = fut.result()
             codes.append(resp.error_code)
             messages.add(resp.message[:160])
         sent_s = time.monotonic() - t0
@@ -186,7 +200,7 @@ def flood_requests(n: int, size_mb: float, quiet_after_s: float = 30.0, extra=()
         later = b.rss.now()
         res = {"case": f"{n} requests x {size_mb:g} MB (extra_targets)", "sent_s": sent_s, "drain_s": sent_s,
                "baseline": b.baseline, "peak": peak, "later": later,
-               "refused": f"{codes.count(1)}/{n}", "message": sorted(messages)[0] if messages else "", **b.after()}
+               "refused": f"{codes.count(1)}/{n}" + (f" ({late} not answered: unanswered within {call_timeout:g} s, or not sent after three such)" if late else ""), "message": sorted(messages)[0] if messages else "", **b.after()}
     finally:
         res_close = b.close()
     return {**res, **res_close}

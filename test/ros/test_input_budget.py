@@ -53,6 +53,39 @@ def test_a_message_is_weighed_against_what_its_entries_could_validly_be():
     assert inputs.tle_count(bytes(big_endian)) != 3
 
 
+def test_the_middleware_profile_bounds_the_readers_the_command_line_names(tmp_path):
+    """The readers' sample limit and their fully qualified names come from the node's command line as
+    rcl reads it (namespace, node name, topic remaps; params files and -p in order, the last wins),
+    and the profile Fast DDS reads is well-formed XML holding them (read back by ElementTree)."""
+    import xml.etree.ElementTree as ET
+
+    assert inputs.startup_graph(["planner"], 16) == (["/targets/tle", "/sun_vector"], 16)
+    params = tmp_path / "p.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    tle_reader_samples: 24\n"
+                      "other_node:\n  ros__parameters:\n    tle_reader_samples: 99\n")
+    argv = ["planner", "--ros-args", "-r", "__ns:=/fleet", "-r", "sun_vector:=/sky/sun", "--params-file", str(params)]
+    assert inputs.startup_graph(argv, 16) == (["/fleet/targets/tle", "/sky/sun"], 24)
+    assert inputs.startup_graph(argv + ["-p", "tle_reader_samples:=8"], 16)[1] == 8
+    nested = tmp_path / "n.yaml"
+    nested.write_text("fleet:\n  msfi_planner:\n    ros__parameters:\n      tle_reader_samples: 12\n")
+    assert inputs.startup_graph(argv + ["--params-file", str(nested)], 16)[1] == 12
+    assert inputs.startup_graph(["planner", "--ros-args", "--params-file", str(nested)], 16)[1] == 16
+    assert inputs.startup_graph(["planner", "--ros-args", "-p", "tle_reader_samples:=8", "--params-file",
+                                 str(params)], 16)[1] == 24
+    assert inputs.startup_graph(["planner", "--ros-args", "-r", "other:__ns:=/x", "-r",
+                                 "msfi_planner:targets/tle:=~/in"], 16)[0] == ["/msfi_planner/in", "/sun_vector"]
+    root = ET.fromstring(inputs.profile_text(["/fleet/targets/tle", "/sky/sun"], 24))
+    ns = {"d": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    readers = {r.get("profile_name"): r for r in root.iterfind("d:profiles/d:data_reader", ns)}
+    assert set(readers) == {"msfi_reader", "/fleet/targets/tle", "/sky/sun"}
+    for name in ("/fleet/targets/tle", "/sky/sun"):
+        assert readers[name].findtext("d:topic/d:resourceLimitsQos/d:max_samples", namespaces=ns) == "24"
+        assert readers[name].findtext("d:historyMemoryPolicy", namespaces=ns) == "DYNAMIC"
+    env = {"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/theirs.xml"}
+    assert inputs.use_middleware_profile(env, argv) is None and env == {"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/theirs.xml"}
+    assert "the user's profile /etc/theirs.xml" in inputs.middleware_note(env)
+
+
 def test_the_inbox_holds_at_most_its_budget_in_order():
     box = inputs.Inbox(100)
     assert box.put(b"a" * 60) and box.put(b"b" * 40) and not box.put(b"c")
@@ -80,14 +113,16 @@ def test_a_request_is_weighed_by_its_text_and_logged_slim():
 # ---- the node ---------------------------------------------------------------------------------
 @pytest.mark.xdist_group("timed")
 def test_a_flood_of_oversized_tle_messages_is_dropped_and_its_memory_returned():
-    """80 messages of one TLE with a 10 MB id, unpaced (before: the node's RSS rose by about 1 GB for
-    100 of them and kept it): the node's RSS stays within 256 MiB of its baseline and is back within
-    64 MiB after the flood; the drops are counted (WARN); the valid catalogue then, and a 30,000-TLE
+    """80 messages of one TLE with a 10 MB id, unpaced, from a sender that keeps 100 in its history
+    (before: the node's RSS rose by about 1 GB for 100 of them and kept it; with the memory returned
+    but no sample limit in DDS, +600-900 MiB at the peak, the reader holding what the node had not yet
+    taken): the node's RSS stays within 256 MiB of its baseline and is back within 64 MiB after the
+    flood; the node reports the middleware's sample limit; the drops are counted (WARN); the valid catalogue then, and a 30,000-TLE
     catalogue in one message, are taken whole, and a plan verifies."""
     b = Bench()
     try:
         raw = oversized_tle_message(10.0)
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
         pub = b.client.node.create_publisher(TargetTleArray, "targets/tle", qos)
         assert b.client.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
@@ -113,6 +148,7 @@ def test_a_flood_of_oversized_tle_messages_is_dropped_and_its_memory_returned():
     assert after - b.baseline < 64 * MiB, f"after {after / MiB:.0f} MiB, baseline {b.baseline / MiB:.0f} MiB"
     assert int(budget["oversized dropped"]) >= 1 and int(budget["largest bytes"]) > 10_000_000, budget
     assert budget["_level"] == 1 and "targets/tle" in budget["last reason"], budget
+    assert "at most 16 samples held on /targets/tle, /sun_vector" in budget["middleware"], budget
     assert plan["targets"] == plan["n_valid"], plan
     assert plan["plan_code"] == CODES.SUCCESS and plan["verified"], plan
     assert held == 30_000 + plan["n_valid"]
@@ -121,18 +157,20 @@ def test_a_flood_of_oversized_tle_messages_is_dropped_and_its_memory_returned():
 
 @pytest.mark.xdist_group("timed")
 def test_oversized_requests_are_refused_before_they_are_logged(tmp_path):
-    """Requests of 40 MB (one inline target whose name is 40 MB) are refused INVALID_REQUEST naming
-    max_request_bytes, their run logs stay small, the node's memory comes back, and the next
-    request plans."""
+    """20 requests of 50 MB one after another (one inline target whose name is 50 MB) are each
+    answered, refused INVALID_REQUEST naming max_request_bytes; their run logs stay small, the
+    node's memory comes back, and the next request plans. (With Fast DDS's DYNAMIC payloads on the
+    node's request reader, 50 MB requests stalled after 15-18 of them: the 16th-19th took 15-36 s
+    and the next none came within 40 s; 33 MB ones did not.)"""
     b = Bench(record_dir=tmp_path)
     codes, messages = [], []
     try:
         l1, l2 = elements_to_tle(25544, "x", EL, "2026-11-01T00:00:00Z")
-        big = TargetTle(id="big", name="n" * 40_000_000, line1=l1, line2=l2)
-        for _ in range(4):
+        big = TargetTle(id="big", name="n" * 50_000_000, line1=l1, line2=l2)
+        for _ in range(20):
             req = example_request(population=40, generations=4)
             req.extra_targets = [big]
-            resp = b.client.call(req, timeout=120)
+            resp = b.client.call(req, timeout=60)
             codes.append(resp.error_code)
             messages.append(resp.message)
         peak = b.rss.peak()
@@ -142,9 +180,9 @@ def test_oversized_requests_are_refused_before_they_are_logged(tmp_path):
     finally:
         closed = b.close()
     logs = sorted(p.stat().st_size for p in tmp_path.glob("*.mcap"))
-    assert codes == [CODES.INVALID_REQUEST] * 4, messages
+    assert codes == [CODES.INVALID_REQUEST] * 20, messages
     assert all("max_request_bytes" in m for m in messages), messages[0]
-    assert len(logs) == 5 and logs[-2] < 1 * MiB, logs          # the 4 refused and the plan
+    assert len(logs) == 21 and logs[-2] < 1 * MiB, logs          # the 20 refused and the plan
     assert peak - b.baseline < 256 * MiB, f"peak {peak / MiB:.0f} MiB, baseline {b.baseline / MiB:.0f} MiB"
     assert after - b.baseline < 64 * MiB, f"after {after / MiB:.0f} MiB, baseline {b.baseline / MiB:.0f} MiB"
     assert plan["plan_code"] == CODES.SUCCESS and plan["verified"], plan
