@@ -28,6 +28,7 @@ import time
 
 import numpy as np
 
+from msfi_core import walltime
 from msfi_core.model.precheck import impossible_targets
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
@@ -165,13 +166,17 @@ def _share(deadline, left: list[int], k: int) -> float | None:
 
 
 def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed: int | None = None,
-                  time_limit_s: float | None = None, verify: bool = True, sun_at=None, screen=None) -> dict:
-    """The campaign plan of the module docstring (one servicer: pipeline.optimize's plan)."""
+                  time_limit_s: float | None = None, verify: bool = True, sun_at=None, screen=None,
+                  started: float | None = None, after_s: float = 0.0) -> dict:
+    """The campaign plan of the module docstring (one servicer: pipeline.optimize's plan). started,
+    after_s: as pipeline.optimize's (the limit is the wall time from the caller's start)."""
     if len(scenario.servicers) == 1:
         return optimize(scenario.for_servicer(0), method=method, runs=runs, seed=seed, time_limit_s=time_limit_s,
-                        verify=verify, sun_at=sun_at, screen=screen)[0]
-    t0 = time.perf_counter()
+                        verify=verify, sun_at=sun_at, screen=screen, started=started, after_s=after_s)[0]
+    t0 = walltime.origin(started)
     whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
+    if whole:
+        whole = max(0.01, whole - max(0.0, after_s))
     deadline = t0 + whole if whole else None
     interrupt = runs.interrupt if isinstance(runs, Runs) else None
     assign_end = None if deadline is None else t0 + ASSIGN_LATEST_SHARE * whole

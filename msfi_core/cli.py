@@ -138,6 +138,12 @@ class _Progress:
         return True
 
 
+#: when the caller started this command (the process's start): --time-limit is the wall time from then
+STARTED: float | None = None
+#: seconds kept from the limit for writing the plan file and the report once the plan is made
+AFTER_S = 0.5
+
+
 def cmd_plan(args) -> int:
     from msfi_core.plans.plan import write_plan
     from msfi_core.plans.verify import format_report
@@ -160,7 +166,8 @@ def cmd_plan(args) -> int:
     print(f"msfi plan: {sc.name}, {len(sc.targets)} targets, algorithm {sc.optimizer.algorithm}, method {method}, population "
           f"{sc.optimizer.population}, generations {sc.optimizer.generations}, runs {args.runs}",
           file=sys.stderr)
-    plan, best, _ = optimize(sc, runs=Runs(args.runs, workers=args.workers, callback=progress), screen=objects)
+    plan, best, _ = optimize(sc, runs=Runs(args.runs, workers=args.workers, callback=progress), screen=objects,
+                             started=STARTED, after_s=AFTER_S)
     import numba
     plan["kernels"] = {"numba_cpu_name": numba.config.CPU_NAME or "host"}      # as the node's run log says
     write_plan(plan, out)
@@ -190,7 +197,7 @@ def _plan_campaign(sc, args, out: Path, objects) -> int:
     print(f"msfi plan: {sc.name}, {len(sc.targets)} targets, {len(sc.servicers)} servicers "
           f"({', '.join(s.id for s in sc.servicers)}), objective {sc.campaign.objective}, algorithm "
           f"{sc.optimizer.algorithm} per servicer", file=sys.stderr)
-    plan = plan_campaign(sc, runs=args.runs, screen=objects)
+    plan = plan_campaign(sc, runs=args.runs, screen=objects, started=STARTED, after_s=AFTER_S)
     plan["kernels"] = {"numba_cpu_name": numba.config.CPU_NAME or "host"}
     write_plan(plan, out)
     for x in plan.get("impossible_targets", []):
@@ -633,6 +640,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    global STARTED
+    from msfi_core.walltime import process_started
+    # the console script's process started for this call; a caller that calls main() itself (a
+    # test, a notebook) started its clock now
+    STARTED = process_started() if argv is None else time.time()
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from msfi_core import walltime
 from msfi_core.astro import dynamics
 from msfi_core.model.precheck import impossible_targets
 from msfi_core.model.problem import Problem
@@ -71,23 +72,47 @@ def _checked(scenario, plan: dict, screen) -> dict:
     return plan
 
 
+#: the least the J2 correction has scaled a feasible candidate's search-model dv: 0.949 over 586
+#: of them (the test suite's and benchmarks' plans, 2026-12-24; the most 2.31), less a margin. A
+#: candidate whose search dv times this is above the cheapest feasible corrected plan so far
+#: cannot win, and is not corrected (docs/RESULTS.md, The candidates that cannot win)
+CORRECTION_RATIO_MIN = 0.9
+
+
+def _same_mission(a, b) -> bool:
+    """Two (perm, genes) of one mission: the same order and genes equal to 1e-9 (a polished seed
+    that came back as the search's result)."""
+    if not np.array_equal(a[0], b[0]) or a[1] is None or b[1] is None:
+        return False
+    ga, gb = np.asarray(a[1]), np.asarray(b[1])
+    return ga.shape == gb.shape and bool(np.allclose(ga, gb, rtol=1e-9, atol=1e-12))
+
+
 def _cheapest_corrected(scenario, plan, best: Result, make, sun_at, interrupt, deadline=None, screen=None) -> dict:
     """The search's plan and its alternatives (Result.alternatives, made into plans by make(perm,
     genes)) each corrected under J2 and checked (_checked); the cheapest corrected plan without
     violations is kept (else the search's own): the mission-level checks act as constraints on the
     choice. Its dynamics.candidates lists them all: source, search-model dv, corrected dv, feasible,
-    chosen. deadline (time.perf_counter()): an alternative is corrected only if the time its
-    predecessor took still fits before it (the search's plan always is)."""
+    chosen, corrected. An alternative is not corrected when it is the search's own mission again,
+    or when it cannot win (CORRECTION_RATIO_MIN); deadline (time.perf_counter()): an alternative is
+    corrected only if the time its predecessor took still fits before it (the search's plan always is)."""
     t0 = time.perf_counter()
     plans = [("search", _checked(scenario, correct_plan(scenario, plan, sun_at=sun_at, deadline=deadline), screen))]
+    skipped = []
     took = time.perf_counter() - t0
     for k, (perm, genes) in enumerate(best.alternatives, start=1):
         if interrupt is not None and interrupt():
             break
         if deadline is not None and time.perf_counter() + took > deadline:
             break
+        if _same_mission((perm, genes), (best.perm, best.genes)):
+            continue
         alt = make(perm, genes)
         if alt["legs"]:
+            cheapest = min((p["total_dv_m_s"] for _, p in plans if p["feasible"]), default=np.inf)
+            if alt.get("total_dv_m_s") is not None and alt["total_dv_m_s"] * CORRECTION_RATIO_MIN > cheapest:
+                skipped.append((f"alternative {k}", alt))
+                continue
             t1 = time.perf_counter()
             plans.append((f"alternative {k}",
                           _checked(scenario, correct_plan(scenario, alt, sun_at=sun_at, deadline=deadline), screen)))
@@ -97,21 +122,26 @@ def _cheapest_corrected(scenario, plan, best: Result, make, sun_at, interrupt, d
     out = plans[chosen][1]
     out["dynamics"]["candidates"] = [
         {"source": src, "two_body_total_dv_m_s": p["dynamics"].get("two_body_total_dv_m_s"),
-         "total_dv_m_s": p["total_dv_m_s"], "feasible": bool(p["feasible"]), "chosen": i == chosen}
-        for i, (src, p) in enumerate(plans)]
+         "total_dv_m_s": p["total_dv_m_s"], "feasible": bool(p["feasible"]), "chosen": i == chosen, "corrected": True}
+        for i, (src, p) in enumerate(plans)] + [
+        {"source": src, "two_body_total_dv_m_s": p["total_dv_m_s"], "total_dv_m_s": None, "feasible": None,
+         "chosen": False, "corrected": False} for src, p in skipped]
     return out
 
 
 def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int = 1, seed: int | None = None,
              time_limit_s: float | None = None, verify: bool = True, sun_at=None, algorithm: str | None = None,
-             screen=None):
+             screen=None, started: float | None = None, after_s: float = 0.0):
     """Returns (plan, best Result, [(seed, Result) per run]). See the module docstring.
     sun_at: a picklable sun model (default: the analytic ephemeris). runs: how many runs, and how
     they are made and watched (search/runs.py Runs; an int: that many, the defaults). screen: the
-    objects to screen the plan against ([(id, name, Tle)], plans/screen.py read_catalogue), or None."""
+    objects to screen the plan against ([(id, name, Tle)], plans/screen.py read_catalogue), or None.
+    started: when the caller's clock started (a time.time() stamp; default now): the time limit is
+    the wall time from then (walltime.py); after_s: seconds the caller needs once this returns,
+    kept from the limit."""
     how = runs if isinstance(runs, Runs) else Runs(count=int(runs))
     interrupt = how.interrupt
-    t0 = time.perf_counter()
+    t0 = walltime.origin(started)
     method = method or scenario.optimizer.method
     algorithm = algorithm or scenario.optimizer.algorithm
     optimizer(algorithm)                      # an unknown name is refused before any work
@@ -120,6 +150,8 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
     # the whole answer within the limit: the search gets its share, the candidates' correction and the
     # verification the rest (search_limit)
     whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
+    if whole:
+        whole = max(0.01, whole - max(0.0, after_s))
     deadline = t0 + whole if whole else None
     # what no plan can visit is said before any search (model/precheck.py)
     problem = Problem(scenario, method=method, sun_at=sun_at)

@@ -74,6 +74,9 @@ T_REQUEST, T_FEEDBACK, T_RESPONSE = "plan_inspection/request", "plan_inspection/
 UNIT_TOL = 1e-3
 SHUTDOWN_WAIT_S = 30.0       # longest wait for running plans at shutdown (cancel acts within ~0.1 s)
 RESULT_GRACE_S = 1.0         # spinning after the last plan, so action clients get their results
+#: seconds kept from a request's time limit for what follows the worker's plan: the trajectory, the
+#: markers, the CCSDS products, publishing and the run log (the limit is the caller's wall time)
+ANSWER_AFTER_S = 1.5
 
 
 def _descriptor(name, default, desc, rng):
@@ -412,6 +415,7 @@ class PlannerBase:
         """The planning path of both interfaces: returns the response fields. The run log gets the
         request once and the response once, whatever the outcome; a log that cannot be written
         never costs the answer: the message says so."""
+        received = time.time()              # the request's time limit is the wall time from here
         path = self._record_path()
         log = _RunLog(RunRecorder(path, kernels=self.kernels), self.topic)
         out, logged = None, False
@@ -430,7 +434,7 @@ class PlannerBase:
             started = time.time()
             self._note(state="planning", plan_started=started)
             try:
-                out = self._plan_locked(request, feedback, cancelled, log, path, deadline_s)
+                out = self._plan_locked(request, feedback, cancelled, log, path, deadline_s, received)
             except _Refusal as exc:
                 out = _response(exc.code, str(exc), path)
             finally:
@@ -478,7 +482,7 @@ class PlannerBase:
                     last_log_error=str(log.recorder.error.strerror or log.recorder.error) if failed
                     else self.health.last_log_error)
 
-    def _plan_locked(self, request, feedback, cancelled, log, path, deadline_s=None) -> dict:
+    def _plan_locked(self, request, feedback, cancelled, log, path, deadline_s=None, received=None) -> dict:
         t_start = time.monotonic()
         params = self.params()
         with self._data_lock:
@@ -492,7 +496,8 @@ class PlannerBase:
         log.write("sun_vector", sun_used, STREAM)
         held = {**catalogue, **{t.id: t for t in request.extra_targets}}     # every TLE known to this request
         job = Job(scenario=sc_dict, runs=runs, workers=_workers(params["workers"], runs), sun=job_sun,
-                  screen=[(t.id, t.name, t.line1, t.line2) for t in held.values()], previous_plan=previous)
+                  screen=[(t.id, t.name, t.line1, t.line2) for t in held.values()], previous_plan=previous,
+                  started=received, after_s=ANSWER_AFTER_S)
         outcome, deadline_hit = self._run_worker(job, log, feedback, cancelled, t_start, deadline_s)
         if outcome.error is not None:
             if outcome.error == "internal":

@@ -29,6 +29,8 @@ class Job:
     sun: SunAnchor | None = None    # None: the analytic ephemeris
     screen: list | None = None      # [(id, name, line1, line2)]: every TLE the node holds, screened against
     previous_plan: dict | None = None   # re-target this plan from the scenario's servicer (plans/retarget.py)
+    started: float | None = None    # time.time() when the request came: its time limit is the wall time from then
+    after_s: float = 0.0            # seconds the node needs after the plan (products, publishing), kept from the limit
 
 
 @dataclass
@@ -79,10 +81,10 @@ def run_job(job: Job, progress, cancel, result) -> None:
             result.put(Outcome(plan=plan, stopped=plan["stats"].get("stopped") or "retargeted"))
             return
         if len(sc.servicers) > 1:               # a campaign: every servicer's plan in one file
-            plan = plan_campaign(sc, runs=runs, sun_at=sun, screen=screen)
+            plan = plan_campaign(sc, runs=runs, sun_at=sun, screen=screen, started=job.started, after_s=job.after_s)
             result.put(Outcome(plan=plan, stopped=plan["stats"]["stopped"]))
             return
-        plan, best, _ = optimize(sc, runs=runs, sun_at=sun, screen=screen)
+        plan, best, _ = optimize(sc, runs=runs, sun_at=sun, screen=screen, started=job.started, after_s=job.after_s)
         result.put(Outcome(plan=plan, stopped=best.stopped))
     except Exception as exc:        # noqa: BLE001 - reported to the caller as INTERNAL_ERROR
         result.put(Outcome(error="internal", message=f"{type(exc).__name__}: {exc}", details=traceback.format_exc()))

@@ -206,6 +206,41 @@ def test_time_limit_is_the_whole_answer():
     assert plan["stats"]["wall_s"] < limit                                   # the search ended inside it
 
 
+def test_the_time_limit_counts_from_the_callers_start():
+    """A caller that started 4 s ago (the CLI: its process's start; the node: the request's
+    receipt) gets its answer within the limit from then: the search had 4 s less, and answer_s
+    counts them (before, the limit ran from optimize's own start)."""
+    import time as _time
+
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"])
+    limit = 10.0
+    plan, _, _ = optimize(sc.with_overrides(optimizer={"time_limit_s": limit, "seed": 2, "generations": 100000}),
+                          started=_time.time() - 4.0, after_s=0.5)
+    assert 4.0 <= plan["stats"]["wall_s"] < limit - 0.5
+    assert plan["stats"]["answer_s"] <= limit * 1.05 + 1.0
+
+
+def test_the_process_start_is_read_from_the_system():
+    """walltime.process_started against psutil's create_time (another reading of /proc)."""
+    import psutil
+
+    from msfi_core import walltime
+    started = walltime.process_started()
+    assert started is not None and abs(started - psutil.Process().create_time()) < 0.05
+    assert walltime.origin(None) <= _now() and walltime.origin(_time_now() + 100.0) <= _now()
+    assert abs((_now() - walltime.origin(_time_now() - 3.0)) - 3.0) < 0.05
+
+
+def _now():
+    import time as _time
+    return _time.perf_counter()
+
+
+def _time_now():
+    import time as _time
+    return _time.time()
+
+
 @pytest.fixture(scope="module")
 def demo_search_plan():
     """The TLE demo's targets 1, 2, 3 (j2): the decomposition's answer (the cheapest of its
@@ -322,6 +357,39 @@ def test_an_infeasible_search_plan_gives_way_to_a_feasible_candidate(monkeypatch
     out = runner._cheapest_corrected(None, {"legs": [{}], "tag": 0}, best, fake_build, None, None)
     assert out["feasible"] and out["total_dv_m_s"] == 102.0
     assert [c["chosen"] for c in out["dynamics"]["candidates"]] == [False, False, True, False]
+
+
+def test_a_candidate_that_cannot_win_or_repeats_the_search_is_not_corrected(monkeypatch):
+    """The search's plan corrects feasible to 100 m/s. An alternative whose search dv is 120 m/s
+    (times CORRECTION_RATIO_MIN 0.9: 108, above 100) cannot win and is listed, not corrected; one of
+    105 m/s (94.5) is corrected; one that is the search's own mission again is left out."""
+    from msfi_core import pipeline as runner
+    from msfi_core.search.base import Result
+
+    corrected = []
+
+    def fake_build(perm, genes):
+        return {"legs": [{}], "tag": int(perm[0]), "total_dv_m_s": {1: 120.0, 2: 105.0, 0: 100.0}[int(perm[0])]}
+
+    def fake_correct(scenario, plan, sun_at=None, deadline=None):
+        corrected.append(plan.get("tag", 0))
+        return {"legs": plan["legs"], "feasible": True, "total_dv_m_s": 100.0 + plan.get("tag", 0),
+                "dynamics": {"two_body_total_dv_m_s": plan.get("total_dv_m_s")}, "tag": plan.get("tag", 0)}
+
+    monkeypatch.setattr(runner, "correct_plan", fake_correct)
+    monkeypatch.setattr(runner, "_checked", lambda scenario, plan, screen: plan)
+    genes = np.zeros((1, 5))
+    best = Result(perm=np.array([0]), genes=genes, cost=1.0, dv_m_s=100.0, feasible=True, generations=1,
+                  evaluations=1, wall_s=0.0, first_feasible_generation=0,
+                  alternatives=[(np.array([0]), genes + 1e-13), (np.array([1]), genes), (np.array([2]), genes)])
+    out = runner._cheapest_corrected(None, {"legs": [{}], "tag": 0, "total_dv_m_s": 100.0}, best, fake_build,
+                                     None, None)
+    assert corrected == [0, 2]
+    cands = {c["source"]: c for c in out["dynamics"]["candidates"]}
+    assert set(cands) == {"search", "alternative 2", "alternative 3"}
+    assert cands["alternative 2"]["corrected"] is False and cands["alternative 2"]["total_dv_m_s"] is None
+    assert cands["alternative 2"]["two_body_total_dv_m_s"] == 120.0
+    assert cands["alternative 3"]["corrected"] and cands["search"]["chosen"] and out["total_dv_m_s"] == 100.0
 
 
 def test_a_plan_whose_search_broke_a_bound_is_corrected_leg_by_leg_only(demo_search_plan):
