@@ -1,5 +1,5 @@
 """The candidates the pipeline corrects (msfi_core/pipeline.py _cheapest_corrected): every one, as
-before 0.4.2, against only those that can win (an alternative whose search-model dv times
+before 0.4.1, against only those that can win (an alternative whose search-model dv times
 CORRECTION_RATIO_MIN is above the cheapest feasible corrected plan so far is left, and so is one
 that repeats the search's own mission), side by side on generated catalogues and seeds.
 
