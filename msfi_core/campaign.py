@@ -167,16 +167,15 @@ def _share(deadline, left: list[int], k: int) -> float | None:
 
 def plan_campaign(scenario: Scenario, *, method: str | None = None, runs=1, seed: int | None = None,
                   time_limit_s: float | None = None, verify: bool = True, sun_at=None, screen=None,
-                  started: float | None = None, after_s: float = 0.0) -> dict:
-    """The campaign plan of the module docstring (one servicer: pipeline.optimize's plan). started,
-    after_s: as pipeline.optimize's (the limit is the wall time from the caller's start)."""
+                  clock: walltime.WallClock | None = None) -> dict:
+    """The campaign plan of the module docstring (one servicer: pipeline.optimize's plan). clock:
+    as pipeline.optimize's (the limit is the wall time from the caller's start)."""
     if len(scenario.servicers) == 1:
         return optimize(scenario.for_servicer(0), method=method, runs=runs, seed=seed, time_limit_s=time_limit_s,
-                        verify=verify, sun_at=sun_at, screen=screen, started=started, after_s=after_s)[0]
-    t0 = walltime.origin(started)
-    whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
-    if whole:
-        whole = max(0.01, whole - max(0.0, after_s))
+                        verify=verify, sun_at=sun_at, screen=screen, clock=clock)[0]
+    clock = clock or walltime.WallClock()
+    t0 = clock.origin()
+    whole = clock.whole(time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s)
     deadline = t0 + whole if whole else None
     interrupt = runs.interrupt if isinstance(runs, Runs) else None
     assign_end = None if deadline is None else t0 + ASSIGN_LATEST_SHARE * whole

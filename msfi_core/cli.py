@@ -144,6 +144,11 @@ STARTED: float | None = None
 AFTER_S = 0.5
 
 
+def _clock():
+    from msfi_core.walltime import WallClock
+    return WallClock(STARTED, AFTER_S)
+
+
 def cmd_plan(args) -> int:
     from msfi_core.plans.plan import write_plan
     from msfi_core.plans.verify import format_report
@@ -167,7 +172,7 @@ def cmd_plan(args) -> int:
           f"{sc.optimizer.population}, generations {sc.optimizer.generations}, runs {args.runs}",
           file=sys.stderr)
     plan, best, _ = optimize(sc, runs=Runs(args.runs, workers=args.workers, callback=progress), screen=objects,
-                             started=STARTED, after_s=AFTER_S)
+                             clock=_clock())
     import numba
     plan["kernels"] = {"numba_cpu_name": numba.config.CPU_NAME or "host"}      # as the node's run log says
     write_plan(plan, out)
@@ -197,7 +202,7 @@ def _plan_campaign(sc, args, out: Path, objects) -> int:
     print(f"msfi plan: {sc.name}, {len(sc.targets)} targets, {len(sc.servicers)} servicers "
           f"({', '.join(s.id for s in sc.servicers)}), objective {sc.campaign.objective}, algorithm "
           f"{sc.optimizer.algorithm} per servicer", file=sys.stderr)
-    plan = plan_campaign(sc, runs=args.runs, screen=objects, started=STARTED, after_s=AFTER_S)
+    plan = plan_campaign(sc, runs=args.runs, screen=objects, clock=_clock())
     plan["kernels"] = {"numba_cpu_name": numba.config.CPU_NAME or "host"}
     write_plan(plan, out)
     for x in plan.get("impossible_targets", []):

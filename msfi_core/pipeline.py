@@ -131,17 +131,17 @@ def _cheapest_corrected(scenario, plan, best: Result, make, sun_at, interrupt, d
 
 def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int = 1, seed: int | None = None,
              time_limit_s: float | None = None, verify: bool = True, sun_at=None, algorithm: str | None = None,
-             screen=None, started: float | None = None, after_s: float = 0.0):
+             screen=None, clock: walltime.WallClock | None = None):
     """Returns (plan, best Result, [(seed, Result) per run]). See the module docstring.
     sun_at: a picklable sun model (default: the analytic ephemeris). runs: how many runs, and how
     they are made and watched (search/runs.py Runs; an int: that many, the defaults). screen: the
     objects to screen the plan against ([(id, name, Tle)], plans/screen.py read_catalogue), or None.
-    started: when the caller's clock started (a time.time() stamp; default now): the time limit is
-    the wall time from then (walltime.py); after_s: seconds the caller needs once this returns,
-    kept from the limit."""
+    clock: when the caller's clock started and what it needs after (walltime.WallClock; default: now,
+    nothing): the time limit is the wall time from then."""
     how = runs if isinstance(runs, Runs) else Runs(count=int(runs))
     interrupt = how.interrupt
-    t0 = walltime.origin(started)
+    clock = clock or walltime.WallClock()
+    t0 = clock.origin()
     method = method or scenario.optimizer.method
     algorithm = algorithm or scenario.optimizer.algorithm
     optimizer(algorithm)                      # an unknown name is refused before any work
@@ -150,8 +150,7 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
     # the whole answer within the limit: the search gets its share, the candidates' correction and the
     # verification the rest (search_limit)
     whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
-    if whole:
-        whole = max(0.01, whole - max(0.0, after_s))
+    whole = clock.whole(whole)
     deadline = t0 + whole if whole else None
     # what no plan can visit is said before any search (model/precheck.py)
     problem = Problem(scenario, method=method, sun_at=sun_at)

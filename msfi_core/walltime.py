@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import dataclass
 
 
 def process_started() -> float | None:
@@ -28,3 +29,19 @@ def origin(started: float | None) -> float:
     if started is None:
         return now
     return now - max(0.0, time.time() - float(started))
+
+
+@dataclass(frozen=True)
+class WallClock:
+    """The caller's side of a time limit: `started`, when its clock started (a ``time.time()``
+    stamp; None: when the call begins), and `after_s`, the seconds it needs once the plan is
+    returned (writing it, publishing it), kept from the limit."""
+    started: float | None = None
+    after_s: float = 0.0
+
+    def origin(self) -> float:
+        return origin(self.started)
+
+    def whole(self, limit_s: float | None) -> float | None:
+        """What is left of a limit for the plan itself (None or 0: no limit)."""
+        return max(0.01, limit_s - max(0.0, self.after_s)) if limit_s else limit_s

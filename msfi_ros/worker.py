@@ -51,6 +51,7 @@ def run_job(job: Job, progress, cancel, result) -> None:
         from msfi_core.model.scenario import ScenarioError, scenario_from_dict
         from msfi_core.pipeline import optimize
         from msfi_core.search.runs import Runs
+        from msfi_core.walltime import WallClock
 
         try:
             sc = scenario_from_dict(job.scenario)
@@ -81,10 +82,10 @@ def run_job(job: Job, progress, cancel, result) -> None:
             result.put(Outcome(plan=plan, stopped=plan["stats"].get("stopped") or "retargeted"))
             return
         if len(sc.servicers) > 1:               # a campaign: every servicer's plan in one file
-            plan = plan_campaign(sc, runs=runs, sun_at=sun, screen=screen, started=job.started, after_s=job.after_s)
+            plan = plan_campaign(sc, runs=runs, sun_at=sun, screen=screen, clock=WallClock(job.started, job.after_s))
             result.put(Outcome(plan=plan, stopped=plan["stats"]["stopped"]))
             return
-        plan, best, _ = optimize(sc, runs=runs, sun_at=sun, screen=screen, started=job.started, after_s=job.after_s)
+        plan, best, _ = optimize(sc, runs=runs, sun_at=sun, screen=screen, clock=WallClock(job.started, job.after_s))
         result.put(Outcome(plan=plan, stopped=best.stopped))
     except Exception as exc:        # noqa: BLE001 - reported to the caller as INTERNAL_ERROR
         result.put(Outcome(error="internal", message=f"{type(exc).__name__}: {exc}", details=traceback.format_exc()))

@@ -212,10 +212,11 @@ def test_the_time_limit_counts_from_the_callers_start():
     counts them (before, the limit ran from optimize's own start)."""
     import time as _time
 
+    from msfi_core.walltime import WallClock
     sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"])
     limit = 10.0
     plan, _, _ = optimize(sc.with_overrides(optimizer={"time_limit_s": limit, "seed": 2, "generations": 100000}),
-                          started=_time.time() - 4.0, after_s=0.5)
+                          clock=WallClock(_time.time() - 4.0, 0.5))
     assert 4.0 <= plan["stats"]["wall_s"] < limit - 0.5
     assert plan["stats"]["answer_s"] <= limit * 1.05 + 1.0
 
