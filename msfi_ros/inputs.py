@@ -261,7 +261,8 @@ def startup_graph(argv, default_samples: int) -> tuple[list[str], int]:
         try:
             if kind == "p":
                 name, _, value = arg.partition(":=")
-                if name.split(":")[-1] == READER_SAMPLES_PARAM:
+                who, _, name = name.rpartition(":")       # "node:name:=value" is that node's only
+                if name == READER_SAMPLES_PARAM and who in ("", node):
                     samples = int(value)
             else:
                 for value in _yaml_values(arg, fq_node, READER_SAMPLES_PARAM):

@@ -66,6 +66,8 @@ def test_the_middleware_profile_bounds_the_readers_the_command_line_names(tmp_pa
     argv = ["planner", "--ros-args", "-r", "__ns:=/fleet", "-r", "sun_vector:=/sky/sun", "--params-file", str(params)]
     assert inputs.startup_graph(argv, 16) == (["/fleet/targets/tle", "/sky/sun"], 24)
     assert inputs.startup_graph(argv + ["-p", "tle_reader_samples:=8"], 16)[1] == 8
+    assert inputs.startup_graph(argv + ["-p", "msfi_planner:tle_reader_samples:=9"], 16)[1] == 9
+    assert inputs.startup_graph(argv + ["-p", "other:tle_reader_samples:=9"], 16)[1] == 24
     nested = tmp_path / "n.yaml"
     nested.write_text("fleet:\n  msfi_planner:\n    ros__parameters:\n      tle_reader_samples: 12\n")
     assert inputs.startup_graph(argv + ["--params-file", str(nested)], 16)[1] == 12
