@@ -73,7 +73,8 @@ def _checked(scenario, plan: dict, screen) -> dict:
 
 
 #: the least the J2 correction has scaled a feasible candidate's search-model dv: 0.949 over 586
-#: of them (the test suite's and benchmarks' plans, 2026-12-24; the most 2.31), less a margin. A
+#: of them (the test suite's and benchmarks' plans, 2026-12-24; the most 2.31), 1.021 over 78 in
+#: bench/candidates.py (the most 4.88), less a margin. A
 #: candidate whose search dv times this is above the cheapest feasible corrected plan so far
 #: cannot win, and is not corrected (docs/RESULTS.md, The candidates that cannot win)
 CORRECTION_RATIO_MIN = 0.9
