@@ -5,7 +5,10 @@ answer out. ``optimize(scenario, runs=Runs(R, ...), ...)``:
    optimizer.skip_impossible);
 2. the search: R runs of the scenario's optimiser (``optimizer.algorithm``, or the ``algorithm``
    argument) with seeds seed, seed+1, ... (search/runs.py), the best kept (feasible first, then
-   least penalised cost), within the search's share of the time limit (``search_limit``);
+   least penalised cost), within the search's share of the time limit (``search_limit``); in the
+   j2 model with a time limit and the perigee margin by inclination, once at the margin's floor and
+   once at the inclination's margin, each in half the time (``perigee_margins``), steps 3-4 for each
+   and the cheaper corrected plan that holds every check kept;
 3. the plan of the best (plans/plan.py);
 4. in the j2 model the correction of its legs under J2 (plans/correct.py), and of the optimiser's
    alternatives while they fit: the cheapest corrected plan without violations is kept; in the full
@@ -19,11 +22,13 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from msfi_core import walltime
 from msfi_core.astro import dynamics
+from msfi_core.model.layout import J2_PERIGEE_MARGIN_KM, j2_perigee_margin_km
 from msfi_core.model.precheck import impossible_targets
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
@@ -130,6 +135,82 @@ def _cheapest_corrected(scenario, plan, best: Result, make, sun_at, interrupt, d
     return out
 
 
+#: with a time limit and dynamics.j2_margin_perigee_km null, the j2 search is tried at the margin
+#: floor (layout.J2_PERIGEE_MARGIN_KM) and then at the inclination's margin (layout.j2_perigee_margin_km)
+#: when that is at least this much above the floor, each search given half the search's time and each
+#: plan's candidates corrected in its own half of the correction's: the cheapest corrected plan that
+#: holds every check is kept (docs/RESULTS.md, The perigee margin tried in turn)
+LADDER_MIN_GAP_KM = 10.0
+
+
+def perigee_margins(problem: Problem) -> list:
+    """The perigee margins (km) the search tries in turn, each a fixed dynamics.j2_margin_perigee_km;
+    [None]: the scenario's own, once (outside the j2 model, a margin set, or the inclination's margin
+    within LADDER_MIN_GAP_KM of the floor)."""
+    if not problem.model.corrected or problem.scenario.dynamics.j2_margin_perigee_km is not None:
+        return [None]
+    formula = j2_perigee_margin_km(problem)
+    if formula < J2_PERIGEE_MARGIN_KM + LADDER_MIN_GAP_KM:
+        return [None]
+    return [J2_PERIGEE_MARGIN_KM, formula]
+
+
+def _rung_ends(whole, problem: Problem, drift: bool, count: int, t0: float) -> list:
+    """Per margin tried, (the end of its search, the end of its candidates' correction) as
+    time.perf_counter() stamps (None: no limit): the search's share of the limit (search_limit) and
+    the correction's (what is left before the verification's share) each split evenly, in turn."""
+    if not whole:
+        return [(None, None)] * count
+    search = search_limit(whole, problem.n, problem.dynamics, drift=drift)
+    verify = (VERIFY_S_PER_LEG + (DRIFT_VERIFY_S_PER_LEG if drift else 0.0) + problem.model.refine_s_per_leg) * problem.n
+    correct = max(0.0, whole - verify - search)
+    return [(t0 + (k + 1) * search / count + k * correct / count, t0 + (k + 1) * (search + correct) / count)
+            for k in range(count)]
+
+
+@dataclass(frozen=True)
+class _Call:
+    """What every search of one optimize call shares."""
+    scenario: Scenario
+    algorithm: str
+    method: str
+    seeds: list
+    how: Runs
+    sun_at: object
+    screen: object
+
+
+def _search_and_plan(call: _Call, problem: Problem, time_limit_s, until, t0: float):
+    """The runs of the search on problem (time_limit_s: its share), the plan of the best and, in a
+    corrected model, the cheapest corrected plan of it and its alternatives (_cheapest_corrected,
+    until the stamp until), else the plan checked. Returns (plan, best Result, results)."""
+    results = run_all(problem, call.scenario, call.algorithm, call.method, call.seeds, time_limit_s=time_limit_s,
+                      how=call.how, sun_at=call.sun_at)
+    best_seed, best = best_of(results)
+    stats = {"evaluations": int(sum(r.evaluations for _, r in results)), "generations": best.generations,
+             "wall_s": time.perf_counter() - t0, "first_feasible_generation": best.first_feasible_generation,
+             "history": best.history, "runs": len(results), "stopped": best.stopped,
+             "population": call.scenario.optimizer.population,
+             "generations_requested": call.scenario.optimizer.generations, "algorithm": call.algorithm}
+
+    def make(perm, genes):
+        return build_plan(problem, perm, genes, method=call.method, seed=best_seed, stats=stats)
+    plan = make(best.perm, best.genes)
+    if problem.model.corrected and plan["legs"]:
+        plan = _cheapest_corrected(call.scenario, plan, best, make, call.sun_at, call.how.interrupt, deadline=until,
+                                   screen=call.screen)
+    else:
+        _checked(call.scenario, plan, call.screen)
+    return plan, best, results
+
+
+def _chosen_rung(rungs: list):
+    """Of the (margin, plan, best, results) of each margin tried, the cheapest feasible plan's; when
+    none is feasible, the last margin's (the widest: the answer of the scenario's margin alone)."""
+    ok = [r for r in rungs if r[1]["feasible"]]
+    return min(ok, key=lambda r: r[1]["total_dv_m_s"]) if ok else rungs[-1]
+
+
 def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int = 1, seed: int | None = None,
              time_limit_s: float | None = None, verify: bool = True, sun_at=None, algorithm: str | None = None,
              screen=None, clock: walltime.WallClock | None = None):
@@ -152,7 +233,6 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
     # verification the rest (search_limit)
     whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
     whole = clock.whole(whole)
-    deadline = t0 + whole if whole else None
     # what no plan can visit is said before any search (model/precheck.py)
     problem = Problem(scenario, method=method, sun_at=sun_at)
     impossible = impossible_targets(problem)
@@ -164,33 +244,34 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
         skipped = [x.target for x in impossible]
         scenario = scenario.with_overrides(target_ids=keep)
         problem = Problem(scenario, method=method, sun_at=sun_at)
-    if whole:
-        limit = search_limit(whole, problem.n, problem.dynamics, drift=drift_checked(scenario))
-        time_limit_s = max(0.01, limit - (time.perf_counter() - t0))
-    results = run_all(problem, scenario, algorithm, method, seeds, time_limit_s=time_limit_s, how=how, sun_at=sun_at)
-    best_seed, best = best_of(results)
-    stats = {"evaluations": int(sum(r.evaluations for _, r in results)), "generations": best.generations,
-             "wall_s": time.perf_counter() - t0, "first_feasible_generation": best.first_feasible_generation,
-             "history": best.history, "runs": len(results), "stopped": best.stopped,
-             "population": scenario.optimizer.population, "generations_requested": scenario.optimizer.generations,
-             "algorithm": algorithm}
-    plan = build_plan(problem, best.perm, best.genes, method=method, seed=best_seed, stats=stats)
+    call = _Call(scenario, algorithm, method, seeds, how, sun_at, screen)
+    margins = perigee_margins(problem) if whole else [None]
+    ends = _rung_ends(whole, problem, drift_checked(scenario), len(margins), t0)
+    rungs = []
+    for k, margin in enumerate(margins):
+        if k and interrupt is not None and interrupt():
+            break
+        own = problem if margin is None else Problem(
+            scenario.with_overrides(dynamics={"j2_margin_perigee_km": margin}), method=method, sun_at=sun_at)
+        search_end, correct_end = ends[k]
+        limit = None if search_end is None else max(0.01, search_end - time.perf_counter())
+        rungs.append((margin, *_search_and_plan(call, own, limit, correct_end, t0)))
+        if rungs[-1][2].stopped == "cancelled":
+            break
+    margin, plan, best, results = _chosen_rung(rungs)
+    if len(rungs) > 1:
+        plan["dynamics"]["perigee_margins"] = [
+            {"margin_km": m, "two_body_total_dv_m_s": p["dynamics"].get("two_body_total_dv_m_s"),
+             "total_dv_m_s": p["total_dv_m_s"], "feasible": bool(p["feasible"]), "chosen": m == margin}
+            for m, p, _, _ in rungs]
     if problem.model.corrected and plan["legs"]:
-        # the correction of the candidates ends where the refinement's and the verification's share begins
-        per_leg = (VERIFY_S_PER_LEG + (DRIFT_VERIFY_S_PER_LEG if drift_checked(scenario) else 0.0)
-                   + problem.model.refine_s_per_leg)
-        until = None if deadline is None else deadline - per_leg * problem.n
-        plan = _cheapest_corrected(
-            scenario, plan, best, lambda perm, genes: build_plan(problem, perm, genes, method=method, seed=best_seed,
-                                                                 stats=stats),
-            sun_at, interrupt, deadline=until, screen=screen)
+        plan["dynamics"]["search_margin_perigee_km"] = (j2_perigee_margin_km(problem) if margin is None
+                                                        else float(margin))
         if problem.model.refined:
             # the chosen plan re-solved in the full model (its screens stay the J2 stage's: the verifier
             # screens in the full model), its dv budget checked again
             plan = refine_plan(scenario, plan, sun_at=sun_at)
             add_budget(scenario, plan)
-    else:
-        _checked(scenario, plan, screen)
     plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__
                     for s, r in results]
     for v in plan["violations"]:
