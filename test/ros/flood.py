@@ -123,7 +123,9 @@ class Bench:
         n_valid = len({v[0] for v in valid})
         self.client.spin_until(lambda: catalogue_values(self.arrays).get("targets") == str(n_valid), 20.0)
         targets = int(catalogue_values(self.arrays).get("targets", -1))
-        resp = self.client.call(example_request(population=40, generations=4, seed=1), timeout=180)
+        # the paper's HEGA: a verified plan in ~4 s through the node (the default memetic with J2 and
+        # the safety checks ~20 s; it is tested in test_planner_node and the replays)
+        resp = self.client.call(example_request(population=40, generations=4, seed=1, algorithm="hega"), timeout=180)
         return {"targets": targets, "n_valid": n_valid, "plan_code": resp.error_code, "verified": resp.schedule.verified}
 
     def close(self) -> dict:

@@ -121,7 +121,7 @@ def run(count: int, seed: int = 1, rate: float = 0.0, record_dir: Path | None = 
         n_valid = len({v[0] for v in valid})
         client.spin_until(lambda: _catalogue_values(arrays).get("targets") == str(n_valid), 10.0)
         targets = int(_catalogue_values(arrays).get("targets", -1))
-        resp = client.call(example_request(population=40, generations=4, seed=seed), timeout=180)
+        resp = client.call(example_request(population=40, generations=4, seed=seed, algorithm="hega"), timeout=180)
         alive = proc.poll() is None
     finally:
         client.close()

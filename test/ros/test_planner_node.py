@@ -39,7 +39,7 @@ def planner(tmp_path_factory):
 
 def test_service_end_to_end_and_published_results(planner):
     proc, client, rec = planner
-    resp = client.call(example_request(population=40, generations=4))
+    resp = client.call(example_request(population=40, generations=4, algorithm="hega"))
     assert resp.error_code == CODES.SUCCESS, resp.message
     s = resp.schedule
     assert s.feasible and s.verified
@@ -93,7 +93,7 @@ def test_the_answer_carries_its_model_its_plan_file_and_ccsds_products(planner):
     from oem import OrbitEphemerisMessage
 
     proc, client, rec = planner
-    resp = client.call(example_request(population=40, generations=4, seed=12))
+    resp = client.call(example_request(population=40, generations=4, seed=12, algorithm="hega"))
     assert resp.error_code == CODES.SUCCESS, resp.message
     s = resp.schedule
     plan = json.loads(s.plan_json)
@@ -180,7 +180,7 @@ def test_a_full_model_request_is_answered_in_the_full_model(planner):
     import json
 
     proc, client, rec = planner
-    req = example_request(population=30, generations=3, seed=13)
+    req = example_request(population=30, generations=3, seed=13, algorithm="hega")
     req.settings.dynamics, req.settings.drag_area = "full", 3.0
     resp = client.call(req)
     assert resp.error_code == CODES.SUCCESS, resp.message
@@ -211,7 +211,7 @@ def test_a_plan_flown_one_leg_is_retargeted_through_the_service(planner):
     from msfi_core.plans.hifi import legs_of
 
     proc, client, rec = planner
-    req = example_request(population=30, generations=3, seed=13)
+    req = example_request(population=30, generations=3, seed=13, algorithm="hega")
     first = client.call(req)
     assert first.error_code == CODES.SUCCESS, first.message
     plan = json.loads(first.schedule.plan_json)
