@@ -34,7 +34,12 @@ fi
 REQ_HASH="$(cat requirements.txt | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$VENV/.msfi-requirements" 2>/dev/null || true)" != "$REQ_HASH" ]; then
   say "installing pinned requirements"
-  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements.txt
+  # requirements.txt is the complete pinned set (scripts/freeze-requirements.sh): no resolver
+  # (--no-deps; `pip check` then fails the setup if a dependency were missing) and no byte-compiling
+  # of every installed module (--no-compile: Python compiles what it imports, once): 59 s instead of
+  # 99 s on a fresh clone
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-compile -r requirements.txt
+  "$VENV/bin/python" -m pip check --disable-pip-version-check >&2 || { say "the pinned requirements are not complete"; exit 1; }
   echo "$REQ_HASH" > "$VENV/.msfi-requirements"
 else
   say "requirements up to date"
