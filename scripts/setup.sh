@@ -35,10 +35,10 @@ REQ_HASH="$(cat requirements.txt | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$VENV/.msfi-requirements" 2>/dev/null || true)" != "$REQ_HASH" ]; then
   say "installing pinned requirements"
   # requirements.txt is the complete pinned set (scripts/freeze-requirements.sh): no resolver
-  # (--no-deps; `pip check` then fails the setup if a dependency were missing) and no byte-compiling
-  # of every installed module (--no-compile: Python compiles what it imports, once): 59 s instead of
-  # 99 s on a fresh clone
-  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-compile -r requirements.txt
+  # (--no-deps; `pip check` then fails the setup if a dependency were missing). Byte-compiling stays
+  # (--no-compile saved 19 s more here, but the fresh-clone suite after it ran 14 min 26 s against
+  # 13 min 11 s: not kept without a second measurement)
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps -r requirements.txt
   "$VENV/bin/python" -m pip check --disable-pip-version-check >&2 || { say "the pinned requirements are not complete"; exit 1; }
   echo "$REQ_HASH" > "$VENV/.msfi-requirements"
 else
