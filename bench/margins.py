@@ -35,10 +35,11 @@ from msfi_core.model.problem import Problem  # noqa: E402
 from msfi_core.model.scenario import builtin_scenario, scenario_from_dict  # noqa: E402
 
 warnings.filterwarnings("ignore", message=".*dubious year.*")
+GAP = pipeline.LADDER_MIN_GAP_KM          # the product's: the margins tried in turn
 
 
 def run(k: int, seed: int, budget: float, ladder: bool) -> dict:
-    pipeline.LADDER_MIN_GAP_KM = pipeline.LADDER_GAP_DEFAULT if ladder else math.inf
+    pipeline.LADDER_MIN_GAP_KM = GAP if ladder else math.inf
     sc = scenario_from_dict(catalogue(k)).with_overrides(optimizer={"seed": seed, "time_limit_s": budget})
     t0 = time.perf_counter()
     plan, _, _ = pipeline.optimize(sc)
@@ -62,7 +63,6 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=60.0)
     ap.add_argument("--json")
     args = ap.parse_args(argv)
-    pipeline.LADDER_GAP_DEFAULT = pipeline.LADDER_MIN_GAP_KM
     keys = [int(x) for x in args.catalogues.split(",")]
     print(f"machine: {platform.machine()} cores={os.cpu_count()} python={platform.python_version()}; seeds 1-"
           f"{args.seeds} at {args.budget:g} s; columns: verified/runs, median dv, min-max (m/s)")
