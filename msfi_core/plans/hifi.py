@@ -149,29 +149,46 @@ class Retargeted:
     iterations: list
     seconds: list             # per leg
     after: list               # per leg: the states just after its two impulses
+    held: list                # per leg: whether its flyby velocity was held (else its position alone)
 
 
 def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3, max_iter: int = 8,
-             hold_velocity: bool = False, v_tol: float = HOLD_V_KM_S) -> Retargeted:
+             hold_velocity: bool = False, v_tol: float = HOLD_V_KM_S, accept=None) -> Retargeted:
     """Each leg's impulses re-solved in the full model from where the previous leg arrived (module
     docstring); hold_velocity: each flyby also at the plan's flyby velocity (_solve_leg), a leg where
-    that does not converge re-solved on its position alone (v_tol: how close, km/s). A leg that does not reach tol_km in
+    that does not converge re-solved on its position alone (v_tol: how close, km/s). accept(k, x,
+    end, after) -> bool (k the leg's index from 0): each leg first on its position alone (the least
+    change of its impulses), kept when it converges and accept holds (the leg's bounds, ``bounds_hold``),
+    else re-solved at its flyby velocity (kept if that converges). A leg that does not reach tol_km in
     max_iter iterations keeps its best iterate."""
     pole = np.ascontiguousarray(pole, float)
-    y, dvs, ends, its, secs, afters = np.asarray(y_init, float), [], [], [], [], []
-    for lg in legs:
+    y, dvs, ends, its, secs, afters, held = np.asarray(y_init, float), [], [], [], [], [], []
+    for k, lg in enumerate(legs):
         t = time.perf_counter()
-        miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, hold_velocity, v_tol)
-        if hold_velocity and not ok:
-            miss, x, end, after, more, _ = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
-            it += more
+        if accept is not None:
+            miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
+            hold = not (ok and accept(k, x, end, after))
+            if hold:
+                tried = _solve_leg(flight, y, lg, pole, tol_km, max_iter, True, v_tol)
+                it += tried[4]
+                if tried[5] or (not ok and tried[0] < miss):
+                    miss, x, end, after, _, _ = tried
+                else:
+                    hold = False
+        else:
+            miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, hold_velocity, v_tol)
+            hold = hold_velocity and ok
+            if hold_velocity and not ok:
+                miss, x, end, after, more, _ = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
+                it += more
         dvs.append(x)
         ends.append(end)
         afters.append(tuple(after))
         its.append(it)
+        held.append(bool(hold))
         secs.append(time.perf_counter() - t)
         y = end
-    return Retargeted(dvs, _flown(legs, ends), its, secs, afters)
+    return Retargeted(dvs, _flown(legs, ends), its, secs, afters, held)
 
 
 #: a leg is re-solved in the full model until it reaches its aim point within RETARGET_TOL_KM in the
@@ -184,6 +201,28 @@ REFINE_TOL_KM = 1e-2
 #: the full model they would double the time after the search (14.6 s of a 9-target answer,
 #: docs/RESULTS.md); the verifier runs them in the full model
 J2_SCREENS = ("safety screen", "missed-burn drift", "conjunction screen")
+
+
+def _leg_values(scenario, target, te: float, x, end, after, sun_at=None):
+    """(the value of each bounded constraint on a leg flown with impulses x (km/s) to the flyby state
+    end, after its impulses' states; the target's position and velocity at the flyby te)."""
+    r_t, v_t = (np.asarray(a, float)[0] for a in target.states(np.array([te])))
+    sun = np.asarray(sun_at(np.array([te]))[0] if sun_at is not None else sun_direction(*scenario.clock.tt(te)), float)
+    x = np.asarray(x, float) * 1000.0
+    return measured(FlownLeg(x[:3], x[3:], end[3:] - v_t, end[:3] - r_t, sun, tuple(after))), r_t, v_t
+
+
+def bounds_hold(scenario, legs: list[Leg], target_ids: list, sun_at=None):
+    """retarget's accept: whether a leg re-solved on its position alone holds every bound of its
+    leg (the sun angle, the relative speed, the perigee, the impulses; the flyby's distance as at its
+    aim point: the closest approach is found after)."""
+    c = scenario.constraints
+    targets = {t.id: t for t in scenario.build_targets(list(dict.fromkeys(target_ids)))}
+
+    def accept(k, x, end, after) -> bool:
+        values, _, _ = _leg_values(scenario, targets[target_ids[k]], legs[k].times[3], x, end, after, sun_at)
+        return all(holds(name, value, c) for name, value in values.items())
+    return accept
 
 
 def write_resolved(scenario, out: dict, legs: list[Leg], done: Retargeted, bound, pole, sun_at=None, *,
@@ -206,11 +245,7 @@ def write_resolved(scenario, out: dict, legs: list[Leg], done: Retargeted, bound
                       "rel_vel_km_s": fb["rel_vel_km_s"], "perigee_alt_min_km": leg.get("perigee_alt_min_km")}
         i1["dv_m_s"] = [float(q) * 1000.0 for q in x[:3]]
         i2["dv_m_s"] = [float(q) * 1000.0 for q in x[3:]]
-        r_t, v_t = (np.asarray(a, float)[0] for a in targets[leg["target"]].states(np.array([te])))
-        sun = np.asarray(sun_at(np.array([te]))[0] if sun_at is not None else sun_direction(*scenario.clock.tt(te)),
-                         float)
-        values = measured(FlownLeg(np.asarray(i1["dv_m_s"]), np.asarray(i2["dv_m_s"]), end[3:] - v_t, end[:3] - r_t,
-                                   sun, aft))
+        values, r_t, v_t = _leg_values(scenario, targets[leg["target"]], te, x, end, aft, sun_at)
         rows.append(values)
         fb.update(r_km=[float(q) for q in end[:3]], v_servicer_km_s=[float(q) for q in end[3:]],
                   v_target_km_s=[float(q) for q in v_t], r_target_km=[float(q) for q in r_t],
@@ -219,7 +254,7 @@ def write_resolved(scenario, out: dict, legs: list[Leg], done: Retargeted, bound
         leg["perigee_alt_min_km"] = values["perigee"]
         miss = float(done.flown.miss_aim_km[k - 1])
         leg[record] = {"iterations": int(done.iterations[k - 1]), "miss_km": miss,
-                       "seconds": float(done.seconds[k - 1])}
+                       "seconds": float(done.seconds[k - 1]), "velocity_held": bool(done.held[k - 1])}
         total += float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:])) * 1000.0
         if miss > REFINE_TOL_KM:
             violations.append({"leg": k, "constraint": "correction", "value": miss, "limit": REFINE_TOL_KM,
@@ -241,8 +276,9 @@ def write_resolved(scenario, out: dict, legs: list[Leg], done: Retargeted, bound
 def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
     """A copy of a plan corrected under J2 (plans/correct.py) with every leg re-solved in the full
     model (``retarget``: the chain from the servicer's initial state, each leg from where the one
-    before it arrived, to its aim point at the J2 plan's flyby velocity, whose relative speed and sun
-    angle were checked there; on its position alone where that fails), its constraints measured
+    before it arrived, to its aim point by the least change of its impulses, and at the J2 plan's
+    flyby velocity, whose relative speed and sun angle were checked there, where that breaks a bound
+    of the leg: ``bounds_hold``), its constraints measured
     again on the legs as flown there and its approaches found there (``write_resolved``). The J2
     solution stays in each leg's "j2" section; plan["dynamics"]["refined"] says what was done. The
     plan's mission-level screens stay those of the J2 stage (J2_SCREENS, its "safety" section marked
@@ -253,7 +289,8 @@ def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
     pole = scenario.pole()
     y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
     legs = legs_of(out)
-    done = retarget(bound.flight(), y_init, legs, pole, tol_km=RETARGET_TOL_KM, hold_velocity=True)
+    done = retarget(bound.flight(), y_init, legs, pole, tol_km=RETARGET_TOL_KM,
+                    accept=bounds_hold(scenario, legs, [leg["target"] for leg in out["legs"]], sun_at))
     # kept: a missing transfer, and the screens' findings of the J2 stage (the verifier screens again in
     # the full model); the legs' bounds and the dv budget are measured again here and by the caller
     kept = [v for v in out.get("violations", [])
@@ -267,7 +304,9 @@ def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
     out["dynamics"] = dict(plan.get("dynamics", {}), model=dynamics.FULL.name,
                            force_model=force_model_section(bound.force_model),
                            refined={"method": "each leg's impulses re-solved in the full model from where the leg "
-                                              "before it arrived (quasi-Newton, J2 Jacobians; plans/hifi.py)",
+                                              "before it arrived, to its aim point (and at its flyby velocity where "
+                                              "the aim point alone breaks a bound of the leg; quasi-Newton, J2 "
+                                              "Jacobians; plans/hifi.py)",
                                     "j2_total_dv_m_s": float(plan["total_dv_m_s"]),
                                     "seconds": time.perf_counter() - t_start,
                                     "max_miss_km": float(done.flown.miss_aim_km.max(initial=0.0)),

@@ -14,9 +14,10 @@ legs still to come:
   time;
 - each leg's impulses re-solved in the plan's own dynamics model (the model's ``leg_flight``:
   the compiled two-body + J2 propagation, or brahe's full force model), the chain from the measured
-  state, each leg from where the one before it arrived, to its aim point at the previous plan's
-  flyby velocity (plans/hifi.py ``retarget``, held velocity), so the legs after the first start
-  where they were planned to and barely move;
+  state, each leg from where the one before it arrived, to its aim point by the least change of its
+  impulses, and at the previous plan's flyby velocity where that alone breaks a bound of the leg
+  (plans/hifi.py ``retarget`` and ``bounds_hold``), so the legs after the first start about where
+  they were planned to and barely move;
 - every constraint measured again on the legs as flown (plans/hifi.py ``write_resolved``), the
   mission checks (the keep-out over the mission, the missed-burn drift, the conjunction screen, the
   budget) and the independent verification, as for any plan.
@@ -39,7 +40,7 @@ from msfi_core.astro import dynamics
 from msfi_core.astro.full import force_model_section
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.model.rocket import exhaust_m_s
-from msfi_core.plans.hifi import HOLD_V_KM_S, RETARGET_TOL_KM, legs_of, retarget, write_resolved
+from msfi_core.plans.hifi import HOLD_V_KM_S, RETARGET_TOL_KM, bounds_hold, legs_of, retarget, write_resolved
 from msfi_core.plans.shooting import POS_TOL_KM, VEL_TOL_KM_S
 from msfi_core.plans.plan import servicer_section
 
@@ -219,8 +220,8 @@ def retarget_plan(scenario, plan: dict, r, v, epoch: str, *, screen=None, sun_at
            "stats": {"algorithm": "retarget", "runs": 0, "evaluations": 0, "generations": 0}}
     lgs = legs_of(out)
     tols = tolerances(bound.refined)
-    done = retarget(bound.leg_flight(pole), y, lgs, pole, tol_km=tols[0], hold_velocity=True, v_tol=tols[1],
-                    max_iter=12)
+    done = retarget(bound.leg_flight(pole), y, lgs, pole, tol_km=tols[0], v_tol=tols[1], max_iter=12,
+                    accept=bounds_hold(sc, lgs, [leg["target"] for leg in legs], sun_at))
     violations, _ = write_resolved(sc, out, lgs, done, bound, pole, sun_at, prior="previous", record="retarget",
                                    after="retarget")
     out["violations"] = violations

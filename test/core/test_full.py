@@ -184,3 +184,32 @@ def test_a_leg_whose_velocity_cannot_be_held_is_re_solved_on_its_position():
     leg = hifi.Leg((0.0, 600.0, 600.0, 5400.0), dv, aim, end[3:] + 1e-3, end[:3], aim)
     out = hifi.retarget(flight, y0, [leg], j2.pole_at(MissionClock.from_iso(EPOCH)), hold_velocity=True)
     assert out.flown.miss_aim_km[0] < 1e-3, out.flown.miss_aim_km
+
+
+def test_a_leg_is_re_solved_on_its_position_unless_that_breaks_a_bound(tle_demo_beam_plan):
+    """Each leg is re-solved to its aim point by the least change of its impulses; a leg whose
+    bounds that breaks is re-solved at its planned flyby velocity instead (retarget's accept,
+    hifi.bounds_hold). The position alone changes the impulses less than the held velocity does."""
+    sc, plan = tle_demo_beam_plan
+    legs, ids = hifi.legs_of(plan)[:2], plan["sequence"][:2]
+    y0 = np.concatenate([sc.servicer.r0, sc.servicer.v0])
+    flight = Flight(sc.epoch, Spacecraft(mass_kg=sc.servicer.mass_kg))
+    accept = hifi.bounds_hold(sc, legs, ids)
+    free = hifi.retarget(flight, y0, legs, sc.pole(), accept=accept)
+    held = hifi.retarget(flight, y0, legs, sc.pole(), hold_velocity=True)
+    assert free.held == [False, False] and held.held == [True, True]
+    assert free.flown.miss_aim_km.max() < 1e-3 and held.flown.miss_aim_km.max() < 1e-3
+
+    def change(done):
+        return sum(float(np.linalg.norm(x - lg.dv)) for x, lg in zip(done.dvs, legs))
+    assert change(free) < change(held), (change(free), change(held))
+    # the free legs hold their bounds; with the relative-speed bound under the first leg's value they
+    # do not, and that leg alone is then flown at its planned flyby velocity
+    assert accept(0, free.dvs[0], free.flown.end[0], free.after[0])
+    v_t = next(t for t in sc.build_targets([ids[0]])).states(np.array([legs[0].times[3]]))[1][0]
+    rel = float(np.linalg.norm(free.flown.end[0][3:] - v_t))
+    tight = sc.with_overrides(constraints={"rel_vel_max_km_s": rel - 1e-4})
+    assert not hifi.bounds_hold(tight, legs, ids)(0, free.dvs[0], free.flown.end[0], free.after[0])
+    mixed = hifi.retarget(flight, y0, legs, sc.pole(), accept=lambda k, *_: k != 0)
+    assert mixed.held == [True, False]
+    assert np.linalg.norm(mixed.flown.end[0][3:] - legs[0].v_flyby) < hifi.HOLD_V_KM_S
