@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>msfi_ros</name>
-  <version>0.4.2</version>
+  <version>0.5.0</version>
   <description>
     Multi-satellite flyby inspection (MSFI) planner: a ROS 2 node around msfi_core, a plain Python
     optimiser (hybrid-encoding GA with constraint repair) for coplanar two-impulse flyby missions.

@@ -7,7 +7,7 @@ PACKAGE = "msfi_ros"
 
 setup(
     name=PACKAGE,
-    version="0.4.2",
+    version="0.5.0",
     packages=find_packages(include=["msfi_core", "msfi_core.*", "msfi_ros", "msfi_ros.*"]),
     package_data={"msfi_core": ["data/*.json"]},
     data_files=[

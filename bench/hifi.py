@@ -1,13 +1,15 @@
 """Plans made in the full dynamics model (msfi_core/astro/full.py: EGM2008 40 x 40, Harris-Priester
 drag, SRP with a conical shadow, Sun and Moon; the pipeline's J2 correction, then every leg re-solved
-there, plans/hifi.py refine_plan), beside today's j2 default, on generated catalogues of six regimes,
+there, plans/hifi.py refine_plan; the default for TLE catalogues), beside the j2 model (the default
+before 0.5.0), on generated catalogues of six regimes,
 several seeds each, and flown in a truth other than the correction's own.
 
     . ./env.sh && python bench/hifi.py [--catalogues 1,2,3,9,7,6] [--seeds 1,2,3] [--budget 60] [--json OUT]
 
 Per catalogue and seed (the CLI's defaults: memetic, 2 km standoff, 1 km keep-out, `--budget` s):
-- the j2 plan (today's default): feasible and verified, dv, answer time;
-- the full plan: the same, the re-solution's time per leg, and flown by the truth (the same force
+- the j2 plan: feasible and verified, dv, answer time;
+- the default plan (full for these catalogues at 60 s: pipeline.default_model): the same, its J2 stage's dv and how many legs were re-solved at their J2 flyby
+  velocity (the rest on their aim point alone), the re-solution's time per leg, and flown by the truth (the same force
   model at twice the degree and order, 80 x 80, by another integrator: DP54 at tighter tolerances
   than the correction's RKF78): leg by leg from the plan's own state at each previous flyby, each
   flyby's distance from its aim point and from its target; and the whole chain open loop.
@@ -41,9 +43,10 @@ warnings.filterwarnings("ignore", message=".*dubious year.*")
 TRUTH_FIELD = ForceModel(degree=2 * ForceModel.degree, order=2 * ForceModel.order)
 
 
-def _plan(sc, model: str, seed: int):
+def _plan(sc, model: str | None, seed: int):
+    """model None: the default (the targets' model within the time limit: pipeline.default_model)."""
     t0 = time.perf_counter()
-    plan = optimize(sc.with_overrides(dynamics={"model": model}), seed=seed)[0]
+    plan = optimize(sc.with_overrides(dynamics={"model": model}) if model else sc, seed=seed)[0]
     return plan, time.perf_counter() - t0
 
 
@@ -55,10 +58,10 @@ def one(k: int, seed: int, budget: float, with_j2: bool = True) -> dict:
         j2_plan, j2_s = _plan(sc, "j2", seed)
         j2 = {"feasible": ok(j2_plan)[0], "verified": ok(j2_plan)[1], "dv_m_s": float(j2_plan["total_dv_m_s"]),
               "answer_s": j2_s}
-    plan, answer_s = _plan(sc, "full", seed)
+    plan, answer_s = _plan(sc, None, seed)
     row = {"catalogue": k, "regime": REGIMES[k][0], "seed": seed, "budget_s": budget, "j2": j2,
            "feasible": ok(plan)[0], "verified": ok(plan)[1], "dv_m_s": float(plan["total_dv_m_s"]),
-           "answer_s": answer_s, "legs": len(plan.get("legs", []))}
+           "answer_s": answer_s, "legs": len(plan.get("legs", [])), "model": plan["dynamics"].get("model")}
     if not plan.get("legs") or plan["dynamics"].get("model") != "full":
         return row
     legs = hifi.legs_of(plan)
@@ -70,7 +73,8 @@ def one(k: int, seed: int, budget: float, with_j2: bool = True) -> dict:
     row.update(aim_km=by_leg.miss_aim_km.tolist(), target_km=by_leg.miss_target_km.tolist(),
                open_loop_km=open_loop.miss_aim_km.tolist(), standoff_km=float(sc.flyby.standoff_km),
                keep_out_km=float(sc.safety.keep_out_km), refine_s_per_leg=refined["seconds"] / len(legs),
-               iterations=refined["iterations"], j2_stage_dv_m_s=refined["j2_total_dv_m_s"])
+               iterations=refined["iterations"], j2_stage_dv_m_s=refined["j2_total_dv_m_s"],
+               held=sum(bool(leg["refinement"].get("velocity_held")) for leg in plan["legs"]))
     return row
 
 
@@ -79,20 +83,21 @@ def _mm(values) -> str:
 
 
 def table(rows) -> str:
-    out = ["| regime (catalogue) | seed | j2: feasible, verified; dv m/s; answer s | full: feasible, verified; dv m/s; "
+    out = ["| regime (catalogue) | seed | j2: feasible, verified; dv m/s; answer s | default (model): feasible, verified; dv m/s; "
            "answer s | from aim km (median / max) | from target km (min / max) | open loop km, last flyby | "
-           "re-solution s per leg |",
-           "| " + " | ".join(["---"] * 8) + " |"]
+           "re-solution: J2 stage dv m/s, legs at held velocity | re-solution s per leg |",
+           "| " + " | ".join(["---"] * 9) + " |"]
     for r in rows:
         j = r["j2"]
         j2 = f"{j['feasible']}, {j['verified']}; {j['dv_m_s']:.1f}; {j['answer_s']:.1f}" if j else "-"
-        head = (f"| {r['regime']} ({r['catalogue']}) | {r['seed']} | {j2} | {r['feasible']}, {r['verified']}; "
+        head = (f"| {r['regime']} ({r['catalogue']}) | {r['seed']} | {j2} | ({r.get('model')}) {r['feasible']}, {r['verified']}; "
                 f"{r['dv_m_s']:.1f}; {r['answer_s']:.1f} | ")
         if "aim_km" not in r:
-            out.append(head + "- | - | - | - |")
+            out.append(head + "- | - | - | - | - |")
             continue
         tgt = r["target_km"]
         out.append(head + f"{_mm(r['aim_km'])} | {min(tgt):.3f} / {max(tgt):.3f} | {r['open_loop_km'][-1]:.1f} | "
+                          f"{r['j2_stage_dv_m_s']:.1f}, {r.get('held', '-')} of {r['legs']} | "
                           f"{r['refine_s_per_leg']:.2f} |")
     flown = [r for r in rows if "aim_km" in r]
     if flown:

@@ -5,7 +5,7 @@ top. Units inside the library: km, km/s, s (seconds since the mission epoch unle
 rad; the inertial frame is GCRF.
 """
 
-__version__ = "0.4.2"
+__version__ = "0.5.0"
 
 from pathlib import Path as _Path
 

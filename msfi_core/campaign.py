@@ -381,7 +381,7 @@ def verify_campaign(scenario: Scenario, plan: dict, sun_at=None, dynamics: str |
     """Each servicer's plan verified independently (plans/verify.py) on the scenario of that servicer
     and its targets; the campaign's checks besides: every target flown by exactly one servicer, the
     totals the sum (and largest) of the servicers'."""
-    from msfi_core.plans.verify import verify_plan
+    from msfi_core.plans.verify import as_planned, verify_plan
     ids = [sv.id for sv in scenario.servicers]
     per, failures = [], []
     flown = [t for p in plan["plans"] for t in p["sequence"]]
@@ -392,9 +392,8 @@ def verify_campaign(scenario: Scenario, plan: dict, sun_at=None, dynamics: str |
         if sid not in ids:
             failures.append(f"servicer {sid!r} is not one of the scenario's ({', '.join(ids)})")
             continue
-        sub = scenario.for_servicer(ids.index(sid), list(p["sequence"]))
-        if dynamics:
-            sub = sub.with_overrides(dynamics={"model": dynamics})
+        # in the model asked, else the scenario's, else (null) the plan's own (as_planned)
+        sub = as_planned(scenario.for_servicer(ids.index(sid), list(p["sequence"])), p, dynamics)
         rep = verify_plan(sub, p, sun_at=sun_at)
         per.append({"servicer": sid, "ok": rep["ok"], "failures": rep["failures"], "report": rep})
     keep_out = scenario.constraints.keep_out_km

@@ -20,8 +20,9 @@ plan does not hold (``retarget``: the new plan is not feasible or not verified),
 3 ``plan``: no plan can exist (the pre-check names each impossible target, its bound and the value
 that would admit it; the plan file is written, without legs).
 
-Defaults are the node's (memetic, the angle-searching repair, j2 for TLE targets, portable kernels:
-the same seed gives the node's plan); the paper's scenario files pin the paper's HEGA and repair.
+Defaults are the node's (memetic, the angle-searching repair, the full force model for TLE
+catalogues while it fits the time limit, else j2, portable kernels: the same seed gives the node's
+plan); the paper's scenario files pin the paper's HEGA and repair.
 """
 from __future__ import annotations
 

@@ -66,6 +66,35 @@ def search_limit(time_limit_s: float | None, n_targets: int, model: str = dynami
     return time_limit_s * (1.0 - reserve)
 
 
+def default_model(scenario: Scenario, whole_s: float | None) -> tuple[Scenario, str | None]:
+    """A scenario whose dynamics.model is null with the model of its targets set (Scenario.dynamics_model:
+    full when every target is a TLE), and why (None when the scenario names its model). Within a time
+    limit the full model is kept only while its work after the search (its reserve per leg, and the
+    missed-burn drift's) fits in RESERVE_MAX_SHARE of the limit; past that the plan is made in j2
+    and says so (a j2 plan does not fly as planned in the real forces: docs/spec/MODEL.md)."""
+    if scenario.dynamics.model is not None:
+        return scenario, None
+    name = scenario.dynamics_model
+    why = {dynamics.FULL.name: "every target is a TLE", dynamics.J2.name: "TLE targets and targets given by elements",
+           dynamics.TWO_BODY.name: "targets given by elements alone"}.get(name, "by the targets")
+    if name == dynamics.FULL.name and whole_s:
+        legs = len(scenario.targets)
+        need = (dynamics.FULL.reserve_s_per_leg + (DRIFT_S_PER_LEG if drift_checked(scenario) else 0.0)) * legs
+        if need > RESERVE_MAX_SHARE * whole_s:
+            name = dynamics.J2.name
+            why += (f", but the full model's re-solution, checks and verification of {legs} legs (about {need:.0f} s) "
+                    f"do not fit in {RESERVE_MAX_SHARE:.0%} of the {whole_s:.1f} s limit")
+    return scenario.with_overrides(dynamics={"model": name}), f"{why}: {name}"
+
+
+def products_s(scenario: Scenario, limit_s: float | None) -> float:
+    """The seconds a caller needs after the plan to sample its trajectory once in the plan's model
+    (the node's path, OEM and markers share one sampling: plans/trajectory.py coast_arcs): the
+    model's sample_s_per_leg per target, in the model default_model gives the scenario."""
+    model = default_model(scenario, limit_s)[0].dynamics_model
+    return dynamics.model(model).sample_s_per_leg * len(scenario.targets)
+
+
 def _checked(scenario, plan: dict, screen) -> dict:
     """The plan with the mission-level checks of model/constraints.py MISSION added (plans/safety.py):
     the keep-out about every target over the whole mission, the missed-burn drift, the conjunction
@@ -233,6 +262,8 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
     # verification the rest (search_limit)
     whole = time_limit_s if time_limit_s is not None else scenario.optimizer.time_limit_s
     whole = clock.whole(whole)
+    # the model of a scenario that leaves it to the targets, and whether the full model fits the limit
+    scenario, model_reason = default_model(scenario, whole)
     # what no plan can visit is said before any search (model/precheck.py)
     problem = Problem(scenario, method=method, sun_at=sun_at)
     impossible = impossible_targets(problem)
@@ -278,6 +309,8 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
         v.setdefault("after", "search")
     plan["impossible_targets"] = [x.as_dict() for x in impossible]
     plan["skipped_targets"] = skipped
+    if model_reason is not None:
+        plan["dynamics"]["model_reason"] = model_reason
     plan["stats"]["answer_s"] = time.perf_counter() - t0
     if verify:
         add_verification(scenario, plan, sun_at=sun_at)
@@ -290,6 +323,9 @@ def add_verification(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     to ``stats.answer_s``. optimize calls it when asked to verify; campaign.py calls it for the
     servicer plans it keeps (a plan it will make again is not verified)."""
     t0 = time.perf_counter()
+    planned = (plan.get("dynamics") or {}).get("model")
+    if scenario.dynamics.model is None and planned in dynamics.MODELS:
+        scenario = scenario.with_overrides(dynamics={"model": planned})     # the model default_model chose
     skipped = set(plan.get("skipped_targets") or ())
     if skipped:
         scenario = scenario.with_overrides(target_ids=[i for i in scenario.target_ids() if i not in skipped])

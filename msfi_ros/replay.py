@@ -1,6 +1,7 @@
 """Replay a recorded planner run against a running planner (``msfi-replay RUN.mcap``): republish the
-run's catalogue and sun vector, send its request again (the log holds the effective seed) and
-compare the new schedule with the recorded one. Exit 0: the same plan; 1: a different plan or
+run's catalogue and sun vector, send its request again (the log holds the effective seed; a request
+that left the dynamics model to the node asks for the one its recorded plan states) and compare the
+new schedule with the recorded one. Exit 0: the same plan; 1: a different plan or
 response; 2: a bad log or no planner."""
 from __future__ import annotations
 
@@ -40,6 +41,19 @@ def compare_schedules(a, b, time_tol_s=1e-3, dv_tol=1e-6) -> list[str]:
     return diffs
 
 
+#: the model of a recorded plan whose schedule has no `dynamics` (a log written before the field was
+#: appended): the node's default for TLE catalogues of every version since then up to 0.4
+BEFORE_THE_FIELD = "j2"
+
+
+def pin_dynamics(request, recorded) -> None:
+    """A request that left its dynamics to the node ("") asks for the model its recorded plan was
+    made in (the schedule's `dynamics`; BEFORE_THE_FIELD when the log predates it): a log of a
+    version whose default was another model replays as it was recorded."""
+    if hasattr(request, "settings") and not request.settings.dynamics:
+        request.settings.dynamics = recorded.schedule.dynamics or BEFORE_THE_FIELD
+
+
 def replay(path, timeout: float = 300.0, node_name: str = "msfi_replay"):
     """Returns (ok, text)."""
     msgs = read_log(path)
@@ -65,6 +79,7 @@ def replay(path, timeout: float = 300.0, node_name: str = "msfi_replay"):
                 rclpy.spin_once(node, timeout_sec=0.05)
             sun_pub.publish(sun)
         time.sleep(1.0)                          # let the planner take the catalogue and sun
+        pin_dynamics(request, recorded)
         future = client.call_async(request)
         rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
         if not future.done():

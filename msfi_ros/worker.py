@@ -49,7 +49,7 @@ def run_job(job: Job, progress, cancel, result) -> None:
         from msfi_core.astro.sun import AnchoredSun
         from msfi_core.campaign import plan_campaign
         from msfi_core.model.scenario import ScenarioError, scenario_from_dict
-        from msfi_core.pipeline import optimize
+        from msfi_core.pipeline import optimize, products_s
         from msfi_core.search.runs import Runs
         from msfi_core.walltime import WallClock
 
@@ -81,11 +81,13 @@ def run_job(job: Job, progress, cancel, result) -> None:
                 return
             result.put(Outcome(plan=plan, stopped=plan["stats"].get("stopped") or "retargeted"))
             return
+        # kept from the limit: the node's own share, and the trajectory its products sample in the plan's model
+        clock = WallClock(job.started, job.after_s + products_s(sc, sc.optimizer.time_limit_s))
         if len(sc.servicers) > 1:               # a campaign: every servicer's plan in one file
-            plan = plan_campaign(sc, runs=runs, sun_at=sun, screen=screen, clock=WallClock(job.started, job.after_s))
+            plan = plan_campaign(sc, runs=runs, sun_at=sun, screen=screen, clock=clock)
             result.put(Outcome(plan=plan, stopped=plan["stats"]["stopped"]))
             return
-        plan, best, _ = optimize(sc, runs=runs, sun_at=sun, screen=screen, clock=WallClock(job.started, job.after_s))
+        plan, best, _ = optimize(sc, runs=runs, sun_at=sun, screen=screen, clock=clock)
         result.put(Outcome(plan=plan, stopped=best.stopped))
     except Exception as exc:        # noqa: BLE001 - reported to the caller as INTERNAL_ERROR
         result.put(Outcome(error="internal", message=f"{type(exc).__name__}: {exc}", details=traceback.format_exc()))

@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>msfi_msgs</name>
-  <version>0.4.2</version>
+  <version>0.5.0</version>
   <description>Messages, services and actions of the msfi_ros multi-satellite flyby inspection planner.</description>
   <maintainer email="msfi-ros@example.com">msfi_ros developers</maintainer>
   <license>Apache-2.0</license>

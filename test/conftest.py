@@ -88,7 +88,8 @@ def tle_demo_beam_plan():
     from msfi_core.model.scenario import builtin_scenario
     from msfi_core.pipeline import optimize
     warnings.filterwarnings("ignore", message=".*dubious year.*")
-    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"], optimizer=dict(algorithm="beam"))
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"], optimizer=dict(algorithm="beam"),
+                                                     dynamics={"model": "j2"})
     return sc, optimize(sc, seed=1, verify=False)[0]
 
 

@@ -44,6 +44,9 @@ class _Unbound:
     #: the time per leg kept after the candidates' correction, for the refinement of the chosen plan
     #: (refined models) and the verification beyond its model-independent share (pipeline.py)
     refine_s_per_leg = 0.0
+    #: the time per leg a caller keeps after the plan to sample its trajectory once (the node's path,
+    #: OEM and markers; pipeline.products_s): the compiled models' is within the node's own share
+    sample_s_per_leg = 0.0
 
     def bind(self, epoch=None, servicer=None, force_model=None):
         return self
@@ -171,6 +174,8 @@ class FullModel(J2Model):
     #: of which kept after the candidates' correction: the re-solution and the verification beyond
     #: the j2 model's share (pipeline.py)
     refine_s_per_leg = 3.0
+    #: the trajectory flown once for a caller's products: 3.4 s for the TLE demo's 9 legs (6.6 days)
+    sample_s_per_leg = 0.4
 
     def element_target(self, tid, name, elements, pole):
         raise ValueError(f"target {tid}: the full dynamics model moves TLE targets (by SGP4); a target given by "
@@ -265,10 +270,14 @@ def model(name: str):
         raise ValueError(f"unknown dynamics model {name!r}; choose one of {', '.join(NAMES)}") from None
 
 
-def default_name(has_tle_target: bool) -> str:
-    """The model of a scenario whose dynamics.model is null: j2 when a target is a TLE (SGP4 moves it
-    under J2 and more), two_body for element targets alone (the paper's examples)."""
-    return J2.name if has_tle_target else TWO_BODY.name
+def default_name(tle_targets: bool, element_targets: bool = False) -> str:
+    """The model of a scenario whose dynamics.model is null: full when every target is a TLE (SGP4
+    moves them in the real world's forces: the plan flies in them too), j2 when TLE targets come with
+    targets given by orbital elements (which the full model does not move), two_body for element
+    targets alone (the paper's examples)."""
+    if not tle_targets:
+        return TWO_BODY.name
+    return J2.name if element_targets else FULL.name
 
 
 def of_plan(plan: dict):

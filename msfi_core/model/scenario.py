@@ -180,11 +180,12 @@ class Scenario:
     @property
     def dynamics_model(self) -> str:
         """The dynamics model the plan is made, corrected and verified in: dynamics.model, or (null)
-        j2 when a target is a TLE (SGP4 moves it under J2 and more), two_body for element targets
-        alone (the paper's examples)."""
+        by the targets (astro/dynamics.py default_name): full when every target is a TLE, j2 when
+        some are, two_body for element targets alone (the paper's examples)."""
         if self.dynamics.model is not None:
             return self.dynamics.model
-        return dynamics.default_name(any(t.tle is not None for t in self.targets))
+        return dynamics.default_name(any(t.tle is not None for t in self.targets),
+                                     any(t.tle is None for t in self.targets))
 
     def pole(self) -> np.ndarray:
         """The Earth's pole at the epoch (GCRF), the J2 axis."""

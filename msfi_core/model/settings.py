@@ -240,7 +240,7 @@ SETTINGS: tuple[Setting, ...] = (
             "(two-body + J2: the search's reference plane precesses, every leg of the plan is corrected to hit its "
             "target under J2, and verified so) or full (after the J2 correction every leg re-solved in EGM2008 "
             "gravity, drag, SRP and the Sun and Moon, checked and verified there; TLE targets only); null (node: "
-            "\"\"): j2 if a target is a TLE, else two_body. TLE targets always move by SGP4", kind="choice", choices=DYNAMICS, null=True, param="dynamics",
+            "\"\"): full if every target is a TLE, j2 if some are, else two_body. TLE targets always move by SGP4", kind="choice", choices=DYNAMICS, null=True, param="dynamics",
             param_null="", request=True, cli="--dynamics"),
     Setting(_D, "j2_margin_asl_deg", 0.2, "j2 model: the search holds the sun exclusion angle this far above its "
             "bound, since the J2 correction moves each flyby's ASL (0.15-0.17 deg measured lost on an SSO "

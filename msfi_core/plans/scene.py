@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from msfi_core.plans.trajectory import pre_impulse_states, sample_plan
+from msfi_core.plans.trajectory import coast_arcs, pre_impulse_states, sample_plan
 
 ARC_S = 1800.0                  # a target's arc: half an hour either side of its flyby
 ARROW_KM_PER_M_S = 20.0         # an impulse arrow's length per m/s (a 10 m/s impulse: 200 km)
@@ -39,6 +39,17 @@ class Primitive:
         return COLORS[self.ns]
 
 
+def _impulse_points(r0, v0, plan: dict, step_s: float) -> list:
+    """Where each impulse of the plan is given (km), in order: the end of the coast arc that ends
+    at it (plans/trajectory.py coast_arcs, flown once for the trajectory line too), else (an
+    impulse at its leg's start) the state pre_impulse_states flies to it."""
+    ends = {round(float(a.t[-1]), 3): a.r[-1] for a in coast_arcs(r0, v0, plan, step_s) if a.end == "impulse"}
+    times = [round(float(i["t_s"]), 3) for leg in plan["legs"] for i in leg["impulses"]]
+    if all(t in ends for t in times):
+        return [np.asarray(ends[t], float) for t in times]
+    return [r for _, _, _, r, _ in pre_impulse_states(r0, v0, plan)]
+
+
 def plan_scene(plan: dict, r0, v0, targets: dict | None = None, step_s: float = 60.0) -> list[Primitive]:
     """The scene of a plan flown from (r0, v0); targets: {id: ephemeris with states(t)} for the
     orbit arcs (None: no arcs)."""
@@ -55,7 +66,7 @@ def plan_scene(plan: dict, r0, v0, targets: dict | None = None, step_s: float = 
             t = float(leg["flyby_s"]) + np.linspace(-ARC_S, ARC_S, 61)
             rr, _ = targets[leg["target"]].states(t)
             out.append(Primitive("line", "target_arc", k, np.asarray(rr, float).reshape(-1, 3), label=leg["target"]))
-    for q, (_, _, t_i, r_i, _) in enumerate(pre_impulse_states(r0, v0, plan)):
+    for q, r_i in enumerate(_impulse_points(r0, v0, plan, step_s)):
         dv = np.asarray([i for leg in plan["legs"] for i in leg["impulses"]][q]["dv_m_s"], float)
         head = r_i + dv * ARROW_KM_PER_M_S
         out.append(Primitive("arrow", "impulse", q, np.vstack([r_i, head]), label=f"{np.linalg.norm(dv):.1f} m/s"))

@@ -4,11 +4,16 @@ corrected plan (j2, full), two-body + J2 (astro/j2.py) or the full force model (
 by leg from each leg's start (the previous flyby's position and the servicer's velocity there, as
 the verifier flies it), so the path passes through every target.
 
-Used for reports and for the ROS node's published path. (Verification does not use this: it
-re-propagates independently with DOP853.)
+Used for reports and for the ROS node's published path, OEM and markers. (Verification does not
+use this: it re-propagates independently.) The arcs of the last few plans sampled are kept
+(``coast_arcs``, by the plan's content): the node's path, OEM and markers of one plan fly it once,
+which in the full model is seconds a mission.
 """
 from __future__ import annotations
 
+import hashlib
+import json
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,13 +41,44 @@ class Arc:
     end: str
 
 
+#: how many plans' arcs coast_arcs keeps
+ARCS_KEPT = 4
+_ARCS: OrderedDict = OrderedDict()
+
+
+def _arcs_key(r0, v0, plan: dict, step_s: float) -> str:
+    """A digest of what the arcs depend on: the start, the step, the epoch, the model and its
+    parameters, and every leg's times, impulses and flyby state."""
+    legs = [(leg.get("t_start_s"), leg.get("flyby_s"), [(i["t_s"], i["dv_m_s"]) for i in leg["impulses"]],
+             leg["flyby"].get("r_km"), leg["flyby"].get("v_servicer_km_s")) for leg in plan.get("legs", [])]
+    what = [list(map(float, r0)), list(map(float, v0)), float(step_s), plan.get("epoch"), plan.get("dynamics", {}).get("model"),
+            plan.get("dynamics", {}).get("force_model"), plan.get("servicer"), legs]
+    return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()
+
+
 def coast_arcs(r0, v0, plan: dict, step_s: float = 60.0) -> list[Arc]:
     """The plan's coasts, event to event, sampled every step_s in its dynamics model: the initial
     state flown impulse by impulse, split at every impulse and flyby. A corrected (j2) plan flies
     each leg from its start (the previous flyby's recorded state, as the verifier chains them), so
-    that the trajectory passes through every target; a two-body plan is one chain."""
+    that the trajectory passes through every target; a two-body plan is one chain. The arcs of the
+    last ARCS_KEPT plans are kept (read-only arrays), and asked again are not flown again."""
     if step_s <= 0:
         raise ValueError("step_s must be positive")
+    key = _arcs_key(r0, v0, plan, step_s)
+    if key in _ARCS:
+        _ARCS.move_to_end(key)
+        return list(_ARCS[key])
+    arcs = _flown_arcs(r0, v0, plan, step_s)
+    for arc in arcs:
+        for a in (arc.t, arc.r, arc.v):
+            a.flags.writeable = False
+    _ARCS[key] = tuple(arcs)
+    while len(_ARCS) > ARCS_KEPT:
+        _ARCS.popitem(last=False)
+    return arcs
+
+
+def _flown_arcs(r0, v0, plan: dict, step_s: float) -> list[Arc]:
     model = dynamics.of_plan(plan)
     pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
     r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)

@@ -269,6 +269,7 @@ def test_the_cli_plans_verifies_and_reports_a_campaign(tmp_path, capsys):
     assert main(["plan", str(scen), "-o", str(out)]) == 0
     plan = load_plan(out)
     assert campaign.is_campaign(plan) and plan["verification"]["ok"]
+    assert {p["dynamics"]["model"] for p in plan["plans"]} == {"two_body"}      # element targets' default
     assert main(["verify", str(scen), str(out)]) == 0
     assert "campaign: verified" in capsys.readouterr().out
     bad = json.loads(out.read_text())

@@ -218,8 +218,8 @@ def test_a_constraint_the_correction_would_break_is_held_or_reported(j2_plans):
 
 
 def test_the_default_model_follows_the_targets_and_the_setting_is_checked():
-    assert builtin_scenario("tle_demo").dynamics_model == "j2"
-    assert builtin_scenario("leo_mixed_30").dynamics_model == "j2"
+    assert builtin_scenario("tle_demo").dynamics_model == "full"
+    assert builtin_scenario("leo_mixed_30").dynamics_model == "full"
     assert builtin_scenario("paper_example2").dynamics_model == "two_body"
     assert builtin_scenario("tle_demo").with_overrides(dynamics={"model": "two_body"}).dynamics_model == "two_body"
     with pytest.raises(ScenarioError, match="dynamics.model"):
@@ -303,3 +303,27 @@ def test_the_runner_keeps_the_cheapest_corrected_plan_of_the_search_and_its_alte
         assert sum(c["chosen"] for c in cands) == 1
         assert plan["total_dv_m_s"] == pytest.approx(min(feasible), rel=1e-9)
         assert plan["feasible"] and verify_plan(sc, plan)["ok"]
+
+
+def test_the_full_model_is_the_default_for_tle_catalogues_while_it_fits_the_limit():
+    """dynamics.model null: full for a TLE catalogue; within a time limit only while the full
+    model's work after the search fits in its share of the limit (9 legs at 60 s do; 30 legs at 60 s
+    and 3 at 12 s do not: j2, and the plan says why); j2 when element targets come with TLEs; a
+    model the scenario names is kept."""
+    import dataclasses
+
+    from msfi_core.model.scenario import TargetSpec
+    from msfi_core.pipeline import default_model
+    demo, thirty = builtin_scenario("tle_demo"), builtin_scenario("leo_mixed_30")
+    assert default_model(demo, None) == (demo.with_overrides(dynamics={"model": "full"}), "every target is a TLE: full")
+    assert default_model(demo, 59.5)[0].dynamics.model == "full"
+    for sc, limit in ((thirty, 59.5), (demo.with_overrides(target_ids=["1", "2", "3"]), 12.0)):
+        pinned, why = default_model(sc, limit)
+        assert pinned.dynamics.model == "j2" and why.endswith(f"do not fit in 75% of the {limit:.1f} s limit: j2"), why
+    assert default_model(thirty, 600.0)[0].dynamics.model == "full"
+    paper = builtin_scenario("paper_example2")
+    mixed = dataclasses.replace(demo, targets=demo.targets + (TargetSpec("E1", "elements", elements=paper.targets[0].elements),))
+    assert default_model(mixed, None)[0].dynamics.model == "j2"
+    assert default_model(paper, None)[0].dynamics.model == "two_body"
+    named = demo.with_overrides(dynamics={"model": "two_body"})
+    assert default_model(named, 60.0) == (named, None)

@@ -26,7 +26,7 @@ from screen_cases import plant_at  # noqa: E402
 def planned():
     sc = builtin_scenario("tle_demo").with_overrides(
         target_ids=["1", "2"], optimizer={"algorithm": "beam", "beam_width": 4, "seed": 1},
-        flyby={"standoff_km": 2.0}, safety={"keep_out_km": 1.0, "drift_horizon_h": 24.0})
+        flyby={"standoff_km": 2.0}, safety={"keep_out_km": 1.0, "drift_horizon_h": 24.0}, dynamics={"model": "j2"})
     plan, _, _ = optimize(sc)
     return sc, plan
 

@@ -28,7 +28,8 @@ def test_names_come_from_the_registry():
     assert tuple(dyn.choices) == dynamics.NAMES
     with pytest.raises(ValueError, match="choose one of two_body, j2, full"):
         dynamics.model("n_body")
-    assert dynamics.default_name(True) == "j2" and dynamics.default_name(False) == "two_body"
+    assert dynamics.default_name(True) == "full" and dynamics.default_name(True, True) == "j2"
+    assert dynamics.default_name(False) == dynamics.default_name(False, True) == "two_body"
 
 
 EPOCH = "2026-11-01T00:00:00Z"

@@ -134,7 +134,7 @@ def test_one_default_everywhere():
             assert param_default(s) == (s.param_null if s.default is None else s.to_si(s.default))
             assert from_param(s, param_default(s)) == s.default, f"{s.path}: not the file's value back"
     sc = scenario_from_dict(_catalogue(retrograde=False))
-    assert sc.optimizer.algorithm == "memetic" and sc.repair.angle_search is True and sc.dynamics_model == "j2"
+    assert sc.optimizer.algorithm == "memetic" and sc.repair.angle_search is True and sc.dynamics_model == "full"
     assert (sc.flyby.standoff_km, sc.constraints.keep_out_km) == (2.0, 1.0)      # a TLE catalogue's safety
     for name in ("paper_example1", "paper_example2"):
         paper = builtin_scenario(name)
@@ -248,7 +248,7 @@ def demo_search_plan():
     candidates once corrected), and its two-body plan as the search made it (the impulses and flyby
     velocities the plan keeps under "two_body")."""
     import copy
-    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"],
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"], dynamics={"model": "j2"},
                                                      optimizer={"algorithm": "beam", "seed": 1})
     fixed, _, _ = optimize(sc, verify=False)
     raw = copy.deepcopy(fixed)

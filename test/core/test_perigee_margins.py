@@ -33,7 +33,7 @@ def _low_shell(inc_deg: float = 28.5) -> dict:
                                       "nu_deg": 0.0}, "mass_kg": 2000.0, "isp_s": 290.82},
             "targets": [{"id": tid, "name": tid, "tle": list(elements_to_tle(81000 + k, tid, el, EPOCH))}
                         for k, (tid, el) in enumerate(els, start=1)],
-            "optimizer": {"population": 40, "generations": 6, "seed": 4}}
+            "optimizer": {"population": 40, "generations": 6, "seed": 4}, "dynamics": {"model": "j2"}}
 
 
 def test_the_margins_tried_by_inclination_model_and_setting():

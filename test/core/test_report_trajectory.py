@@ -74,3 +74,27 @@ def test_the_relative_motion_figure_passes_each_target_at_its_closest_approach(t
     paths = write_report(plan, tmp_path, scenario=sc)
     data = paths[-1].read_bytes()
     assert paths[-1].name == "flybys.png" and data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_a_plans_arcs_are_flown_once_and_again_when_it_changes(plan_and_scenario, monkeypatch):
+    """The node's path, OEM and markers of one plan sample it once (in the full model that is
+    seconds a mission): coast_arcs keeps the last plans' arcs, by their content, read-only; a plan
+    with one impulse changed, or another step, is flown again."""
+    from collections import OrderedDict
+
+    from msfi_core.plans import trajectory
+    plan, sc = plan_and_scenario
+    r0, v0 = sc.servicer.r0, sc.servicer.v0
+    flown, real = [], trajectory._flown_arcs
+    monkeypatch.setattr(trajectory, "_flown_arcs", lambda *a: flown.append(a[3]) or real(*a))
+    monkeypatch.setattr(trajectory, "_ARCS", OrderedDict())
+    first, again = sample_plan(r0, v0, plan, step_s=90.0), sample_plan(r0, v0, json.loads(json.dumps(plan)), step_s=90.0)
+    assert flown == [90.0] and all(np.array_equal(x, y) for x, y in zip(first, again))
+    moved = json.loads(json.dumps(plan))
+    moved["legs"][0]["impulses"][0]["dv_m_s"][0] += 1.0
+    other = sample_plan(r0, v0, moved, step_s=90.0)
+    assert flown == [90.0, 90.0] and np.abs(other[1][-1] - first[1][-1]).max() > 1.0
+    sample_plan(r0, v0, plan, step_s=120.0)
+    assert flown == [90.0, 90.0, 120.0]
+    with pytest.raises(ValueError, match="read-only"):
+        trajectory.coast_arcs(r0, v0, plan, 90.0)[0].r[0, 0] = 0.0

@@ -27,7 +27,7 @@ from msfi_core.plans.screen import (A_MAX_KM_S2, PLANE_PAD_KM, _mean_planes, _ra
 @pytest.fixture(scope="module")
 def planned():
     """A two-leg plan of the TLE demo (j2: the servicer's trajectory as corrected)."""
-    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2"],
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2"], dynamics={"model": "j2"},
                                                      optimizer={"algorithm": "beam", "beam_width": 4, "seed": 1})
     plan, _, _ = optimize(sc, verify=False)
     assert plan["legs"] and plan["dynamics"]["model"] == "j2"

@@ -140,7 +140,7 @@ def test_a_target_met_inside_the_keep_out_away_from_its_flyby_is_flagged():
 
     sc = builtin_scenario("tle_demo").with_overrides(
         target_ids=["1", "2"], optimizer={"algorithm": "beam", "beam_width": 4, "seed": 1},
-        flyby={"standoff_km": 2.0}, safety={"keep_out_km": 1.0})
+        flyby={"standoff_km": 2.0}, safety={"keep_out_km": 1.0}, dynamics={"model": "j2"})
     plan, _, _ = optimize(sc, verify=False)
     assert plan["feasible"] and "keep_out" not in {v["constraint"] for v in plan["violations"]}
     assert plan["safety"]["screened"] == ["1", "2"] and plan["safety"]["approaches"] == []
@@ -182,7 +182,7 @@ def test_corrected_flybys_pass_at_the_standoff_on_a_near_coplanar_shell():
 
     sc = scenario_from_dict(catalogue(3)).with_overrides(
         optimizer={"algorithm": "beam", "beam_width": 16, "seed": 1},
-        flyby={"standoff_km": 2.0}, safety={"keep_out_km": 1.0})
+        flyby={"standoff_km": 2.0}, safety={"keep_out_km": 1.0}, dynamics={"model": "j2"})
     plan, _, _ = optimize(sc)
     assert plan["dynamics"]["corrected"] and plan["feasible"] and plan["verification"]["ok"], \
         plan["verification"]["failures"]

@@ -24,6 +24,12 @@ from msfi_ros.demo import example_targets
 from msfi_ros.qos import LATCHED, STREAM
 
 
+#: extra node arguments for the tests of the node's plumbing, faults and limits, which are not the
+#: model's: plans in j2 (seconds faster than the full model, the TLE default; test_planner_node
+#: plans in the default)
+J2 = ("-p", "dynamics:=j2")
+
+
 def start_planner(record_dir: Path, env=None, extra=()):
     env = env or ros_environment()
     prefix = Path(get_package_prefix("msfi_ros"))

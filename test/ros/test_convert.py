@@ -71,7 +71,7 @@ def test_the_dynamics_field_selects_the_model_and_unset_means_by_the_targets():
     d = convert.scenario_dict(example_request(), _catalogue(), _params())
     assert d["dynamics"]["model"] is None                                # "": by the targets
     sc = scenario_from_dict({k: v for k, v in d.items() if k != "runs"})
-    assert sc.dynamics_model == "j2"                                     # a TLE catalogue: j2
+    assert sc.dynamics_model == "full"                                   # a TLE catalogue: full
     req = example_request()
     req.settings.dynamics = "two_body"
     d = convert.scenario_dict(req, _catalogue(), _params())

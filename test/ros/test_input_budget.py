@@ -5,7 +5,7 @@ import pytest
 from flood import Bench, catalogue_message, catalogue_values, input_values, oversized_tle_message
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
-from ros_client import example_request
+from ros_client import J2, example_request
 
 from msfi_core.astro.tle import elements_to_tle
 from msfi_msgs.msg import TargetTle, TargetTleArray
@@ -121,7 +121,7 @@ def test_a_flood_of_oversized_tle_messages_is_dropped_and_its_memory_returned():
     taken): the node's RSS stays within 256 MiB of its baseline and is back within 64 MiB after the
     flood; the node reports the middleware's sample limit; the drops are counted (WARN); the valid catalogue then, and a 30,000-TLE
     catalogue in one message, are taken whole, and a plan verifies."""
-    b = Bench()
+    b = Bench(extra=J2)
     try:
         raw = oversized_tle_message(10.0)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -164,7 +164,7 @@ def test_oversized_requests_are_refused_before_they_are_logged(tmp_path):
     node's memory comes back, and the next request plans. (With Fast DDS's DYNAMIC payloads on the
     node's request reader, 50 MB requests stalled after 15-18 of them: the 16th-19th took 15-36 s
     and the next none came within 40 s; 33 MB ones did not.)"""
-    b = Bench(record_dir=tmp_path)
+    b = Bench(extra=J2, record_dir=tmp_path)
     codes, messages = [], []
     try:
         l1, l2 = elements_to_tle(25544, "x", EL, "2026-11-01T00:00:00Z")

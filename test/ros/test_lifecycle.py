@@ -13,7 +13,7 @@ from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
-from ros_client import example_request, example_tles, stop_planner
+from ros_client import J2, example_request, example_tles, stop_planner
 
 from msfi_msgs.msg import TargetTle, TargetTleArray
 from msfi_msgs.srv import PlanInspection
@@ -65,7 +65,7 @@ def test_every_transition_through_the_lifecycle_services(tmp_path):
     prefix = Path(get_package_prefix("msfi_ros"))
     proc = start_process([str(prefix / "lib" / "msfi_ros" / "planner_lifecycle"), "--ros-args", "--params-file",
                           str(prefix / "share" / "msfi_ros" / "config" / "planner.yaml"),
-                          "-p", "record_directory:=/proc/msfi-not-writable"], env)
+                          "-p", "record_directory:=/proc/msfi-not-writable", *J2], env)
     wait_for_line(proc, "msfi_planner ready (lifecycle: unconfigured)", timeout=60)
     lc = _Lifecycle(int(env["ROS_DOMAIN_ID"]))
     try:

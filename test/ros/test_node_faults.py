@@ -7,7 +7,7 @@ import subprocess
 import time
 
 import pytest
-from ros_client import Client, example_request, example_tles, start_planner, stop_planner
+from ros_client import J2, Client, example_request, example_tles, start_planner, stop_planner
 
 from msfi_msgs.action import PlanInspection as PlanAction
 from msfi_msgs.srv import PlanInspection
@@ -38,7 +38,7 @@ def tiny_fs(tmp_path):
 
 
 def test_a_full_disk_costs_the_log_not_the_answer(tiny_fs):
-    proc, env, _ = start_planner(tiny_fs)
+    proc, env, _ = start_planner(tiny_fs, extra=J2)
     client = Client(int(env["ROS_DOMAIN_ID"]))
     try:
         client.publish_tles(example_tles())
@@ -59,7 +59,7 @@ def test_a_burst_of_calls_is_answered_every_one(tmp_path):
     """While one plan runs (an action goal that would run for minutes), a burst of 50 service calls
     is answered, every one BUSY, before that plan ends: what the node promises, whatever the load.
     The running goal is then cancelled and ends CANCELED; every request has its log."""
-    proc, env, _ = start_planner(tmp_path)
+    proc, env, _ = start_planner(tmp_path, extra=J2)
     client = Client(int(env["ROS_DOMAIN_ID"]))
     try:
         client.publish_tles(example_tles())
@@ -100,7 +100,7 @@ def _with(req, **settings):
 
 @pytest.mark.xdist_group("timed")
 def test_unbounded_requests_are_refused_up_front(tmp_path):
-    proc, env, _ = start_planner(tmp_path, extra=("-p", "max_targets:=5", "-p", "max_plan_time:=600.0"))
+    proc, env, _ = start_planner(tmp_path, extra=J2 + ("-p", "max_targets:=5", "-p", "max_plan_time:=600.0"))
     client = Client(int(env["ROS_DOMAIN_ID"]))
     try:
         client.publish_tles(example_tles())                       # 9 targets, more than max_targets
@@ -137,7 +137,7 @@ def test_unbounded_requests_are_refused_up_front(tmp_path):
 def test_cancel_acts_inside_a_generation(tmp_path):
     """A population whose generations take seconds: cancel right after a generation's feedback
     ends the plan before the next generation's (checked between chunks of the population)."""
-    proc, env, _ = start_planner(tmp_path)
+    proc, env, _ = start_planner(tmp_path, extra=J2)
     client = Client(int(env["ROS_DOMAIN_ID"]))
     try:
         client.publish_tles(example_tles())
@@ -174,7 +174,7 @@ def test_cancel_acts_inside_a_generation(tmp_path):
 
 @pytest.mark.xdist_group("timed")
 def test_the_service_path_has_a_deadline(tmp_path):
-    proc, env, _ = start_planner(tmp_path, extra=("-p", "service_deadline:=4.0"))
+    proc, env, _ = start_planner(tmp_path, extra=J2 + ("-p", "service_deadline:=4.0"))
     client = Client(int(env["ROS_DOMAIN_ID"]))
     try:
         client.publish_tles(example_tles())
@@ -195,7 +195,7 @@ def test_a_signal_during_an_action_cancels_it_and_exits_cleanly(tmp_path, sig):
     # one cycle per signal here; scripts/stress.sh runs many (README: 100 of 100 with N=50)
     for cycle in range(1):
         rec = tmp_path / f"cycle{cycle}"
-        proc, env, _ = start_planner(rec)
+        proc, env, _ = start_planner(rec, extra=J2)
         client = Client(int(env["ROS_DOMAIN_ID"]))
         try:
             client.publish_tles(example_tles())
@@ -230,7 +230,7 @@ def test_an_empty_record_directory_is_refused(tmp_path):
     env = ros_environment()
     env["HOME"] = str(env_home)
     cwd_before = set(os.listdir(os.getcwd()))
-    proc, env, lines = start_planner("''", env=env)
+    proc, env, lines = start_planner("''", env=env, extra=J2)
     client = Client(int(env["ROS_DOMAIN_ID"]))
     try:
         from rcl_interfaces.srv import SetParameters

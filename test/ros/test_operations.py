@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from ros_client import Client, example_request, example_tles, start_planner, stop_planner
+from ros_client import J2, Client, example_request, example_tles, start_planner, stop_planner
 
 from msfi_msgs.srv import PlanInspection
 
@@ -54,7 +54,7 @@ def _status(arrays, name):
 
 
 def test_a_killed_worker_is_answered_reported_and_the_next_call_plans(tmp_path):
-    proc, env, _ = start_planner(tmp_path)
+    proc, env, _ = start_planner(tmp_path, extra=J2)
     client = Client(int(env["ROS_DOMAIN_ID"]))
     arrays = []
     client.node.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, 10)
@@ -119,7 +119,7 @@ def test_a_catalogue_published_one_tle_a_message_arrives_whole():
         l1, l2 = elements_to_tle(20000 + j, "b", el, "2026-11-01T00:00:00Z")
         msgs.append(TargetTleArray(targets=[TargetTle(id=f"burst-{j}", name=f"burst {j}", line1=l1, line2=l2)]))
     with tempfile.TemporaryDirectory() as tmp:
-        proc, env, _ = start_planner(Path(tmp))
+        proc, env, _ = start_planner(Path(tmp), extra=J2)
         client = Client(int(env["ROS_DOMAIN_ID"]), name="burst_client")
         burst = client.node.create_publisher(TargetTleArray, "targets/tle", tle_input(n))   # LATCHED, deeper
         arrays: list = []

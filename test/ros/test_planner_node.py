@@ -98,7 +98,8 @@ def test_the_answer_carries_its_model_its_plan_file_and_ccsds_products(planner):
     s = resp.schedule
     plan = json.loads(s.plan_json)
     assert plan == json.loads(Path(resp.plan_path).read_text())
-    assert s.dynamics == plan["dynamics"]["model"] == "j2" and s.corrected
+    assert s.dynamics == plan["dynamics"]["model"] == "full" and s.corrected         # the default for TLEs
+    assert plan["dynamics"]["model_reason"] == "every target is a TLE: full"
     assert s.two_body_delta_v == plan["dynamics"]["two_body_total_dv_m_s"] and s.total_delta_v == plan["total_dv_m_s"]
     for f, leg in zip(s.flybys, plan["legs"]):
         assert f.closest_approach == pytest.approx(leg["approach"]["distance_km"] * 1000.0)
@@ -144,7 +145,7 @@ def test_a_campaign_request_gets_one_verified_schedule_per_servicer(planner):
     assert resp.schedule == resp.schedules[0] and resp.campaign_violations == []
     flown = [t for s in resp.schedules for t in s.sequence]
     assert sorted(flown) == ["1", "2", "3", "4"]
-    assert all(s.feasible and s.verified and s.dynamics == "j2" for s in resp.schedules)
+    assert all(s.feasible and s.verified and s.dynamics == "full" for s in resp.schedules)   # the TLE default
     campaign = json.loads(Path(resp.plan_path).read_text())
     assert is_campaign(campaign) and campaign["feasible"]
     assert sum(s.total_delta_v for s in resp.schedules) == pytest.approx(campaign["total_dv_m_s"])
@@ -301,7 +302,7 @@ def test_cli_and_node_give_the_same_plan_for_a_seed(planner, tmp_path):
     assert run.returncode == 0, run.stderr
     plan = json.loads(out.read_text())
     s = resp.schedule
-    assert plan["stats"]["algorithm"] == "memetic" and plan["method"] == "repair" and plan["dynamics"]["model"] == "j2"
+    assert plan["stats"]["algorithm"] == "memetic" and plan["method"] == "repair" and plan["dynamics"]["model"] == "full"
     assert plan["sequence"] == list(s.sequence)
     assert plan["total_dv_m_s"] == pytest.approx(s.total_delta_v, abs=1e-6)
     assert plan["feasible"] == s.feasible and plan["verification"]["ok"] == s.verified
