@@ -61,7 +61,8 @@ def one(k: int, seed: int, budget: float, with_j2: bool = True) -> dict:
     plan, answer_s = _plan(sc, None, seed)
     row = {"catalogue": k, "regime": REGIMES[k][0], "seed": seed, "budget_s": budget, "j2": j2,
            "feasible": ok(plan)[0], "verified": ok(plan)[1], "dv_m_s": float(plan["total_dv_m_s"]),
-           "answer_s": answer_s, "legs": len(plan.get("legs", [])), "model": plan["dynamics"].get("model")}
+           "answer_s": answer_s, "legs": len(plan.get("legs", [])), "model": plan["dynamics"].get("model"),
+           "failures": list(plan.get("verification", {}).get("failures", [])), "violations": plan.get("violations", [])}
     if not plan.get("legs") or plan["dynamics"].get("model") != "full":
         return row
     legs = hifi.legs_of(plan)

@@ -103,7 +103,7 @@ def test_relaxed_bound_admits_the_target():
 
 
 def test_skip_impossible_plans_the_rest():
-    sc = scenario_from_dict(_catalogue()).with_overrides(optimizer={"skip_impossible": True})
+    sc = scenario_from_dict(_catalogue()).with_overrides(optimizer={"skip_impossible": True}, dynamics={"model": "j2"})
     plan, _, _ = optimize(sc)
     assert plan["skipped_targets"] == ["RETRO"]
     assert sorted(plan["sequence"]) == ["T1", "T2"]

@@ -282,7 +282,7 @@ def test_cli_and_node_give_the_same_plan_for_a_seed(planner, tmp_path):
 
     from msfi_core.model.scenario import builtin_scenario
     proc, client, rec = planner
-    req = example_request(population=40, generations=4, seed=23)
+    req = example_request(ids=("1", "2"), population=40, generations=4, seed=23)     # two legs: both plan in full
     resp = client.call(req)
     assert resp.error_code == CODES.SUCCESS, resp.message
     assert "sun: analytic" in resp.message                      # no published sun vector: the CLI's sun
