@@ -36,7 +36,7 @@ from msfi_core.plans.correct import correct_plan
 from msfi_core.plans.hifi import refine_plan
 from msfi_core.plans.plan import build_plan
 from msfi_core.plans.safety import add_budget, add_drift, add_keep_out, add_screen, drift_checked
-from msfi_core.plans.verify import verify_plan
+from msfi_core.plans.verify import as_planned, verify_plan
 from msfi_core.search.base import Result, optimizer
 from msfi_core.search.runs import Runs, RunSummary, best_of, resolve_seed, run_all
 
@@ -323,9 +323,7 @@ def add_verification(scenario: Scenario, plan: dict, sun_at=None) -> dict:
     to ``stats.answer_s``. optimize calls it when asked to verify; campaign.py calls it for the
     servicer plans it keeps (a plan it will make again is not verified)."""
     t0 = time.perf_counter()
-    planned = (plan.get("dynamics") or {}).get("model")
-    if scenario.dynamics.model is None and planned in dynamics.MODELS:
-        scenario = scenario.with_overrides(dynamics={"model": planned})     # the model default_model chose
+    scenario = as_planned(scenario, plan)          # a null model: the one default_model chose, as the plan states
     skipped = set(plan.get("skipped_targets") or ())
     if skipped:
         scenario = scenario.with_overrides(target_ids=[i for i in scenario.target_ids() if i not in skipped])
