@@ -20,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))   # conftest
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from ros_client import Client, example_request, example_tles, start_planner, stop_planner  # noqa: E402
 
 from msfi_core.astro.tle import elements_to_tle  # noqa: E402
@@ -71,32 +72,49 @@ def huge(k: int) -> list[TargetTle]:
     return [TargetTle(id=f"junk-{j}", name="", line1="1 junk", line2="2 junk") for j in range(60_000)]
 
 
-def _catalogue_values(arrays) -> dict:
+def _catalogue_values(arrays, status: str = "catalogue") -> dict:
     for arr in reversed(arrays):
         for s in arr.status:
-            if s.name == "msfi_planner: catalogue":
+            if s.name == f"msfi_planner: {status}":
                 return {kv.key: kv.value for kv in s.values}
     return {}
 
 
-def run(count: int, seed: int = 1, rate: float = 0.0, record_dir: Path | None = None) -> dict:
+def _taken(arrays) -> int:
+    """Messages the node has taken: merged (catalogue `messages`) or dropped unread for their size
+    (input budget `oversized dropped`: the 1 MB ids and the 10 MB line)."""
+    merged = _catalogue_values(arrays).get("messages")
+    dropped = _catalogue_values(arrays, "input budget").get("oversized dropped")
+    return -1 if merged is None or dropped is None else int(merged) + int(dropped)
+
+
+def run(count: int, seed: int = 1, rate: float = 0.0, record_dir: Path | None = None,
+        keep_every: bool = False) -> dict:
     """Fuzz a fresh planner with `count` messages (at most `rate` a second; 0: as fast as the
-    client can); returns the figures. The topic is reliable KEEP_LAST 10 (docs/spec/ROS.md): when
-    batches come faster than the node takes them, DDS drops the oldest undelivered ones, so
-    `received` (the node's own count) may be below `count`."""
+    client can); returns the figures. The sender is a LATCHED publisher, reliable KEEP_LAST 10
+    (docs/spec/ROS.md): when batches come faster than the node takes them, the sender's history
+    overwrites the oldest not yet acknowledged, so `received` (the node's own count) may be below
+    `count`, the more so on a loaded machine. `keep_every`: the sender's history holds all `count`
+    (reliable KEEP_LAST `count`), so every message is sent again until the node's reader (at most
+    tle_reader_samples not yet taken) has room: `received` is then `count` however slow the node."""
     rng = np.random.default_rng(seed)
     tmp = tempfile.TemporaryDirectory() if record_dir is None else None
     proc, env, _ = start_planner(Path(tmp.name) if tmp else record_dir)
     client = Client(int(env["ROS_DOMAIN_ID"]), name="fuzz_client")
     arrays: list = []
     client.node.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, 10)
+    pub = client.tle_pub
+    if keep_every:
+        pub = client.node.create_publisher(TargetTleArray, "targets/tle", QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=count, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
     try:
-        client.spin_until(lambda: client.tle_pub.get_subscription_count() > 0, 10.0)
+        client.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
         n_huge = max(2, count // 5000)
         t0 = time.monotonic()
         for k in range(count):
             msg = TargetTleArray(targets=huge(k) if k >= count - n_huge else hostile(rng, k))
-            client.tle_pub.publish(msg)
+            pub.publish(msg)
             if k % 20 == 0:
                 client.exec.spin_once(timeout_sec=0.0)
             if rate > 0:
@@ -105,13 +123,16 @@ def run(count: int, seed: int = 1, rate: float = 0.0, record_dir: Path | None = 
         seen = []                                   # (time, the node's message count), until it stops
 
         def settled():
-            v = _catalogue_values(arrays)
-            if v and (not seen or seen[-1][1] != v.get("messages")):
-                seen.append((time.monotonic(), v.get("messages")))
-            return bool(seen) and time.monotonic() - seen[-1][0] > 2.5
+            taken = _taken(arrays)
+            if taken >= 0 and (not seen or seen[-1][1] != taken):
+                seen.append((time.monotonic(), taken))
+            if keep_every and seen and seen[-1][1] == count:
+                return True
+            return bool(seen) and time.monotonic() - seen[-1][0] > (15.0 if keep_every else 2.5)
 
         drained = client.spin_until(settled, 300.0)
         received = int(_catalogue_values(arrays).get("messages", 0))
+        dropped = int(_catalogue_values(arrays, "input budget").get("oversized dropped", 0))
         rejected = int(_catalogue_values(arrays).get("tles rejected", 0))
         handled_s = max(seen[-1][0] - t0 - 1.0, 1e-3) if seen else float("nan")
         fuzz_targets = int(_catalogue_values(arrays).get("targets", -1))
@@ -128,7 +149,7 @@ def run(count: int, seed: int = 1, rate: float = 0.0, record_dir: Path | None = 
         code, out = stop_planner(proc)
         if tmp:
             tmp.cleanup()
-    return {"count": count, "received": received, "rejected": rejected, "drained": bool(drained), "sent_s": sent_s,
+    return {"count": count, "received": received, "dropped_unread": dropped, "rejected": rejected, "drained": bool(drained), "sent_s": sent_s,
             "handled_per_s": received / handled_s, "fuzz_targets": fuzz_targets, "targets": targets,
             "n_valid": n_valid, "error_code": resp.error_code, "message": resp.message,
             "verified": resp.schedule.verified, "alive": alive, "exit": code, "traceback": "Traceback" in out}

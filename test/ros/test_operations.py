@@ -144,16 +144,19 @@ def test_a_catalogue_published_one_tle_a_message_arrives_whole():
 
 @pytest.mark.xdist_group("timed")
 def test_a_fuzzed_tle_topic_leaves_a_valid_catalogue_and_a_planner_that_plans():
-    """2,000 hostile targets/tle messages at 150 a second (nearly every one taken) (test/ros/fuzz_tle.py: malformed by
+    """2,000 hostile targets/tle messages at 150 a second, every one taken (test/ros/fuzz_tle.py: malformed by
     construction, the last two of 10 MB; scripts/fuzz.sh runs 10,000), then the valid catalogue:
-    every hostile TLE that reached the node was rejected, the node holds exactly the valid ids,
-    plans them, keeps its log bounded and exits cleanly."""
+    every hostile TLE was rejected, the node holds exactly the valid ids, plans them, keeps its log
+    bounded and exits cleanly."""
     from fuzz_tle import run
 
-    r = run(2_000, seed=2, rate=150.0)
-    # every one arrives (measured 2,000 of 2,000, also beside two busy processes); 1,800 leaves room
-    # for DDS's own drops under a stall. With the reader queue of 10 the node took a fraction.
-    assert r["drained"] and r["received"] >= 1_800, r
+    # the sender keeps every message until the node's reader has room for it (keep_every): a slow
+    # node, a loaded machine, delays them, and none is lost. With a KEEP_LAST 10 sender the count
+    # taken depends on the machine's load (1,782 of 2,000 measured under load), so it is not a test.
+    r = run(2_000, seed=2, rate=150.0, keep_every=True)
+    # taken: merged, or dropped unread for their size (the two 1 MB ids and the 10 MB line; the
+    # 60,000 junk entries fit their bound and are merged, every one rejected)
+    assert r["drained"] and r["received"] + r["dropped_unread"] == 2_000 and r["dropped_unread"] == 3, r
     assert r["rejected"] >= r["received"], r
     assert r["fuzz_targets"] == 0 and r["targets"] == r["n_valid"], r
     assert r["error_code"] == CODES.SUCCESS and r["verified"], r["message"]
