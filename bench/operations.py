@@ -2,11 +2,11 @@
 Monte Carlo of each plan flown in the full force model with burn, navigation and density errors
 (plans/montecarlo.py), re-targeted after each flyby, under several correction-burn policies.
 
-    . ./env.sh && python bench/operations.py [--catalogues 1,3,9,7] [--runs 200] [--model j2]
+    . ./env.sh && python bench/operations.py [--catalogues 1,3,9,7] [--runs 200] [--model default|j2|full]
         [--policies none,mid+1h,mid+3h+0.5h] [--budget 60] [--workers 2] [--json OUT]
 
 Per catalogue (bench/catalogue_gen.py REGIMES rows; the CLI's defaults, seed 1, `--budget` s, in
-`--model`):
+`--model`, by default the CLI's own choice: full for these TLE catalogues):
 - the re-target's answer time from the initial state (every leg re-solved, checked and verified) and
   from the state at the first flyby (the rest), each state the plan's own plus a navigation error;
 - per policy (open: the planned impulses, no re-target, for contrast; none: re-target after each
@@ -70,8 +70,8 @@ WARM: list = []
 
 
 def one(k: int, args) -> list[dict]:
-    sc = scenario_from_dict(catalogue(k)).with_overrides(optimizer={"seed": 1, "time_limit_s": args.budget},
-                                                        dynamics={"model": args.model})
+    over = {} if args.model == "default" else {"dynamics": {"model": args.model}}
+    sc = scenario_from_dict(catalogue(k)).with_overrides(optimizer={"seed": 1, "time_limit_s": args.budget}, **over)
     cache = Path(args.plans) / f"plan_{k}_{args.model}_{args.budget:g}.json" if args.plans else None
     if cache is not None and cache.exists():
         plan = json.loads(cache.read_text())
@@ -80,7 +80,8 @@ def one(k: int, args) -> list[dict]:
         if cache is not None:
             cache.parent.mkdir(parents=True, exist_ok=True)
             cache.write_text(json.dumps(plan, default=float))
-    base = {"catalogue": k, "regime": REGIMES[k][0], "model": args.model, "legs": len(plan["legs"]),
+    base = {"catalogue": k, "regime": REGIMES[k][0], "model": (plan.get("dynamics") or {}).get("model"),
+            "legs": len(plan["legs"]),
             "feasible": bool(plan["feasible"]), "verified": bool(plan.get("verification", {}).get("ok")),
             "dv_m_s": float(plan["total_dv_m_s"])}
     if not plan["feasible"]:
@@ -116,7 +117,7 @@ def table(rows) -> str:
         times = " / ".join(f"{rt[w]['seconds']:.1f}{'' if rt[w]['feasible'] and rt[w]['verified'] else ' (!)'}"
                            for w in ("all legs", "after flyby 1") if w in rt)
         c, o = r["closest"], r["overhead"]
-        lines.append(f"| {r['regime']} ({r['catalogue']}) | {r['legs']} | {r['dv_m_s']:.1f} | {times} | {r['policy']} | "
+        lines.append(f"| {r['regime']} ({r['catalogue']}, {r['model']}) | {r['legs']} | {r['dv_m_s']:.1f} | {times} | {r['policy']} | "
                      f"{r['runs']} | {100 * r['band']:.1f} % | {r['keep_out']} | {r.get('lost', 0)} | {c['p1']:.2f} / {c['median']:.2f} / "
                      f"{c['p99']:.2f} | {o['median']:+.1f} / {o['p99']:+.1f} | {r['s_per_run']:.1f} |")
     return "\n".join(lines)
@@ -126,7 +127,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--catalogues", default="1,3,9,7", help="rows of bench/catalogue_gen.py REGIMES")
     ap.add_argument("--runs", type=int, default=200)
-    ap.add_argument("--model", default="j2", choices=("j2", "full"))
+    ap.add_argument("--model", default="default", choices=("default", "j2", "full"),
+                    help="the plans' dynamics (default: the CLI's, pipeline.default_model)")
     ap.add_argument("--policies", default="open,none,mid+1h,mid+3h+0.5h", help=", ".join(POLICIES))
     ap.add_argument("--budget", type=float, default=60.0)
     ap.add_argument("--workers", type=int, default=None)
