@@ -44,7 +44,9 @@ warnings.filterwarnings("ignore", message=".*dubious year.*")
 
 POLICIES = {"open": Errors(retarget=False), "none": Errors(), "1h": Errors(tcm_lead_h=1.0), "mid+1h": Errors(tcm_lead_h=1.0, tcm_midcourse=True),
             "mid+3h+0.5h": Errors(tcm_lead_h=(3.0, 0.5), tcm_midcourse=True),
-            "mid+3h+1h+0.2h": Errors(tcm_lead_h=(3.0, 1.0, 0.2), tcm_midcourse=True)}
+            "mid+3h+1h+0.2h": Errors(tcm_lead_h=(3.0, 1.0, 0.2), tcm_midcourse=True),
+            "mid+2h+0.5h": Errors(tcm_lead_h=(2.0, 0.5), tcm_midcourse=True),
+            "mid+3h+1h": Errors(tcm_lead_h=(3.0, 1.0), tcm_midcourse=True)}
 
 
 def _retarget_times(sc, plan, rng) -> dict:

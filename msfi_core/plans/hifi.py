@@ -14,6 +14,7 @@ plan by ``retarget`` (the pipeline's step after the J2 correction, astro/dynamic
 from __future__ import annotations
 
 import copy
+import math
 import time
 from dataclasses import dataclass
 
@@ -102,14 +103,20 @@ def _j2_jacobian(y0, lg: Leg, x, pole) -> np.ndarray:
 #: a re-solved leg that holds its flyby velocity holds it within this (km/s): the J2 plan's relative
 #: speed and sun angle, checked against their bounds there, then move by under a thousandth of a degree
 HOLD_V_KM_S = 1e-5
+#: _solve_leg's balance: the weight of the aim point's rows against the impulses' and velocity's
+BALANCE_AIM_WEIGHT = 1e4
 
 
 def _solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, hold_velocity: bool,
-               v_tol: float = HOLD_V_KM_S):
+               v_tol: float = HOLD_V_KM_S, balance: float | None = None):
     """(miss km, impulses, end state, states after the impulses, iterations) of one leg re-solved
     from y: the flyby at its aim point, and with hold_velocity also at the plan's flyby velocity (six
-    equations in the six impulse components), else by minimum-norm steps on the position alone."""
+    equations in the six impulse components), else by minimum-norm steps on the position alone.
+    balance (hold_velocity False): each step the least |change of the impulses from lg.dv|^2 +
+    balance x |change of the flyby velocity from lg.v_flyby|^2 that reaches the aim point (both in
+    km/s): 0 is the position alone's least change of the impulses, a large one holds the velocity."""
     x = lg.dv.copy()
+    x0 = x.copy()
     after: list = []
     end = _fly(flight, y, lg, x, after)
 
@@ -125,7 +132,13 @@ def _solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, h
     while not done(best[0]) and it < max_iter:
         it += 1
         jac = _j2_jacobian(y, lg, x, pole)
-        if hold_velocity:
+        if balance is not None and not hold_velocity:
+            # the aim point's rows weighted to an equality (their entries are 1e3-1e5 km per km/s)
+            w = math.sqrt(balance)
+            a = np.vstack([BALANCE_AIM_WEIGHT * jac[:3], w * jac[3:], np.eye(6)])
+            b = np.concatenate([BALANCE_AIM_WEIGHT * (lg.aim - end[:3]), w * (lg.v_flyby - end[3:]), x0 - x])
+            step = np.linalg.lstsq(a, b, rcond=None)[0]
+        elif hold_velocity:
             # least squares: a singular system (e.g. impulses at the same point of the orbit) takes its
             # minimum-norm step, and the leg falls back to its position alone if it does not converge
             step = np.linalg.lstsq(jac, np.concatenate([lg.aim - end[:3], lg.v_flyby - end[3:]]), rcond=None)[0]
@@ -150,37 +163,66 @@ class Retargeted:
     seconds: list             # per leg
     after: list               # per leg: the states just after its two impulses
     held: list                # per leg: whether its flyby velocity was held (else its position alone)
+    balances: list = None     # per leg: the balance its solution took (solve_leg), or None
+
+
+#: solve_leg's ladder: where neither the aim point alone nor the flyby velocity held keeps every bound
+#: of a leg, the balances (_solve_leg) tried in turn, the first that does kept (a 400 km, 28.5 deg
+#: leg: the aim point alone 199.92 km perigee, the J2 velocity held 194.7 (its first arc moves in
+#: the full model), balance 1 198.5, 100 201.09 against the bound of 200)
+BALANCES = (1.0, 10.0, 100.0, 1000.0)
+
+
+def solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, v_tol: float = HOLD_V_KM_S,
+              accept=None, hold_velocity: bool = False):
+    """One leg re-solved from y by the re-target's policy: (miss km, impulses, end state, states after
+    the impulses, iterations, whether its flyby velocity was held, the balance used or None). With
+    accept(x, end, after) -> bool, first on its position alone (the least change of its impulses),
+    kept when it converges and accept holds (the leg's bounds, ``bounds_hold``), else at its flyby
+    velocity, kept when that converges and holds them, else on its position with each balance of
+    BALANCES in turn (the least change of the impulses and of the flyby velocity, weighed), the
+    first that converges and holds them kept; where none does, the velocity held if it converged
+    (else the position alone): the caller reports the bound it breaks. Without accept: at its flyby
+    velocity when hold_velocity (on its position alone if that does not converge), else on its
+    position alone."""
+    if accept is not None:
+        miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
+        if ok and accept(x, end, after):
+            return miss, x, end, after, it, False, None
+        held = _solve_leg(flight, y, lg, pole, tol_km, max_iter, True, v_tol)
+        it += held[4]
+        if held[5] and accept(*held[1:4]):
+            return (*held[:4], it, True, None)
+        for balance in BALANCES:
+            tried = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False, v_tol, balance=balance)
+            it += tried[4]
+            if tried[5] and accept(*tried[1:4]):
+                return (*tried[:4], it, False, balance)
+        if held[5] or (not ok and held[0] < miss):
+            return (*held[:4], it, True, None)
+        return miss, x, end, after, it, False, None
+    miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, hold_velocity, v_tol)
+    hold = hold_velocity and ok
+    if hold_velocity and not ok:
+        miss, x, end, after, more, _ = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
+        it += more
+    return miss, x, end, after, it, hold, None
 
 
 def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3, max_iter: int = 8,
              hold_velocity: bool = False, v_tol: float = HOLD_V_KM_S, accept=None) -> Retargeted:
     """Each leg's impulses re-solved in the full model from where the previous leg arrived (module
-    docstring); hold_velocity: each flyby also at the plan's flyby velocity (_solve_leg), a leg where
-    that does not converge re-solved on its position alone (v_tol: how close, km/s). accept(k, x,
-    end, after) -> bool (k the leg's index from 0): each leg first on its position alone (the least
-    change of its impulses), kept when it converges and accept holds (the leg's bounds, ``bounds_hold``),
-    else re-solved at its flyby velocity (kept if that converges). A leg that does not reach tol_km in
-    max_iter iterations keeps its best iterate."""
+    docstring), by ``solve_leg``; accept(k, x, end, after) -> bool, k the leg's index from 0 (the
+    leg's bounds, ``bounds_hold``). A leg that does not reach tol_km in max_iter iterations keeps its
+    best iterate."""
     pole = np.ascontiguousarray(pole, float)
-    y, dvs, ends, its, secs, afters, held = np.asarray(y_init, float), [], [], [], [], [], []
+    y, dvs, ends, its, secs, afters, held, balances = np.asarray(y_init, float), [], [], [], [], [], [], []
     for k, lg in enumerate(legs):
         t = time.perf_counter()
-        if accept is not None:
-            miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
-            hold = not (ok and accept(k, x, end, after))
-            if hold:
-                tried = _solve_leg(flight, y, lg, pole, tol_km, max_iter, True, v_tol)
-                it += tried[4]
-                if tried[5] or (not ok and tried[0] < miss):
-                    miss, x, end, after, _, _ = tried
-                else:
-                    hold = False
-        else:
-            miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, hold_velocity, v_tol)
-            hold = hold_velocity and ok
-            if hold_velocity and not ok:
-                miss, x, end, after, more, _ = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
-                it += more
+        leg_accept = None if accept is None else (lambda x, end, after, k=k: accept(k, x, end, after))
+        _, x, end, after, it, hold, balance = solve_leg(flight, y, lg, pole, tol_km, max_iter, v_tol, leg_accept,
+                                                        hold_velocity)
+        balances.append(balance)
         dvs.append(x)
         ends.append(end)
         afters.append(tuple(after))
@@ -188,7 +230,7 @@ def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3
         held.append(bool(hold))
         secs.append(time.perf_counter() - t)
         y = end
-    return Retargeted(dvs, _flown(legs, ends), its, secs, afters, held)
+    return Retargeted(dvs, _flown(legs, ends), its, secs, afters, held, balances)
 
 
 #: a leg is re-solved in the full model until it reaches its aim point within RETARGET_TOL_KM in the
@@ -254,7 +296,8 @@ def write_resolved(scenario, out: dict, legs: list[Leg], done: Retargeted, bound
         leg["perigee_alt_min_km"] = values["perigee"]
         miss = float(done.flown.miss_aim_km[k - 1])
         leg[record] = {"iterations": int(done.iterations[k - 1]), "miss_km": miss,
-                       "seconds": float(done.seconds[k - 1]), "velocity_held": bool(done.held[k - 1])}
+                       "seconds": float(done.seconds[k - 1]), "velocity_held": bool(done.held[k - 1]),
+                       "balance": (done.balances or [None] * len(legs))[k - 1]}
         total += float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:])) * 1000.0
         if miss > REFINE_TOL_KM:
             violations.append({"leg": k, "constraint": "correction", "value": miss, "limit": REFINE_TOL_KM,

@@ -7,17 +7,22 @@ One run (``fly_run``), from the plan's initial state, leg after leg:
    servicer's estimated state is the true one plus a Gaussian error per axis (``nav_pos_sigma_km``,
    ``nav_vel_sigma_m_s``).
 2. **Re-target**: the leg's two impulses re-solved from that estimate in the plan's own dynamics
-   model to the leg's aim point at the plan's flyby velocity (plans/hifi.py ``retarget``, as
-   plans/retarget.py does for a measured state); only this leg is flown before the next re-target.
+   model to the leg's aim point, by the least change of the impulses balanced against the change
+   of the flyby velocity (``BALANCE``; plans/hifi.py ``_solve_leg``): a flyby velocity off its plan
+   is paid back by the next leg, so neither the position alone (the velocities drift from leg to
+   leg) nor the velocity held (each leg pays for the last one's error in full) is the cheapest; only
+   this leg is flown before the next re-target.
 3. **Execution**: each impulse given with a magnitude error (``magnitude_sigma``, a fraction) and a
    pointing error (``pointing_sigma_deg``, about an axis perpendicular to it, in a random direction).
 4. **Correction burns** (``tcm_lead_h``: each lead, that long before the flyby; ``tcm_midcourse``:
    midway between the leg's impulses): each held ``constraints.min_impulse_spacing_s`` from the
    other burns and the flyby (moved before the second impulse when it would fall within that of it;
-   skipped, and said, where the leg has no room); at each, a new estimate of the state and one
-   impulse solved on the position alone in the plan's model so that the flyby reaches its aim point
-   with the leg's second impulse (if later) as re-targeted; executed with the same errors, its dv
-   counted.
+   skipped, and said, where the leg has no room); at each, a new estimate of the state, and the rest
+   of the leg solved again from it in the plan's model: before the leg's second impulse, the burn
+   and the second impulse together to the aim point, balanced as the re-target is (the burn alone
+   on the position, the second impulse as it was, where that does not converge); after the second
+   impulse, the burn on the position alone. Executed with the same errors (the second
+   impulse with its own, drawn before the leg), its dv counted.
 5. **Truth**: the servicer flies the full force model (astro/full.py; the plan's own settings when
    it was made in it, else the defaults: EGM2008 40 x 40, Harris-Priester, SRP, Sun and Moon) with
    its mass after the impulses so far and the leg's atmospheric density scaled by a Gaussian factor
@@ -55,16 +60,32 @@ from msfi_core.plans.retarget import tolerances
 
 #: the longest step of a correction burn's Newton iteration (km/s)
 MAX_TCM_STEP_KM_S = 0.5
+#: the re-targets' and correction burns' balance (plans/hifi.py _solve_leg): the least change of the
+#: impulses + BALANCE x the flyby velocity's change, squared, that reaches the aim point. The next leg
+#: pays back a flyby velocity off its plan: measured on an SSO catalogue (mid + 3 h + 1 h + 0.2 h,
+#: 2 runs), the dv over planned +28.6-34.3 % holding the velocity (the re-targets) and the position
+#: alone (the burns), +22-26 % at 1, +20-25 % at 0.3
+BALANCE = 0.3
 
 
 def _executed(dv, rng, err: Errors):
     """An impulse as given: its magnitude scaled by 1 + magnitude_sigma N, turned by pointing_sigma N
     about a random axis perpendicular to it. Returns (dv given, (magnitude factor, angle deg, axis))."""
-    dv = np.asarray(dv, float)
-    n = float(np.linalg.norm(dv))
+    return _apply(dv, _draw(rng, err))
+
+
+def _draw(rng, err: Errors) -> tuple:
+    """An execution error: (magnitude factor, pointing angle deg, a random axis (3,))."""
     scale = 1.0 + err.magnitude_sigma * rng.standard_normal()
     angle = err.pointing_sigma_deg * rng.standard_normal()
-    axis = rng.standard_normal(3)
+    return scale, angle, rng.standard_normal(3)
+
+
+def _apply(dv, error: tuple):
+    """dv as given with the execution error (``_draw``): (dv given, (factor, angle deg, the axis used))."""
+    scale, angle, axis = error
+    dv = np.asarray(dv, float)
+    n = float(np.linalg.norm(dv))
     if n == 0.0:
         return dv.copy(), (scale, angle, [0.0, 0.0, 0.0])
     u = dv / n
@@ -136,21 +157,36 @@ class _Runner:
         return Flight(self.ctx.plan["epoch"], craft, self.force, integrator=CORRECTION)
 
     def solve(self, y, lg: Leg) -> np.ndarray:
-        """The leg's impulses re-solved from y in the plan's model (held flyby velocity)."""
+        """The leg's impulses re-solved from y in the plan's model to its aim point, their change
+        balanced against the flyby velocity's (BALANCE)."""
         tol = tolerances(self.refined)
-        _, x, _, _, _, ok = _solve_leg(self.planner, y, lg, self.pole, tol[0], 12, True, tol[1])
-        if not ok:
-            _, x, _, _, _, _ = _solve_leg(self.planner, y, lg, self.pole, tol[0], 12, False)
-        return x
+        return _solve_leg(self.planner, y, lg, self.pole, tol[0], 12, False, tol[1], balance=BALANCE)[1]
 
-    def tcm(self, y, t_c: float, lg: Leg, x) -> np.ndarray:
-        """The correction burn at t_c from y (3, km/s), solved on the position alone in the plan's
-        model so that the flyby reaches lg's aim, the leg's second impulse x[3:] still given at its
-        time if it comes later (Newton on the model's J2 Jacobian, plans/hifi.py)."""
+    def tcm(self, y, t_c: float, lg: Leg, x) -> tuple[np.ndarray, np.ndarray]:
+        """(the correction burn at t_c, the leg's second impulse after it) from y (km/s): before the
+        second impulse, both solved so that the flyby reaches lg's aim, the burn and the second
+        impulse's change balanced against the flyby velocity's (BALANCE); where that does not
+        converge, or after the second impulse, the burn alone on the position, the second impulse
+        x[3:] as it was (module docstring)."""
         t2, te = lg.times[2], lg.times[3]
         later = t2 > t_c
+        x2 = np.asarray(x[3:], float)
+        if later:
+            tol = tolerances(self.refined)
+            both = Leg((t_c, t_c, t2, te), np.concatenate([np.zeros(3), x2]), lg.aim, lg.v_flyby, lg.target,
+                       lg.r_flyby)
+            _, z, _, _, _, ok = _solve_leg(self.planner, y, both, self.pole, tol[0], 12, False, tol[1], balance=BALANCE)
+            if ok and float(np.linalg.norm(z[:3])) <= MAX_TCM_STEP_KM_S:
+                return z[:3].copy(), z[3:].copy()
+        return self._tcm_position(y, t_c, lg, x2 if later else None), x2
+
+    def _tcm_position(self, y, t_c: float, lg: Leg, x2) -> np.ndarray:
+        """The correction burn at t_c from y on the position alone, the second impulse x2 (None: given
+        before t_c) still given at its time (Newton on the model's J2 Jacobian, plans/hifi.py)."""
+        t2, te = lg.times[2], lg.times[3]
+        later = x2 is not None
         times = (t_c, t_c, t2 if later else t_c, te)
-        z = np.concatenate([np.zeros(3), np.asarray(x[3:], float) if later else np.zeros(3)])
+        z = np.concatenate([np.zeros(3), x2 if later else np.zeros(3)])
         step = Leg(times, z, lg.aim, lg.v_flyby, lg.target, lg.r_flyby)
         tol = tolerances(self.refined)[0]
         best = (math.inf, z[:3].copy())
@@ -220,6 +256,42 @@ class _Runner:
         return float(d.min()), best
 
 
+def _fly_leg(run: _Runner, ctx: Context, truth, y, lg: Leg, x, given, book: dict, rng_tcm):
+    """The truth from the leg's start y to its flyby with the impulses given (time, dv) and the
+    correction burns (each sees a new estimate and solves the rest of the leg again: the second
+    impulse x[3:], if later, as it solves it, given with its execution error book["errs"][1]);
+    book["samples"] and book["asked"] (the burns' sizes, km/s) are added to. Returns (the state at
+    the flyby, every burn given, the leg's "tcm" record or None)."""
+    err = ctx.errors
+    errs, samples, asked = book["errs"], book["samples"], book["asked"]
+    t0, _, t2, te = lg.times
+    tcms, skipped = run.tcm_times(lg, err, ctx.min_spacing_s)
+    y_t, t_cur, pending, done_burns, tcm_rows = y.copy(), t0, list(given), [], []
+    for t_c in tcms:
+        now = [b for b in pending if b[0] <= t_c]
+        pending = [b for b in pending if b[0] > t_c]
+        y_t = truth.fly(t_cur, y_t, t_c, now)
+        done_burns += now
+        nav_c, nav_c_err = _nav(y_t, rng_tcm, err)
+        dv_c, x2 = run.tcm(nav_c, t_c, lg, x)
+        if pending:                                   # the second impulse, solved again with the burn
+            x = np.concatenate([x[:3], x2])
+            g2, e2 = _apply(x2, errs[1])
+            pending = [(t2, g2)]
+            samples["burns"][1]["axis"] = e2[2]
+            asked[1] = float(np.linalg.norm(x2))
+        asked.append(float(np.linalg.norm(dv_c)))
+        g, e = _executed(dv_c, rng_tcm, err)
+        y_t = truth.fly(t_c, y_t, t_c, [(t_c, g)])
+        done_burns.append((t_c, g))
+        t_cur = t_c
+        samples.setdefault("tcm", []).append({"t_s": t_c, "nav_km_km_s": nav_c_err, "magnitude_factor": e[0],
+                                              "pointing_deg": e[1], "axis": e[2]})
+        tcm_rows.append({"t_s": t_c, "dv_m_s": float(np.linalg.norm(g)) * 1000.0})
+    y_e = truth.fly(t_cur, y_t, te, pending)
+    return y_e, done_burns + pending, None if not (tcms or skipped) else {"burns": tcm_rows, "skipped": skipped}
+
+
 def fly_run(ctx: Context, seed: int, runner: _Runner | None = None) -> dict:
     """One Monte Carlo run (module docstring), its errors drawn from numpy's default generator seeded
     by seed (the correction burns' by [seed, 1])."""
@@ -241,36 +313,17 @@ def fly_run(ctx: Context, seed: int, runner: _Runner | None = None) -> dict:
         x = run.solve(nav, lg) if err.retarget else lg.dv.copy()
         asked = [float(np.linalg.norm(x[:3])), float(np.linalg.norm(x[3:]))]
         density = max(0.0, 1.0 + err.density_sigma * rng.standard_normal())
-        burns, samples = [], {"nav_km_km_s": nav_err, "density_factor": density, "burns": []}
+        samples = {"nav_km_km_s": nav_err, "density_factor": density, "burns": []}
         truth = run.truth(mass, density)
         mass_start = mass
+        errs = [_draw(rng, err), _draw(rng, err)]          # the two impulses' execution errors
         given = []
-        for t_i, dv in ((t1, x[:3]), (t2, x[3:])):
-            g, e = _executed(dv, rng, err)
+        for t_i, dv, e_i in ((t1, x[:3], errs[0]), (t2, x[3:], errs[1])):
+            g, e = _apply(dv, e_i)
             given.append((t_i, g))
             samples["burns"].append({"t_s": t_i, "magnitude_factor": e[0], "pointing_deg": e[1], "axis": e[2]})
-        # the truth to each correction burn in turn (each sees a new estimate; the second impulse, if
-        # later, is given as re-targeted), then to the flyby
-        tcms, skipped = run.tcm_times(lg, err, ctx.min_spacing_s)
-        y_t, t_cur, pending, done_burns, tcm_rows = y.copy(), t0, list(given), [], []
-        for t_c in tcms:
-            now = [b for b in pending if b[0] <= t_c]
-            pending = [b for b in pending if b[0] > t_c]
-            y_t = truth.fly(t_cur, y_t, t_c, now)
-            done_burns += now
-            nav_c, nav_c_err = _nav(y_t, rng_tcm, err)
-            dv_c = run.tcm(nav_c, t_c, lg, x)
-            asked.append(float(np.linalg.norm(dv_c)))
-            g, e = _executed(dv_c, rng_tcm, err)
-            y_t = truth.fly(t_c, y_t, t_c, [(t_c, g)])
-            done_burns.append((t_c, g))
-            t_cur = t_c
-            samples.setdefault("tcm", []).append({"t_s": t_c, "nav_km_km_s": nav_c_err, "magnitude_factor": e[0],
-                                                  "pointing_deg": e[1], "axis": e[2]})
-            tcm_rows.append({"t_s": t_c, "dv_m_s": float(np.linalg.norm(g)) * 1000.0})
-        y_e = truth.fly(t_cur, y_t, te, pending)
-        given = done_burns + pending
-        tcm = None if not (tcms or skipped) else {"burns": tcm_rows, "skipped": skipped}
+        y_e, given, tcm = _fly_leg(run, ctx, truth, y, lg, x, given,
+                                   {"errs": errs, "samples": samples, "asked": asked}, rng_tcm)
         dist, t_ca = run.approach(truth, y_e, te, leg["target"])
         executed = sum(float(np.linalg.norm(g)) for _, g in given) * 1000.0
         planned = float(sum(np.linalg.norm(i["dv_m_s"]) for i in leg["impulses"]))

@@ -309,3 +309,59 @@ def test_a_run_that_asks_for_more_than_the_impulse_cap_is_lost_and_counted(j2_pl
     s = mc.summary([run, mc.fly_run(mc.context(sc, plan, Errors()), 1)], 2.0, 1.0)
     assert s["lost_runs"] == 1 and s["lost_flybys"] == 3 and s["within_band_share"] <= 0.5
     assert json.loads(json.dumps(_jsonable(run), allow_nan=False))["legs"][0]["closest_km"] is None
+
+
+def test_a_balanced_re_solution_is_cheaper_than_the_position_alone_and_the_velocity_held(j2_plan):
+    """A leg re-solved from a start off its plan (the Monte Carlo's re-target, montecarlo.BALANCE):
+    it reaches the aim point, and the least change of its impulses plus BALANCE x the flyby
+    velocity's change (squared) is no more than what the position alone or the velocity held give;
+    balance 0 is the position alone's solution, a large one the velocity held."""
+    from msfi_core.plans.hifi import _solve_leg, legs_of
+    from msfi_core.plans.retarget import tolerances
+    sc, plan = j2_plan
+    run = mc._Runner(mc.context(sc, plan, Errors(truth="plan")))
+    lg = legs_of(plan)[1]
+    y = np.concatenate([plan["legs"][0]["flyby"]["r_km"], plan["legs"][0]["flyby"]["v_servicer_km_s"]])
+    y[3:] += np.array([2e-3, -1.5e-3, 1e-3])                  # the previous flyby 2.7 m/s off its velocity
+    tol = tolerances(run.refined)
+
+    def cost(x, end, w):
+        return float(np.sum((x - lg.dv) ** 2) + w * np.sum((end[3:] - lg.v_flyby) ** 2))
+    sol = {name: _solve_leg(run.planner, y, lg, run.pole, tol[0], 12, hold, tol[1], balance=b)
+           for name, hold, b in (("position", False, None), ("held", True, None), ("balanced", False, mc.BALANCE),
+                                 ("zero", False, 0.0), ("large", False, 1e6))}
+    for name, (miss, x, end, _, _, ok) in sol.items():
+        assert ok and miss <= tol[0], (name, miss)
+    c = {name: cost(s[1], s[2], mc.BALANCE) for name, s in sol.items()}
+    assert c["balanced"] <= min(c["position"], c["held"]) * 1.001, c
+    assert c["balanced"] < 0.98 * min(c["position"], c["held"]), c       # strictly: a balance that does something
+    assert np.allclose(sol["zero"][1], sol["position"][1], atol=1e-6)
+    assert np.linalg.norm(sol["large"][2][3:] - lg.v_flyby) < 0.02 * np.linalg.norm(sol["position"][2][3:] - lg.v_flyby)
+
+
+def test_where_neither_the_aim_alone_nor_the_velocity_held_keeps_the_bounds_a_balance_is_tried(j2_plan):
+    """plans/hifi.py solve_leg's ladder, with a bound that only a point between the two ends holds
+    (the flyby velocity between 5 % and 80 % of the aim point alone's change): the solution kept is
+    a balance of BALANCES, on its aim, holding the bound; a bound nothing holds keeps the velocity
+    held; one the aim point alone holds keeps that."""
+    from msfi_core.plans.hifi import BALANCES, _solve_leg, legs_of, solve_leg
+    from msfi_core.plans.retarget import tolerances
+    sc, plan = j2_plan
+    run = mc._Runner(mc.context(sc, plan, Errors(truth="plan")))
+    lg = legs_of(plan)[1]
+    y = np.concatenate([plan["legs"][0]["flyby"]["r_km"], plan["legs"][0]["flyby"]["v_servicer_km_s"]])
+    y[3:] += np.array([2e-3, -1.5e-3, 1e-3])
+    tol = tolerances(run.refined)
+    alone = _solve_leg(run.planner, y, lg, run.pole, tol[0], 12, False)
+    d_alone = float(np.linalg.norm(alone[2][3:] - lg.v_flyby))
+    assert d_alone > 1e-4                                    # the aim point alone moves the flyby velocity
+
+    def between(x, end, after):
+        d = float(np.linalg.norm(end[3:] - lg.v_flyby))
+        return 0.05 * d_alone < d < 0.8 * d_alone
+    miss, x, end, after, _, held, balance = solve_leg(run.planner, y, lg, run.pole, tol[0], 12, tol[1], between)
+    assert balance in BALANCES and not held and miss <= tol[0] and between(x, end, after), (balance, held, miss)
+    *_, held, balance = solve_leg(run.planner, y, lg, run.pole, tol[0], 12, tol[1], lambda *a: False)
+    assert held and balance is None
+    *_, held, balance = solve_leg(run.planner, y, lg, run.pole, tol[0], 12, tol[1], lambda *a: True)
+    assert not held and balance is None
