@@ -163,7 +163,7 @@ class Retargeted:
     seconds: list             # per leg
     after: list               # per leg: the states just after its two impulses
     held: list                # per leg: whether its flyby velocity was held (else its position alone)
-    balances: list = None     # per leg: the balance its solution took (solve_leg), or None
+    balances: list            # per leg: the balance its solution took (solve_leg), or None
 
 
 #: solve_leg's ladder: where neither the aim point alone nor the flyby velocity held keeps every bound
@@ -297,7 +297,7 @@ def write_resolved(scenario, out: dict, legs: list[Leg], done: Retargeted, bound
         miss = float(done.flown.miss_aim_km[k - 1])
         leg[record] = {"iterations": int(done.iterations[k - 1]), "miss_km": miss,
                        "seconds": float(done.seconds[k - 1]), "velocity_held": bool(done.held[k - 1]),
-                       "balance": (done.balances or [None] * len(legs))[k - 1]}
+                       "balance": done.balances[k - 1]}
         total += float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:])) * 1000.0
         if miss > REFINE_TOL_KM:
             violations.append({"leg": k, "constraint": "correction", "value": miss, "limit": REFINE_TOL_KM,

@@ -20,11 +20,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))   # conftest
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from ros_client import Client, example_request, example_tles, start_planner, stop_planner  # noqa: E402
 
 from msfi_core.astro.tle import elements_to_tle  # noqa: E402
 from msfi_msgs.msg import TargetTle, TargetTleArray  # noqa: E402
+from msfi_ros.qos import tle_input  # noqa: E402
 
 EL = dict(a_km=6900.0, e=0.001, i_deg=51.6, raan_deg=10.0, argp_deg=20.0, nu_deg=30.0)
 
@@ -105,9 +105,7 @@ def run(count: int, seed: int = 1, rate: float = 0.0, record_dir: Path | None = 
     client.node.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, 10)
     pub = client.tle_pub
     if keep_every:
-        pub = client.node.create_publisher(TargetTleArray, "targets/tle", QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=count, reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        pub = client.node.create_publisher(TargetTleArray, "targets/tle", tle_input(count))   # LATCHED, `count` deep
     try:
         client.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
         n_huge = max(2, count // 5000)
