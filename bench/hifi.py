@@ -1,6 +1,6 @@
 """Plans made in the full dynamics model (msfi_core/astro/full.py: EGM2008 40 x 40, Harris-Priester
 drag, SRP with a conical shadow, Sun and Moon; the pipeline's J2 correction, then every leg re-solved
-there, plans/hifi.py refine_plan; the default for TLE catalogues), beside the j2 model (the default
+there, plans/hifi.py refine; the default for TLE catalogues), beside the j2 model (the default
 before 0.5.0), on generated catalogues of six regimes,
 several seeds each, and flown in a truth other than the correction's own.
 
@@ -8,8 +8,10 @@ several seeds each, and flown in a truth other than the correction's own.
 
 Per catalogue and seed (the CLI's defaults: memetic, 2 km standoff, 1 km keep-out, `--budget` s):
 - the j2 plan: feasible and verified, dv, answer time;
-- the default plan (full for these catalogues at 60 s: pipeline.default_model): the same, its J2 stage's dv and how many legs were re-solved at their J2 flyby
-  velocity (the rest on their aim point alone), the re-solution's time per leg, and flown by the truth (the same force
+- the default plan (full for these catalogues at 60 s: pipeline.default_model): the same, its J2
+  stage's dv and how many legs were re-solved at their J2 flyby velocity (the rest on their aim
+  point alone), the re-solution's time per leg, how many J2 plans were re-solved and screened in
+  the full model until one held (pipeline.py _refined), and flown by the truth (the same force
   model at twice the degree and order, 80 x 80, by another integrator: DP54 at tighter tolerances
   than the correction's RKF78): leg by leg from the plan's own state at each previous flyby, each
   flyby's distance from its aim point and from its target; and the whole chain open loop.
@@ -75,7 +77,8 @@ def one(k: int, seed: int, budget: float, with_j2: bool = True) -> dict:
                open_loop_km=open_loop.miss_aim_km.tolist(), standoff_km=float(sc.flyby.standoff_km),
                keep_out_km=float(sc.safety.keep_out_km), refine_s_per_leg=refined["seconds"] / len(legs),
                iterations=refined["iterations"], j2_stage_dv_m_s=refined["j2_total_dv_m_s"],
-               held=sum(bool(leg["refinement"].get("velocity_held")) for leg in plan["legs"]))
+               held=sum(bool(leg["refinement"].get("velocity_held")) for leg in plan["legs"]),
+               tried=len(refined.get("tried", [])) or 1)
     return row
 
 
@@ -86,20 +89,20 @@ def _mm(values) -> str:
 def table(rows) -> str:
     out = ["| regime (catalogue) | seed | j2: feasible, verified; dv m/s; answer s | default (model): feasible, verified; dv m/s; "
            "answer s | from aim km (median / max) | from target km (min / max) | open loop km, last flyby | "
-           "re-solution: J2 stage dv m/s, legs at held velocity | re-solution s per leg |",
-           "| " + " | ".join(["---"] * 9) + " |"]
+           "re-solution: J2 stage dv m/s, legs at held velocity | re-solution s per leg | J2 plans re-solved |",
+           "| " + " | ".join(["---"] * 10) + " |"]
     for r in rows:
         j = r["j2"]
         j2 = f"{j['feasible']}, {j['verified']}; {j['dv_m_s']:.1f}; {j['answer_s']:.1f}" if j else "-"
         head = (f"| {r['regime']} ({r['catalogue']}) | {r['seed']} | {j2} | ({r.get('model')}) {r['feasible']}, {r['verified']}; "
                 f"{r['dv_m_s']:.1f}; {r['answer_s']:.1f} | ")
         if "aim_km" not in r:
-            out.append(head + "- | - | - | - | - |")
+            out.append(head + "- | - | - | - | - | - |")
             continue
         tgt = r["target_km"]
         out.append(head + f"{_mm(r['aim_km'])} | {min(tgt):.3f} / {max(tgt):.3f} | {r['open_loop_km'][-1]:.1f} | "
                           f"{r['j2_stage_dv_m_s']:.1f}, {r.get('held', '-')} of {r['legs']} | "
-                          f"{r['refine_s_per_leg']:.2f} |")
+                          f"{r['refine_s_per_leg']:.2f} | {r.get('tried', '-')} |")
     flown = [r for r in rows if "aim_km" in r]
     if flown:
         aim = [x for r in flown for x in r["aim_km"]]

@@ -11,10 +11,13 @@ answer out. ``optimize(scenario, runs=Runs(R, ...), ...)``:
    and the cheaper corrected plan that holds every check kept;
 3. the plan of the best (plans/plan.py);
 4. in the j2 model the correction of its legs under J2 (plans/correct.py), and of the optimiser's
-   alternatives while they fit: the cheapest corrected plan without violations is kept; in the full
-   model that plan's legs re-solved in the full force model (plans/hifi.py refine_plan);
-5. the safety screens (plans/safety.py): the keep-out about every target over the whole mission, and
-   the conjunction screen against the catalogue given (``screen``: the node's every TLE);
+   alternatives while they fit: the cheapest corrected plan without violations is kept;
+5. the safety screens (plans/safety.py): the keep-out about every target over the whole mission, the
+   missed-burn drift, and the conjunction screen against the catalogue given (``screen``: the node's
+   every TLE), on each corrected candidate (they choose among them);
+   in the full model, then, the kept plan's legs re-solved in the full force model (plans/hifi.py
+   refine) and its screens flown again there; where that breaks a bound or a screen, the next
+   feasible J2 plan the same while the time allows (``_refined``);
 6. the independent verification (plans/verify.py).
 The time limit is the whole answer: search, correction of the candidates and verification.
 """
@@ -33,7 +36,7 @@ from msfi_core.model.precheck import impossible_targets
 from msfi_core.model.problem import Problem
 from msfi_core.model.scenario import Scenario
 from msfi_core.plans.correct import correct_plan
-from msfi_core.plans.hifi import refine_plan
+from msfi_core.plans.hifi import Again, refine
 from msfi_core.plans.plan import build_plan
 from msfi_core.plans.safety import add_budget, add_drift, add_keep_out, add_screen, drift_checked
 from msfi_core.plans.verify import as_planned, verify_plan
@@ -130,7 +133,8 @@ def _cheapest_corrected(scenario, plan, best: Result, make, sun_at, interrupt, d
     choice. Its dynamics.candidates lists them all: source, search-model dv, corrected dv, feasible,
     chosen, corrected. An alternative is not corrected when it is the search's own mission again,
     or when it cannot win (CORRECTION_RATIO_MIN); deadline (time.perf_counter()): an alternative is
-    corrected only if the time its predecessor took still fits before it (the search's plan always is)."""
+    corrected only if the time its predecessor took still fits before it (the search's plan always is).
+    Returns (the plan kept, [(source, plan)] of the feasible corrected ones, the cheapest first)."""
     t0 = time.perf_counter()
     plans = [("search", _checked(scenario, correct_plan(scenario, plan, sun_at=sun_at, deadline=deadline), screen))]
     skipped = []
@@ -152,8 +156,8 @@ def _cheapest_corrected(scenario, plan, best: Result, make, sun_at, interrupt, d
             plans.append((f"alternative {k}",
                           _checked(scenario, correct_plan(scenario, alt, sun_at=sun_at, deadline=deadline), screen)))
             took = time.perf_counter() - t1
-    ok = [i for i, (_, p) in enumerate(plans) if p["feasible"]]
-    chosen = min(ok, key=lambda i: plans[i][1]["total_dv_m_s"]) if ok else 0
+    ok = sorted((i for i, (_, p) in enumerate(plans) if p["feasible"]), key=lambda i: plans[i][1]["total_dv_m_s"])
+    chosen = ok[0] if ok else 0
     out = plans[chosen][1]
     out["dynamics"]["candidates"] = [
         {"source": src, "two_body_total_dv_m_s": p["dynamics"].get("two_body_total_dv_m_s"),
@@ -161,7 +165,7 @@ def _cheapest_corrected(scenario, plan, best: Result, make, sun_at, interrupt, d
         for i, (src, p) in enumerate(plans)] + [
         {"source": src, "two_body_total_dv_m_s": p["total_dv_m_s"], "total_dv_m_s": None, "feasible": None,
          "chosen": False, "corrected": False} for src, p in skipped]
-    return out
+    return out, [plans[i] for i in ok]
 
 
 #: with a time limit and dynamics.j2_margin_perigee_km null, the j2 search is tried at the margin
@@ -212,7 +216,8 @@ class _Call:
 def _search_and_plan(call: _Call, problem: Problem, time_limit_s, until, t0: float):
     """The runs of the search on problem (time_limit_s: its share), the plan of the best and, in a
     corrected model, the cheapest corrected plan of it and its alternatives (_cheapest_corrected,
-    until the stamp until), else the plan checked. Returns (plan, best Result, results)."""
+    until the stamp until), else the plan checked. Returns (plan, best Result, results, [(source,
+    plan)] of the feasible ones, the cheapest first)."""
     results = run_all(problem, call.scenario, call.algorithm, call.method, call.seeds, time_limit_s=time_limit_s,
                       how=call.how, sun_at=call.sun_at)
     best_seed, best = best_of(results)
@@ -226,18 +231,84 @@ def _search_and_plan(call: _Call, problem: Problem, time_limit_s, until, t0: flo
         return build_plan(problem, perm, genes, method=call.method, seed=best_seed, stats=stats)
     plan = make(best.perm, best.genes)
     if problem.model.corrected and plan["legs"]:
-        plan = _cheapest_corrected(call.scenario, plan, best, make, call.sun_at, call.how.interrupt, deadline=until,
-                                   screen=call.screen)
+        plan, feasible = _cheapest_corrected(call.scenario, plan, best, make, call.sun_at, call.how.interrupt,
+                                             deadline=until, screen=call.screen)
     else:
         _checked(call.scenario, plan, call.screen)
-    return plan, best, results
+        feasible = [("search", plan)] if plan["feasible"] else []
+    return plan, best, results, feasible
 
 
 def _chosen_rung(rungs: list):
-    """Of the (margin, plan, best, results) of each margin tried, the cheapest feasible plan's; when
-    none is feasible, the last margin's (the widest: the answer of the scenario's margin alone)."""
+    """Of the (margin, plan, best, results, feasible) of each margin tried, the cheapest feasible
+    plan's; when none is feasible, the last margin's (the widest: the answer of the scenario's margin
+    alone)."""
     ok = [r for r in rungs if r[1]["feasible"]]
     return min(ok, key=lambda r: r[1]["total_dv_m_s"]) if ok else rungs[-1]
+
+
+#: the verifier's time per leg in a refined (full) model: its flights and missed-burn drifts, 0.82 s a
+#: leg on a 7-leg ISS-like plan (idle), with a loaded machine's margin: what _refined keeps for it
+REFINED_VERIFY_S_PER_LEG = 1.5
+
+
+def _held_for_drift(plan: dict) -> frozenset:
+    """The legs (indices from 0) to re-solve at their J2 flyby velocity where a plan re-solved in
+    the full model breaks the missed-burn drift: the state before a leg's first impulse is where the
+    leg before it left the servicer, before its second also where its first impulse put it, so the
+    leg before for either and the leg itself for the second (their J2 states passed the J2 stage's
+    drift screen)."""
+    out = set()
+    for v in plan["violations"]:
+        if v.get("constraint") == "missed_burn" and v.get("leg"):
+            k = int(v["leg"]) - 1
+            out.update((k - 1, k) if v.get("impulse") == 2 else (k - 1,))
+    return frozenset(k for k in out if k >= 0)
+
+
+def _refined(call: _Call, first: dict, pool: list, deadline: float | None) -> dict:
+    """The J2 plan first re-solved in the full model (plans/hifi.py refine) and checked there
+    (_checked: the whole-mission keep-out, the missed-burn drift, the conjunction screen, the dv
+    budget, all flown in the full model). Where that breaks the missed-burn drift, the same plan again
+    with the legs the drift names re-solved at their J2 flyby velocity first (_held_for_drift); where
+    it still breaks a bound or a check, the next of pool ([(source, J2 plan)] feasible in J2, the
+    cheapest first) the same; each while the time the last one took still fits before deadline (a
+    time.perf_counter() stamp, None: no limit). The first feasible one is kept (else the first). The
+    plan's dynamics.refined.tried lists each: source, the legs held first, J2 dv, dv, feasible, the
+    constraints broken."""
+    queue = [("chosen", first, frozenset(), None)] + [(src, p, frozenset(), None) for src, p in pool if p is not first]
+    tried = []
+    while queue:
+        src, j2_plan, held, kept = queue.pop(0)
+        t = time.perf_counter()
+        out, done = refine(call.scenario, j2_plan, sun_at=call.sun_at, again=Again(held, kept))
+        t_checks = time.perf_counter()
+        _checked(call.scenario, out, call.screen)
+        if out.get("safety") is not None:
+            out["safety"]["model"] = dynamics.FULL.name
+        tried.append((src, held, out))
+        if out["feasible"] or not queue and held:
+            break
+        again = _held_for_drift(out) - held
+        n = max(1, len(done.dvs))
+        # the next one's time as this one's: its re-solved legs' share of this re-solution, and the checks
+        need = (time.perf_counter() - t_checks) + (t_checks - t) * (
+            (n - min(held | again)) / n if again else 1.0)
+        if again:
+            # the same plan, its legs before the first held kept as solved
+            queue.insert(0, (src, j2_plan, held | again, done))
+        if not queue or (call.how.interrupt is not None and call.how.interrupt()) or \
+                (deadline is not None and time.perf_counter() + need > deadline):
+            break
+    chosen = next((p for _, _, p in tried if p["feasible"]), tried[0][2])
+    stage = {key: first["dynamics"][key] for key in ("candidates", "perigee_margins") if key in first["dynamics"]}
+    chosen["dynamics"].update(stage)
+    chosen["dynamics"]["refined"]["tried"] = [
+        {"source": src, "held_first": sorted(k + 1 for k in held),
+         "j2_total_dv_m_s": float(p["dynamics"]["refined"]["j2_total_dv_m_s"]),
+         "total_dv_m_s": float(p["total_dv_m_s"]), "feasible": bool(p["feasible"]), "chosen": p is chosen,
+         "broken": sorted({v["constraint"] for v in p["violations"]})} for src, held, p in tried]
+    return chosen
 
 
 def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int = 1, seed: int | None = None,
@@ -289,20 +360,23 @@ def optimize(scenario: Scenario, *, method: str | None = None, runs: Runs | int 
         rungs.append((margin, *_search_and_plan(call, own, limit, correct_end, t0)))
         if rungs[-1][2].stopped == "cancelled":
             break
-    margin, plan, best, results = _chosen_rung(rungs)
+    margin, plan, best, results, _ = _chosen_rung(rungs)
     if len(rungs) > 1:
         plan["dynamics"]["perigee_margins"] = [
             {"margin_km": m, "two_body_total_dv_m_s": p["dynamics"].get("two_body_total_dv_m_s"),
              "total_dv_m_s": p["total_dv_m_s"], "feasible": bool(p["feasible"]), "chosen": m == margin}
-            for m, p, _, _ in rungs]
+            for m, p, _, _, _ in rungs]
     if problem.model.corrected and plan["legs"]:
-        plan["dynamics"]["search_margin_perigee_km"] = (j2_perigee_margin_km(problem) if margin is None
-                                                        else float(margin))
+        for m, kept, _, _, feasible in rungs:
+            for p in [kept] + [p for _, p in feasible]:
+                p["dynamics"]["search_margin_perigee_km"] = j2_perigee_margin_km(problem) if m is None else float(m)
         if problem.model.refined:
-            # the chosen plan re-solved in the full model (its screens stay the J2 stage's: the verifier
-            # screens in the full model), its dv budget checked again
-            plan = refine_plan(scenario, plan, sun_at=sun_at)
-            add_budget(scenario, plan)
+            # the chosen plan re-solved and checked in the full model; where that fails, the next
+            # feasible J2 plan of every margin tried, the cheapest first, while the time allows
+            pool = sorted(((f"{src} (margin {p['dynamics']['search_margin_perigee_km']:.1f} km)", p)
+                           for *_, feasible in rungs for src, p in feasible), key=lambda sp: sp[1]["total_dv_m_s"])
+            deadline = None if whole is None else t0 + whole - REFINED_VERIFY_S_PER_LEG * problem.n
+            plan = _refined(call, plan, pool, deadline)
     plan["runs"] = [RunSummary(s, r.cost, r.dv_m_s, r.feasible, r.wall_s, r.first_feasible_generation).__dict__
                     for s, r in results]
     for v in plan["violations"]:

@@ -14,7 +14,7 @@ A model says:
   plans/trajectory.py); ``samples(r, v, t0, times, pole)``: a coast's states at several times;
 - ``leg_flight(pole)``: legs flown with their impulses (``fly(t0, y0, t_end, impulses, after)``,
   astro/full.py Flight's interface): what re-targeting solves in (plans/retarget.py);
-- ``refined``: the corrected plan is re-solved once more in this model (plans/hifi.py refine_plan);
+- ``refined``: the corrected plan is re-solved once more in this model (plans/hifi.py refine);
 - ``bind(epoch, servicer, force_model)``: the model for one plan (its epoch, its servicer section and
   its ``dynamics.force_model`` section): itself for the models that need neither; ``of_plan`` and
   ``of_scenario`` bind the model of a plan or of a scenario;
@@ -153,7 +153,7 @@ class J2Model(_Unbound):
 
 class FullModel(J2Model):
     """The high-fidelity force model (astro/full.py): the search and the J2 correction as the j2
-    model's, then every leg re-solved in the full model (plans/hifi.py refine_plan); the checks,
+    model's, then every leg re-solved in the full model (plans/hifi.py refine); the checks,
     the trajectory and the verification in it. Its motion needs the epoch and the servicer's
     physical parameters: bind it to a plan (or a scenario) before propagating."""
     name = "full"
@@ -225,6 +225,18 @@ class BoundFull(FullModel):
         y = self.flight().samples(t0, np.concatenate([np.asarray(r, float), np.asarray(v, float)]), times)
         return y[:, :3], y[:, 3:]
 
+    def samples_many(self, jobs, pole):
+        """``samples`` of each (r, v, t0, times) of jobs, forward in time, flown together on every core
+        (astro/full.py Flight.dense_many): [(r (n, 3), v (n, 3))]; a flight that fails raises."""
+        flights = self.flight().dense_many([(t0, np.concatenate([np.asarray(r, float), np.asarray(v, float)]),
+                                             float(np.max(times))) for r, v, t0, times in jobs])
+        out = []
+        for (_, _, _, times), got in zip(jobs, flights):
+            if isinstance(got, Exception):
+                raise got
+            out.append(got[1](times))
+        return out
+
     def rhs(self, pole):
         """Not a right-hand side for scipy: the verifier's integrator (plans/verify.py _solve flies
         it by brahe at astro/full.py VERIFY)."""
@@ -245,7 +257,11 @@ class _FullSolver:
 
     def solve(self, t_from, t_to, y, dense: bool):
         y = np.asarray(y, float)
-        runs = [self.flight.dense(t_from, y[6 * k:6 * k + 6], t_to) for k in range(y.size // 6)]
+        jobs = [(t_from, y[6 * k:6 * k + 6], t_to) for k in range(y.size // 6)]
+        runs = self.flight.dense_many(jobs) if len(jobs) > 1 else [self.flight.dense(*jobs[0])]
+        for run in runs:
+            if isinstance(run, Exception):
+                raise run
         end = np.concatenate([e for e, _ in runs])
         if not dense:
             return end, None
@@ -254,6 +270,13 @@ class _FullSolver:
             parts = [f(ts) for _, f in runs]
             return np.concatenate([np.concatenate([r, v], axis=1) for r, v in parts], axis=1)
         return end, states
+
+    def dense_many(self, jobs) -> list:
+        """Per (t_from, y, t_to) of jobs its states over the flight as a function of a time array ->
+        (r, v), or the RuntimeError that stopped it: flown together on every core (the missed-burn
+        drifts, plans/verify.py _drifts)."""
+        return [RuntimeError(str(run)) if isinstance(run, Exception) else run[1]
+                for run in self.flight.dense_many(jobs)]
 
 
 TWO_BODY, J2, FULL = TwoBody(), J2Model(), FullModel()

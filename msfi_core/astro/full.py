@@ -185,13 +185,55 @@ class Flight:
         prop = self._propagator(t0, y0, dense=True)
         prop.propagate_to(self.epoch + float(t1))
         end = np.asarray(prop.current_state(), float) / 1000.0
-        lo, hi = min(t0, t1), max(t0, t1)
+        return end, self._states_of(prop, min(t0, t1), max(t0, t1))
 
+    def _states_of(self, prop, lo: float, hi: float):
         def states(ts):
             ts = np.clip(np.atleast_1d(np.asarray(ts, float)), lo, hi)
             out = np.array(prop.states_gcrf([self.epoch + float(t) for t in ts]), float).reshape(-1, 6) / 1000.0
             return out[:, :3], out[:, 3:]
-        return end, states
+        return states
+
+    def dense_many(self, jobs) -> list:
+        """``dense`` of each (t0, y0, t1) of jobs, flown together: every flight live between two
+        consecutive times of the jobs' ends is carried to the later one by one brahe call on every
+        core (``par_propagate_to``), so that independent flights (the missed-burn drifts, the
+        verifier's legs) share the cores. Per job (the state at t1, states(ts)), or the exception
+        that stopped it (then every job is flown again on its own, each with its own exception).
+        A job backwards in time (t1 < t0) is flown on its own."""
+        jobs = [(float(t0), np.asarray(y0, float), float(t1)) for t0, y0, t1 in jobs]
+        out: list = [None] * len(jobs)
+        forward = [k for k, (t0, _, t1) in enumerate(jobs) if t1 > t0]
+        for k, (t0, y0, t1) in enumerate(jobs):
+            if k not in forward:
+                out[k] = self._dense_or_error(t0, y0, t1)
+        props = {}
+        stamps = sorted({t for k in forward for t in (jobs[k][0], jobs[k][2])})
+        try:
+            for a, b in zip(stamps[:-1], stamps[1:]):
+                live = []
+                for k in forward:
+                    t0, y0, t1 = jobs[k]
+                    if t0 <= a and b <= t1:
+                        if k not in props:
+                            props[k] = self._propagator(t0, y0, dense=True)
+                        live.append(props[k])
+                if live:
+                    _brahe().par_propagate_to(live, self.epoch + b)
+        except Exception:                      # one flight's failure (e.g. into the Earth) stops the call
+            for k in forward:
+                out[k] = self._dense_or_error(*jobs[k])
+            return out
+        for k in forward:
+            end = np.asarray(props[k].current_state(), float) / 1000.0
+            out[k] = (end, self._states_of(props[k], jobs[k][0], jobs[k][2]))
+        return out
+
+    def _dense_or_error(self, t0, y0, t1):
+        try:
+            return self.dense(t0, y0, t1)
+        except Exception as exc:
+            return exc
 
     def samples(self, t0: float, y0_km, times) -> np.ndarray:
         """The states (n, 6) at times (s, on either side of t0) of the coast from y0 at t0."""

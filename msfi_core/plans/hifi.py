@@ -8,7 +8,7 @@ arrived, the leg's six impulse components re-solved so that the flyby reaches it
 full model: a quasi-Newton iteration whose residual is one full-model flight of the leg and whose
 Jacobian is the J2 model's (plans/shooting.py: compiled, milliseconds), minimum-norm steps. The
 J2 Jacobian is within a few per cent of the full model's on a leg, so each iteration cuts the miss
-by an order of magnitude or more. ``refine_plan``: a plan corrected under J2 made a full-model
+by an order of magnitude or more. ``refine``: a plan corrected under J2 made a full-model
 plan by ``retarget`` (the pipeline's step after the J2 correction, astro/dynamics.py ``refined``).
 """
 from __future__ import annotations
@@ -174,7 +174,7 @@ BALANCES = (1.0, 10.0, 100.0, 1000.0)
 
 
 def solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, v_tol: float = HOLD_V_KM_S,
-              accept=None, hold_velocity: bool = False):
+              accept=None, hold_velocity: bool = False, held_first: bool = False):
     """One leg re-solved from y by the re-target's policy: (miss km, impulses, end state, states after
     the impulses, iterations, whether its flyby velocity was held, the balance used or None). With
     accept(x, end, after) -> bool, first on its position alone (the least change of its impulses),
@@ -182,17 +182,22 @@ def solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, v_
     velocity, kept when that converges and holds them, else on its position with each balance of
     BALANCES in turn (the least change of the impulses and of the flyby velocity, weighed), the
     first that converges and holds them kept; where none does, the velocity held if it converged
-    (else the position alone): the caller reports the bound it breaks. Without accept: at its flyby
-    velocity when hold_velocity (on its position alone if that does not converge), else on its
-    position alone."""
+    (else the position alone): the caller reports the bound it breaks. held_first (with accept): the
+    flyby velocity held is tried before the position alone (a leg whose re-solution on its position
+    broke a mission check: pipeline.py _refined). Without accept: at its flyby velocity when
+    hold_velocity (on its position alone if that does not converge), else on its position alone."""
     if accept is not None:
+        held = _solve_leg(flight, y, lg, pole, tol_km, max_iter, True, v_tol) if held_first else None
+        if held is not None and held[5] and accept(*held[1:4]):
+            return (*held[:4], held[4], True, None)
         miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
         if ok and accept(x, end, after):
-            return miss, x, end, after, it, False, None
-        held = _solve_leg(flight, y, lg, pole, tol_km, max_iter, True, v_tol)
+            return miss, x, end, after, it + (held[4] if held else 0), False, None
+        if held is None:
+            held = _solve_leg(flight, y, lg, pole, tol_km, max_iter, True, v_tol)
+            if held[5] and accept(*held[1:4]):
+                return (*held[:4], it + held[4], True, None)
         it += held[4]
-        if held[5] and accept(*held[1:4]):
-            return (*held[:4], it, True, None)
         for balance in BALANCES:
             tried = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False, v_tol, balance=balance)
             it += tried[4]
@@ -209,19 +214,39 @@ def solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, v_
     return miss, x, end, after, it, hold, None
 
 
+@dataclass(frozen=True)
+class Again:
+    """A chain of legs re-solved again (``retarget``): the legs (indices from 0) whose flyby velocity
+    held is tried first, and an earlier Retargeted of the same legs whose legs before the first of
+    them are kept as they were (not flown again; None: every leg solved)."""
+    held_first: frozenset
+    kept: Retargeted | None = None
+
+
 def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3, max_iter: int = 8,
-             hold_velocity: bool = False, v_tol: float = HOLD_V_KM_S, accept=None) -> Retargeted:
+             hold_velocity: bool = False, v_tol: float = HOLD_V_KM_S, accept=None,
+             again: Again | None = None) -> Retargeted:
     """Each leg's impulses re-solved in the full model from where the previous leg arrived (module
     docstring), by ``solve_leg``; accept(k, x, end, after) -> bool, k the leg's index from 0 (the
-    leg's bounds, ``bounds_hold``). A leg that does not reach tol_km in max_iter iterations keeps its
-    best iterate."""
+    leg's bounds, ``bounds_hold``); again: the legs held first and kept (``Again``). A leg that does
+    not reach tol_km in max_iter iterations keeps its best iterate."""
     pole = np.ascontiguousarray(pole, float)
     y, dvs, ends, its, secs, afters, held, balances = np.asarray(y_init, float), [], [], [], [], [], [], []
+    held_first = again.held_first if again is not None else frozenset()
+    kept = again.kept if again is not None else None
+    first = min(held_first, default=0) if kept is not None else 0
+    if first:
+        dvs, its, secs, afters, held, balances = (list(a[:first]) for a in (
+            kept.dvs, kept.iterations, kept.seconds, kept.after, kept.held, kept.balances))
+        ends = list(kept.flown.end[:first])
+        y = np.asarray(ends[-1], float)
     for k, lg in enumerate(legs):
+        if k < first:
+            continue
         t = time.perf_counter()
         leg_accept = None if accept is None else (lambda x, end, after, k=k: accept(k, x, end, after))
         _, x, end, after, it, hold, balance = solve_leg(flight, y, lg, pole, tol_km, max_iter, v_tol, leg_accept,
-                                                        hold_velocity)
+                                                        hold_velocity, held_first=k in held_first)
         balances.append(balance)
         dvs.append(x)
         ends.append(end)
@@ -238,11 +263,6 @@ def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3
 #: violation after "full correction")
 RETARGET_TOL_KM = 1e-3
 REFINE_TOL_KM = 1e-2
-#: the mission-level screens of the J2 stage (plans/safety.py: the whole-mission keep-out, the
-#: missed-burn drift and the conjunction screen) whose findings a refined plan keeps: run again in
-#: the full model they would double the time after the search (14.6 s of a 9-target answer,
-#: docs/RESULTS.md); the verifier runs them in the full model
-J2_SCREENS = ("safety screen", "missed-burn drift", "conjunction screen")
 
 
 def _leg_values(scenario, target, te: float, x, end, after, sun_at=None):
@@ -316,7 +336,7 @@ def write_resolved(scenario, out: dict, legs: list[Leg], done: Retargeted, bound
     return violations, total
 
 
-def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
+def refine(scenario, plan: dict, sun_at=None, again: Again | None = None):
     """A copy of a plan corrected under J2 (plans/correct.py) with every leg re-solved in the full
     model (``retarget``: the chain from the servicer's initial state, each leg from where the one
     before it arrived, to its aim point by the least change of its impulses, and at the J2 plan's
@@ -324,8 +344,11 @@ def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
     of the leg: ``bounds_hold``), its constraints measured
     again on the legs as flown there and its approaches found there (``write_resolved``). The J2
     solution stays in each leg's "j2" section; plan["dynamics"]["refined"] says what was done. The
-    plan's mission-level screens stay those of the J2 stage (J2_SCREENS, its "safety" section marked
-    so); the dv budget is the caller's (plans/safety.py add_budget)."""
+    plan's mission-level screens of the J2 stage are dropped with their findings (its "safety"
+    section): the caller screens it in the full model (pipeline.py _checked: the whole-mission
+    keep-out, the missed-burn drift, the conjunction screen, the dv budget). again: the legs
+    re-solved at their J2 flyby velocity first (``solve_leg``), the legs before them as an earlier
+    refine of the same plan solved them (``Again``). Returns (the plan, the Retargeted of its legs)."""
     t_start = time.perf_counter()
     out = copy.deepcopy(plan)
     bound = dynamics.of_scenario(scenario)
@@ -333,17 +356,16 @@ def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
     y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
     legs = legs_of(out)
     done = retarget(bound.flight(), y_init, legs, pole, tol_km=RETARGET_TOL_KM,
-                    accept=bounds_hold(scenario, legs, [leg["target"] for leg in out["legs"]], sun_at))
-    # kept: a missing transfer, and the screens' findings of the J2 stage (the verifier screens again in
-    # the full model); the legs' bounds and the dv budget are measured again here and by the caller
-    kept = [v for v in out.get("violations", [])
-            if v.get("constraint") == "transfer" or v.get("after") in J2_SCREENS]
+                    accept=bounds_hold(scenario, legs, [leg["target"] for leg in out["legs"]], sun_at),
+                    again=again)
+    # kept: a missing transfer; the legs' bounds are measured again here, the screens and the dv
+    # budget by the caller
+    kept = [v for v in out.get("violations", []) if v.get("constraint") == "transfer"]
     found, _ = write_resolved(scenario, out, legs, done, bound, pole, sun_at, prior="j2", record="refinement",
                               after="full correction")
     out["violations"] = kept + found
     out["feasible"] = not out["violations"] and len(out["legs"]) == len(plan["sequence"])
-    if "safety" in out:
-        out["safety"]["model"] = dynamics.J2.name
+    out.pop("safety", None)
     out["dynamics"] = dict(plan.get("dynamics", {}), model=dynamics.FULL.name,
                            force_model=force_model_section(bound.force_model),
                            refined={"method": "each leg's impulses re-solved in the full model from where the leg "
@@ -354,4 +376,4 @@ def refine_plan(scenario, plan: dict, sun_at=None) -> dict:
                                     "seconds": time.perf_counter() - t_start,
                                     "max_miss_km": float(done.flown.miss_aim_km.max(initial=0.0)),
                                     "iterations": [int(i) for i in done.iterations]})
-    return out
+    return out, done

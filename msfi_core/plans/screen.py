@@ -322,10 +322,12 @@ def screen(plan: dict, r0, v0, catalogue, *, threshold_km: float = THRESHOLD_KM,
 
 
 def screen_coast(plan: dict, r, v, t0: float, span_s: float, catalogue, *, threshold_km: float = THRESHOLD_KM,
-                 step_s: float = STEP_S, fine_s: float = FINE_S) -> dict:
+                 step_s: float = STEP_S, fine_s: float = FINE_S, samples=None) -> dict:
     """screen() of a coast in the plan's model from the state (r, v) at mission time t0 over span_s
-    (e.g. the drift after a missed impulse, plans/safety.py)."""
-    srv = _Servicer(plan, lambda model, clock, pole: coast_samples(model, r, v, t0, span_s, step_s, pole))
+    (e.g. the drift after a missed impulse, plans/safety.py); samples: the coast's (t, r, v) every
+    step_s when the caller flew it already (plans/trajectory.py coast_samples_many)."""
+    srv = _Servicer(plan, lambda model, clock, pole: samples if samples is not None else
+                    coast_samples(model, r, v, t0, span_s, step_s, pole))
     return _screen(srv, catalogue, threshold_km, (), fine_s)
 
 

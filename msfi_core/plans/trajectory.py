@@ -120,11 +120,16 @@ def sample_plan(r0, v0, plan: dict, step_s: float = 60.0):
     return t_all[first], np.concatenate(r)[first], np.concatenate(v)[first]
 
 
-def pre_impulse_states(r0, v0, plan: dict):
+def pre_impulse_states(r0, v0, plan: dict, step_s: float | None = None):
     """[(leg 1-based, impulse 1-based, t_s, r km, v km/s)]: the servicer's state just before each
     impulse of the plan, each leg flown in the plan's model from its start (the previous flyby's
-    recorded state, as the verifier and coast_arcs chain them)."""
+    recorded state, as the verifier and coast_arcs chain them). step_s (a corrected model): the
+    states are the ends of coast_arcs(r0, v0, plan, step_s), the same flights, flown once for a
+    screen of that step and these (1.4 s of a 7-leg plan in the full model)."""
     model = dynamics.of_plan(plan)
+    if step_s is not None and model.corrected:
+        return _pre_impulse_of_arcs(np.asarray(r0, dtype=float), np.asarray(v0, dtype=float), plan,
+                                    coast_arcs(r0, v0, plan, step_s))
     pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
     r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
     out = []
@@ -143,9 +148,47 @@ def pre_impulse_states(r0, v0, plan: dict):
     return out
 
 
+def _pre_impulse_of_arcs(r0, v0, plan: dict, arcs: list[Arc]) -> list:
+    """pre_impulse_states from a corrected plan's coast arcs (_flown_arcs' order: leg by leg, an arc
+    to each event after the last): an impulse an arc ends at has its end state, one at its leg's
+    start or at the time of the impulse before it the state there."""
+    it = iter(arcs)
+    out, r, v = [], r0, v0
+    for k, leg in enumerate(plan["legs"], start=1):
+        t = float(leg["t_start_s"])
+        for q, imp in enumerate(leg["impulses"], start=1):
+            t_i = float(imp["t_s"])
+            if t_i > t:
+                arc = next(it)
+                r, v = arc.r[-1], arc.v[-1]
+            out.append((k, q, t_i, np.array(r, dtype=float), np.array(v, dtype=float)))
+            v = v + np.asarray(imp["dv_m_s"], dtype=float) / 1000.0
+            t = max(t, t_i)
+        if float(leg["flyby_s"]) > t:
+            next(it)
+        fb = leg["flyby"]
+        r, v = np.asarray(fb["r_km"], dtype=float), np.asarray(fb["v_servicer_km_s"], dtype=float)
+    return out
+
+
+def _coast_times(t0: float, span_s: float, step_s: float) -> np.ndarray:
+    return np.unique(np.concatenate([np.arange(t0, t0 + span_s, step_s), [t0 + span_s]]))
+
+
 def coast_samples(model, r, v, t0: float, span_s: float, step_s: float, pole):
     """Times (s), positions and velocities of a coast from (r, v) at t0 over span_s, every step_s
     (the end included), in a dynamics model of astro/dynamics.py."""
-    times = np.unique(np.concatenate([np.arange(t0, t0 + span_s, step_s), [t0 + span_s]]))
+    times = _coast_times(t0, span_s, step_s)
     rr, vv = model.samples(r, v, t0, times, pole)
     return times, np.asarray(rr).reshape(-1, 3), np.asarray(vv).reshape(-1, 3)
+
+
+def coast_samples_many(model, coasts, step_s: float, pole) -> list:
+    """coast_samples of each (r, v, t0, span_s) of coasts (span_s > 0): flown together where the
+    model can (the full model's samples_many: every core), else one after another."""
+    many = getattr(model, "samples_many", None)
+    if many is None or len(coasts) < 2:
+        return [coast_samples(model, r, v, t0, span, step_s, pole) for r, v, t0, span in coasts]
+    times = [_coast_times(t0, span, step_s) for _, _, t0, span in coasts]
+    flown = many([(r, v, t0, ts) for (r, v, t0, _), ts in zip(coasts, times)], pole)
+    return [(ts, np.asarray(rr).reshape(-1, 3), np.asarray(vv).reshape(-1, 3)) for ts, (rr, vv) in zip(times, flown)]

@@ -548,6 +548,10 @@ def _drifts(starts, horizon_s: float, rhs, batched: bool = True):
     (DOP853 bounds the root mean square of the scaled errors, so no drift's error exceeds what its
     own integration at DRIFT_TOL would allow); a batch that fails is integrated again drift by drift.
     One batch's dense output is held at a time (64 drifts of a day: 11 MB)."""
+    many = getattr(rhs, "dense_many", None)       # the full model: every drift flown together on every core
+    if many is not None and not batched:
+        yield from many([(t_i, np.asarray(y, dtype=float), t_i + horizon_s) for t_i, y in starts])
+        return
     size = DRIFT_BATCH if batched else 1
     for b in range(0, len(starts), size):
         chunk = starts[b:b + size]

@@ -213,3 +213,143 @@ def test_a_leg_is_re_solved_on_its_position_unless_that_breaks_a_bound(tle_demo_
     mixed = hifi.retarget(flight, y0, legs, sc.pole(), accept=lambda k, *_: k != 0)
     assert mixed.held == [True, False]
     assert np.linalg.norm(mixed.flown.end[0][3:] - legs[0].v_flyby) < hifi.HOLD_V_KM_S
+
+
+def test_a_full_plans_missed_burn_drifts_are_flown_in_the_full_model(full_plan):
+    """The plan's own mission screens are the full model's (its safety.model), not the J2 stage's:
+    with a keep-out of 50 km (standoff 100 km) its drift report finds the same approaches as the
+    verifier's drifts (another integrator of the same forces) to 10 m, where the same pre-impulse
+    states drifting in J2 pass kilometres off (measured: 1.1-1.7 km)."""
+    import copy
+
+    from msfi_core.plans.safety import drift_report
+    from msfi_core.plans.verify import verify_plan
+    sc, plan = full_plan
+    assert plan["safety"]["model"] == "full"
+    assert plan["safety"]["missed_burn"]["impulses"] == 2 * len(plan["legs"])
+    wide = sc.with_overrides(safety={"keep_out_km": 50.0}, flyby={"standoff_km": 100.0})
+    mine = drift_report(wide, plan)["approaches"]
+    theirs = verify_plan(wide, plan)["missed_burn"]["approaches"]
+    as_j2 = copy.deepcopy(plan)
+    as_j2["dynamics"]["model"] = "j2"
+    in_j2 = drift_report(wide, as_j2)["approaches"]
+    assert mine and len(mine) == len(theirs) == len(in_j2)
+
+    def key(a):
+        return a["leg"], a["impulse"], a.get("object_id", a.get("target"))
+    for a, b, c in zip(mine, theirs, in_j2):
+        assert key(a) == key(b) == key(c) and abs(a["t_s"] - b["t_s"]) < 2.0
+        assert abs(a["miss_km"] - b["distance_km"]) < 0.01, (a, b)
+    assert max(abs(a["miss_km"] - c["miss_km"]) for a, c in zip(mine, in_j2)) > 0.5
+
+
+def test_a_refined_plan_that_fails_a_screen_gives_way_to_the_next_feasible_j2_plan(tle_demo_beam_plan, monkeypatch):
+    """Where the chosen J2 plan, re-solved and screened in the full model, breaks a screen (here a
+    missed-burn drift planted in it), the next feasible J2 plan is re-solved and screened and kept;
+    dynamics.refined.tried lists both. Without another, the first is answered with its violation."""
+    import copy
+
+    from msfi_core import pipeline
+    from msfi_core.search.runs import Runs
+    sc, j2_plan = tle_demo_beam_plan
+    sc = sc.with_overrides(dynamics={"model": "full"})
+    first, other = copy.deepcopy(j2_plan), copy.deepcopy(j2_plan)
+    other["stats"]["marker"] = "the other"
+    real = pipeline.add_drift
+
+    def planted(scenario, plan):
+        real(scenario, plan)
+        if "marker" not in plan["stats"]:
+            plan["violations"].append({"leg": 1, "constraint": "missed_burn", "value": 0.5, "limit": 1.0,
+                                       "target": plan["sequence"][0], "impulse": 1, "after": "missed-burn drift"})
+            plan["feasible"] = False
+    monkeypatch.setattr(pipeline, "add_drift", planted)
+    call = pipeline._Call(sc, "beam", "repair", [1], Runs(count=1), None, None)
+    out = pipeline._refined(call, first, [("search", first), ("alternative 1", other)], deadline=None)
+    assert out["feasible"] and out["stats"]["marker"] == "the other"
+    assert out["dynamics"]["model"] == "full" and out["safety"]["model"] == "full"
+    tried = out["dynamics"]["refined"]["tried"]
+    assert [(t["source"], t["feasible"], t["chosen"], t["broken"]) for t in tried] == \
+        [("chosen", False, False, ["missed_burn"]), ("alternative 1", True, True, [])]
+    alone = pipeline._refined(call, first, [("search", first)], deadline=None)
+    assert not alone["feasible"] and [v["constraint"] for v in alone["violations"]] == ["missed_burn"]
+    assert [t["chosen"] for t in alone["dynamics"]["refined"]["tried"]] == [True]
+
+
+@pytest.mark.parametrize("model", ["full", "j2"])
+def test_the_states_before_the_impulses_are_the_ends_of_the_screens_coasts(full_plan, model):
+    """pre_impulse_states from the coasts a screen flew (step_s) equals the states flown impulse by
+    impulse: the same flights, once."""
+    import copy
+
+    from msfi_core.plans.trajectory import pre_impulse_states
+    _, plan = full_plan
+    plan = copy.deepcopy(plan)
+    plan["dynamics"]["model"] = model
+    sv = plan["servicer"]
+    direct = pre_impulse_states(sv["r_km"], sv["v_km_s"], plan)
+    of_arcs = pre_impulse_states(sv["r_km"], sv["v_km_s"], plan, step_s=120.0)
+    assert [a[:3] for a in direct] == [b[:3] for b in of_arcs] and len(direct) == 2 * len(plan["legs"])
+    for a, b in zip(direct, of_arcs):
+        assert np.allclose(a[3], b[3], rtol=0, atol=1e-6) and np.allclose(a[4], b[4], rtol=0, atol=1e-9)
+
+
+def test_flights_flown_together_are_the_flights_flown_alone():
+    """Flight.dense_many (every flight between two consecutive job times carried by one brahe call
+    on every core) gives each job's end and dense states within a metre of its own dense flight
+    (the stops change the step sequence: 0.25 m measured over a day), and a backward job alone."""
+    y0 = _circular(420.0, 51.6)
+    flight = Flight(EPOCH, Spacecraft(800.0))
+    jobs = [(2500.0 * i, y0 + np.array([i, 0.0, 0.0, 0.0, 1e-4 * i, 0.0]), 2500.0 * i + 43200.0 + 900.0 * i)
+            for i in range(5)] + [(4000.0, y0, 500.0)]
+    together = flight.dense_many(jobs)
+    for (t0, y, t1), (end, states) in zip(jobs, together):
+        end_alone, states_alone = flight.dense(t0, y, t1)
+        assert np.abs(end - end_alone)[:3].max() < 1e-3 and np.abs(end - end_alone)[3:].max() < 1e-6
+        ts = np.linspace(min(t0, t1), max(t0, t1), 40)
+        assert np.abs(states(ts)[0] - states_alone(ts)[0]).max() < 1e-3
+
+
+def test_a_missed_burn_drift_broken_in_the_full_model_is_mended_at_the_j2_velocity(tle_demo_beam_plan, monkeypatch):
+    """Where the re-solved plan's drift after leg 3's first impulse comes inside the keep-out (planted
+    here while leg 2 is re-solved on its position alone), the same J2 plan is re-solved again with
+    leg 2 at its J2 flyby velocity first (the state before leg 3's first impulse is where leg 2 left
+    the servicer), leg 1 kept as it was solved; that plan is answered, and refined.tried says so."""
+    import copy
+
+    from msfi_core import pipeline
+    from msfi_core.search.runs import Runs
+    sc, j2_plan = tle_demo_beam_plan
+    sc = sc.with_overrides(dynamics={"model": "full"})
+    real = pipeline.add_drift
+
+    def planted(scenario, plan):
+        real(scenario, plan)
+        if not plan["legs"][1]["refinement"]["velocity_held"]:
+            plan["violations"].append({"leg": 3, "constraint": "missed_burn", "value": 0.5, "limit": 1.0,
+                                       "target": plan["sequence"][2], "impulse": 1, "after": "missed-burn drift"})
+            plan["feasible"] = False
+    monkeypatch.setattr(pipeline, "add_drift", planted)
+    real_refine, solved = pipeline.refine, []
+
+    def recorded(*args, **kwargs):
+        got = real_refine(*args, **kwargs)
+        solved.append(got[1])
+        return got
+    monkeypatch.setattr(pipeline, "refine", recorded)
+    call = pipeline._Call(sc, "beam", "repair", [1], Runs(count=1), None, None)
+    first = copy.deepcopy(j2_plan)
+    out = pipeline._refined(call, first, [("search", first)], deadline=None)
+    tried = out["dynamics"]["refined"]["tried"]
+    assert [(t["source"], t["held_first"], t["feasible"], t["chosen"]) for t in tried] == \
+        [("chosen", [], False, False), ("chosen", [2], True, True)]
+    assert out["feasible"] and [leg["refinement"]["velocity_held"] for leg in out["legs"]][:2] == [False, True]
+    # leg 1 as the first re-solution solved it (its time copied, not measured again); legs 2 and 3 again
+    assert len(solved) == 2 and solved[1].seconds[0] == solved[0].seconds[0]
+    assert np.array_equal(solved[1].dvs[0], solved[0].dvs[0])
+    assert solved[1].seconds[1:] != solved[0].seconds[1:]
+    # the drift's legs: the leg before for a first impulse, that one and the leg itself for a second
+    bad = {"violations": [{"constraint": "missed_burn", "leg": 3, "impulse": 1},
+                          {"constraint": "missed_burn", "leg": 5, "impulse": 2},
+                          {"constraint": "missed_burn", "leg": 1, "impulse": 1}, {"constraint": "asl", "leg": 7}]}
+    assert pipeline._held_for_drift(bad) == {1, 3, 4}
