@@ -12,7 +12,9 @@ Per catalogue (bench/catalogue_gen.py REGIMES rows; the CLI's defaults, seed 1, 
 - per policy (open: the planned impulses, no re-target, for contrast; none: re-target after each
   flyby only; 1h: and a correction burn 1 h before each
   flyby; mid+1h: and one midway between the impulses too; mid+3h+0.5h: midway, 3 h and 0.5 h
-  before; mid+3h+1h+0.2h), `--runs` runs at the default errors:
+  before; mid+3h+1h+0.2h; the same with a dead band of 1 or 2 sigma, db1 / db2: a burn not given
+  where its estimate predicts the flyby that close to the aim, model/errors.py), `--runs` runs at
+  the default errors:
   the share of flybys within 0.5-1.5 x the standoff, the keep-out entries, the closest approach's
   percentiles and the dv executed over the dv planned.
 Prints one table, then the goals of the issue against it.
@@ -46,7 +48,9 @@ POLICIES = {"open": Errors(retarget=False), "none": Errors(), "1h": Errors(tcm_l
             "mid+3h+0.5h": Errors(tcm_lead_h=(3.0, 0.5), tcm_midcourse=True),
             "mid+3h+1h+0.2h": Errors(tcm_lead_h=(3.0, 1.0, 0.2), tcm_midcourse=True),
             "mid+2h+0.5h": Errors(tcm_lead_h=(2.0, 0.5), tcm_midcourse=True),
-            "mid+3h+1h": Errors(tcm_lead_h=(3.0, 1.0), tcm_midcourse=True)}
+            "mid+3h+1h": Errors(tcm_lead_h=(3.0, 1.0), tcm_midcourse=True),
+            "mid+3h+1h+0.2h db1": Errors(tcm_lead_h=(3.0, 1.0, 0.2), tcm_midcourse=True, tcm_deadband_sigma=1.0),
+            "mid+3h+1h+0.2h db2": Errors(tcm_lead_h=(3.0, 1.0, 0.2), tcm_midcourse=True, tcm_deadband_sigma=2.0)}
 
 
 def _retarget_times(sc, plan, rng) -> dict:

@@ -247,8 +247,9 @@ def _chosen_rung(rungs: list):
     return min(ok, key=lambda r: r[1]["total_dv_m_s"]) if ok else rungs[-1]
 
 
-#: the verifier's time per leg in a refined (full) model: its flights and missed-burn drifts, 0.82 s a
-#: leg on a 7-leg ISS-like plan (idle), with a loaded machine's margin: what _refined keeps for it
+#: the verifier's time per leg in a refined (full) model: its flights and missed-burn drifts, 0.70 s a
+#: leg on a 7-leg ISS-like plan (idle, the drifts on both cores), with a loaded machine's margin: what
+#: _refined keeps for it
 REFINED_VERIFY_S_PER_LEG = 1.5
 
 

@@ -3,6 +3,7 @@ setting (model/settings.py's Setting: its default, unit, bounds and `msfi simula
 ``Errors`` the runs take. No numba here: the CLI reads the table before it chooses its kernels."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from msfi_core.model.settings import Setting
@@ -24,6 +25,10 @@ ERRORS = (
             "comma-separated, e.g. 2,0.3)", unit="h", lo=0.0, hi=48.0, cli="--tcm-lead"),
     Setting("simulate", "tcm_midcourse", False, "a correction burn midway between each leg's impulses", kind="bool",
             cli="--tcm-midcourse"),
+    Setting("simulate", "tcm_deadband_sigma", 0.0, "a correction burn is not given when the flyby predicted from "
+            "its estimate is within this many sigma of the aim point, sigma the navigation error carried to the "
+            "flyby (root 3 x hypot(position sigma, velocity sigma x lead)); 0: every burn given", lo=0.0, hi=10.0,
+            cli="--tcm-deadband"),
     Setting("simulate", "retarget", True, "each leg re-targeted from the navigated state before it (off: its "
             "planned impulses, open loop)", kind="bool", cli="--retarget"),
     Setting("simulate", "truth", "full", "the model the runs fly in: full (the full force model) or plan (the "
@@ -45,6 +50,7 @@ class Errors:
     density_sigma: float = _D["density_sigma"]
     tcm_lead_h: tuple = ()             # the leads (h) of the correction burns before each flyby
     tcm_midcourse: bool = _D["tcm_midcourse"]
+    tcm_deadband_sigma: float = _D["tcm_deadband_sigma"]
     retarget: bool = _D["retarget"]
     truth: str = _D["truth"]
 
@@ -65,6 +71,11 @@ class Errors:
             else:
                 out[k] = rows[k].check(v)
         return cls(**out)
+
+    def deadband_km(self, lead_s: float) -> float:
+        """The correction burn's dead band (km) at lead_s before the flyby (tcm_deadband_sigma)."""
+        sigma = math.hypot(self.nav_pos_sigma_km, self.nav_vel_sigma_m_s * 1e-3 * lead_s)
+        return self.tcm_deadband_sigma * math.sqrt(3.0) * sigma
 
     def __post_init__(self):
         lead = self.tcm_lead_h

@@ -15,7 +15,9 @@ One run (``fly_run``), from the plan's initial state, leg after leg:
 3. **Execution**: each impulse given with a magnitude error (``magnitude_sigma``, a fraction) and a
    pointing error (``pointing_sigma_deg``, about an axis perpendicular to it, in a random direction).
 4. **Correction burns** (``tcm_lead_h``: each lead, that long before the flyby; ``tcm_midcourse``:
-   midway between the leg's impulses): each held ``constraints.min_impulse_spacing_s`` from the
+   midway between the leg's impulses; not given where the flyby predicted from the burn's estimate
+   is within ``tcm_deadband_sigma`` sigma of the aim, sigma the navigation error carried to the
+   flyby, model/errors.py ``deadband_km``): each held ``constraints.min_impulse_spacing_s`` from the
    other burns and the flyby (moved before the second impulse when it would fall within that of it;
    skipped, and said, where the leg has no room); at each, a new estimate of the state, and the rest
    of the leg solved again from it in the plan's model: before the leg's second impulse, the burn
@@ -272,7 +274,19 @@ def _fly_leg(run: _Runner, ctx: Context, truth, y, lg: Leg, x, given, book: dict
         pending = [b for b in pending if b[0] > t_c]
         y_t = truth.fly(t_cur, y_t, t_c, now)
         done_burns += now
+        t_cur = t_c
         nav_c, nav_c_err = _nav(y_t, rng_tcm, err)
+        if err.tcm_deadband_sigma > 0.0:
+            # the flyby predicted from the estimate with the burns still to come: within the dead band,
+            # no burn (the estimate's own error would be most of what it corrects)
+            band = err.deadband_km(te - t_c)
+            predicted = run.planner.fly(t_c, nav_c, te, [(t2, x[3:])] if pending else [])
+            miss = float(np.linalg.norm(predicted[:3] - lg.aim))
+            if miss <= band:
+                samples.setdefault("tcm", []).append({"t_s": t_c, "nav_km_km_s": nav_c_err, "given": False,
+                                                      "predicted_miss_km": miss, "deadband_km": band})
+                tcm_rows.append({"t_s": t_c, "dv_m_s": 0.0, "given": False})
+                continue
         dv_c, x2 = run.tcm(nav_c, t_c, lg, x)
         if pending:                                   # the second impulse, solved again with the burn
             x = np.concatenate([x[:3], x2])
@@ -284,10 +298,9 @@ def _fly_leg(run: _Runner, ctx: Context, truth, y, lg: Leg, x, given, book: dict
         g, e = _executed(dv_c, rng_tcm, err)
         y_t = truth.fly(t_c, y_t, t_c, [(t_c, g)])
         done_burns.append((t_c, g))
-        t_cur = t_c
         samples.setdefault("tcm", []).append({"t_s": t_c, "nav_km_km_s": nav_c_err, "magnitude_factor": e[0],
                                               "pointing_deg": e[1], "axis": e[2]})
-        tcm_rows.append({"t_s": t_c, "dv_m_s": float(np.linalg.norm(g)) * 1000.0})
+        tcm_rows.append({"t_s": t_c, "dv_m_s": float(np.linalg.norm(g)) * 1000.0, "given": True})
     y_e = truth.fly(t_cur, y_t, te, pending)
     return y_e, done_burns + pending, None if not (tcms or skipped) else {"burns": tcm_rows, "skipped": skipped}
 

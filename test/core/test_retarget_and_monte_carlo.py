@@ -365,3 +365,29 @@ def test_where_neither_the_aim_alone_nor_the_velocity_held_keeps_the_bounds_a_ba
     assert held and balance is None
     *_, held, balance = solve_leg(run.planner, y, lg, run.pole, tol[0], 12, tol[1], lambda *a: True)
     assert not held and balance is None
+
+
+def test_a_correction_burn_inside_its_dead_band_is_not_given(j2_plan):
+    """tcm_deadband_sigma: a burn whose estimate predicts the flyby within the dead band (sigma the
+    navigation error carried to the flyby) is not given and says so, its estimate and prediction
+    recorded; the others are given. Without a dead band every burn is given; a run with one is still
+    its seed's, and gives less dv."""
+    sc, plan = j2_plan
+    err = Errors(tcm_lead_h=(1.0, 0.2))
+    assert err.deadband_km(3600.0) == 0.0
+    wide = replace_errors(err, tcm_deadband_sigma=10.0)
+    assert wide.deadband_km(3600.0) == pytest.approx(10.0 * 3 ** 0.5 * math.hypot(0.1, 0.36))
+    every = mc.fly_run(mc.context(sc, plan, err), 5)
+    banded = mc.fly_run(mc.context(sc, plan, wide), 5)
+    assert banded == dict(mc.fly_run(mc.context(sc, plan, wide), 5), seconds=banded["seconds"])
+    skipped = 0
+    for a, b in zip(every["legs"], banded["legs"]):
+        assert all(r["dv_m_s"] > 0 for r in a["tcm"]["burns"]) and len(a["impulses"]) == 2 + len(a["tcm"]["burns"])
+        given = [r["given"] for r in b["tcm"]["burns"]]
+        assert len(b["impulses"]) == 2 + sum(given)
+        for g, s in zip(given, b["errors"]["tcm"]):
+            assert g == ("predicted_miss_km" not in s)
+            if not g:
+                assert s["predicted_miss_km"] <= s["deadband_km"]
+        skipped += given.count(False)
+    assert skipped > 0 and banded["dv_executed_m_s"] < every["dv_executed_m_s"]
