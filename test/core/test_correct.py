@@ -295,9 +295,12 @@ def test_the_runner_keeps_the_cheapest_corrected_plan_of_the_search_and_its_alte
     for first, other in ((res_beam, res_ga), (res_ga, res_beam)):
         lead = replace(first, alternatives=[(other.perm, other.genes)])
         raw = build_plan(pb, lead.perm, lead.genes, method="repair", seed=1, stats={})
-        plan = runner._cheapest_corrected(
+        plan, ranked = runner._cheapest_corrected(
             sc, raw, lead, lambda perm, genes: build_plan(pb, perm, genes, method="repair", seed=1, stats={}),
             None, None)
+        # the feasible corrected plans, the cheapest (the one kept) first
+        assert [p["total_dv_m_s"] for _, p in ranked] == sorted(p["total_dv_m_s"] for _, p in ranked)
+        assert not ranked or ranked[0][1] is plan
         cands = plan["dynamics"]["candidates"]
         assert [c["source"] for c in cands] == ["search", "alternative 1"]
         assert sum(c["chosen"] for c in cands) == 1

@@ -355,8 +355,9 @@ def test_an_infeasible_search_plan_gives_way_to_a_feasible_candidate(monkeypatch
     best = Result(perm=np.array([0]), genes=np.zeros((1, 5)), cost=1.0, dv_m_s=1.0, feasible=True, generations=1,
                   evaluations=1, wall_s=0.0, first_feasible_generation=0,
                   alternatives=[(np.array([1]), None), (np.array([2]), None), (np.array([3]), None)])
-    out = runner._cheapest_corrected(None, {"legs": [{}], "tag": 0}, best, fake_build, None, None)
+    out, ranked = runner._cheapest_corrected(None, {"legs": [{}], "tag": 0}, best, fake_build, None, None)
     assert out["feasible"] and out["total_dv_m_s"] == 102.0
+    assert ranked[0][1] is out and [p["total_dv_m_s"] for _, p in ranked] == sorted(p["total_dv_m_s"] for _, p in ranked)
     assert [c["chosen"] for c in out["dynamics"]["candidates"]] == [False, False, True, False]
 
 
@@ -383,8 +384,8 @@ def test_a_candidate_that_cannot_win_or_repeats_the_search_is_not_corrected(monk
     best = Result(perm=np.array([0]), genes=genes, cost=1.0, dv_m_s=100.0, feasible=True, generations=1,
                   evaluations=1, wall_s=0.0, first_feasible_generation=0,
                   alternatives=[(np.array([0]), genes + 1e-13), (np.array([1]), genes), (np.array([2]), genes)])
-    out = runner._cheapest_corrected(None, {"legs": [{}], "tag": 0, "total_dv_m_s": 100.0}, best, fake_build,
-                                     None, None)
+    out, _ = runner._cheapest_corrected(None, {"legs": [{}], "tag": 0, "total_dv_m_s": 100.0}, best, fake_build,
+                                        None, None)
     assert corrected == [0, 2]
     cands = {c["source"]: c for c in out["dynamics"]["candidates"]}
     assert set(cands) == {"search", "alternative 2", "alternative 3"}
