@@ -31,12 +31,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from msfi_core.astro import dynamics, j2
-from msfi_core.astro.timescales import MissionClock
 from msfi_core.astro.tle import parse_tle
 from msfi_core.plans.screen import STEP_S as SCREEN_STEP_S
 from msfi_core.plans.screen import screen, screen_coast
-from msfi_core.plans.trajectory import coast_samples_many, pre_impulse_states
+from msfi_core.plans.trajectory import coast_samples_many, plan_model, pre_impulse_states
 
 
 def _tle_targets(scenario):
@@ -62,8 +60,7 @@ def drift_report(scenario, plan: dict) -> dict:
     # the states before the impulses from the coasts the whole-mission screen flew (plans/trajectory.py),
     # and every drift flown at once (the full model's on every core)
     pre = pre_impulse_states(sv["r_km"], sv["v_km_s"], plan, step_s=SCREEN_STEP_S)
-    model = dynamics.of_plan(plan)
-    pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
+    model, pole = plan_model(plan)
     drifts = coast_samples_many(model, [(r, v, t_i, horizon) for _, _, t_i, r, v in pre], SCREEN_STEP_S, pole)
     for (leg, q, t_i, r, v), samples in zip(pre, drifts):
         res = screen_coast(plan, r, v, t_i, horizon, tle, threshold_km=c.keep_out_km, samples=samples)

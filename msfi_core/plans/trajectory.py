@@ -79,8 +79,7 @@ def coast_arcs(r0, v0, plan: dict, step_s: float = 60.0) -> list[Arc]:
 
 
 def _flown_arcs(r0, v0, plan: dict, step_s: float) -> list[Arc]:
-    model = dynamics.of_plan(plan)
-    pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
+    model, pole = plan_model(plan)
     r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
     t, began, arcs = 0.0, "start", []
     for leg in plan["legs"]:
@@ -120,52 +119,39 @@ def sample_plan(r0, v0, plan: dict, step_s: float = 60.0):
     return t_all[first], np.concatenate(r)[first], np.concatenate(v)[first]
 
 
+def plan_model(plan: dict):
+    """(the plan's dynamics model, astro/dynamics.py of_plan, and the J2 pole of its epoch where the
+    model needs one, else None)."""
+    model = dynamics.of_plan(plan)
+    return model, (j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None)
+
+
 def pre_impulse_states(r0, v0, plan: dict, step_s: float | None = None):
     """[(leg 1-based, impulse 1-based, t_s, r km, v km/s)]: the servicer's state just before each
     impulse of the plan, each leg flown in the plan's model from its start (the previous flyby's
     recorded state, as the verifier and coast_arcs chain them). step_s (a corrected model): the
     states are the ends of coast_arcs(r0, v0, plan, step_s), the same flights, flown once for a
     screen of that step and these (1.4 s of a 7-leg plan in the full model)."""
-    model = dynamics.of_plan(plan)
-    if step_s is not None and model.corrected:
-        return _pre_impulse_of_arcs(np.asarray(r0, dtype=float), np.asarray(v0, dtype=float), plan,
-                                    coast_arcs(r0, v0, plan, step_s))
-    pole = j2.pole_at(MissionClock.from_iso(plan["epoch"])) if model.needs_pole else None
+    model, pole = plan_model(plan)
+    # coast_arcs' arcs in order: leg by leg, one to each event after the last
+    arcs = iter(coast_arcs(r0, v0, plan, step_s)) if step_s is not None and model.corrected else None
     r, v = np.asarray(r0, dtype=float), np.asarray(v0, dtype=float)
     out = []
     for k, leg in enumerate(plan["legs"], start=1):
         t = float(leg["t_start_s"])
         for q, imp in enumerate(leg["impulses"], start=1):
             t_i = float(imp["t_s"])
-            if t_i > t:
+            if t_i > t and arcs is not None:
+                arc = next(arcs)
+                r, v = arc.r[-1], arc.v[-1]
+            elif t_i > t:
                 rr, vv = model.propagate(r, v, np.array([t_i - t]), pole, t0=t)
                 r, v = np.asarray(rr).reshape(-1, 3)[0], np.asarray(vv).reshape(-1, 3)[0]
-            out.append((k, q, t_i, r.copy(), v.copy()))
-            v = v + np.asarray(imp["dv_m_s"], dtype=float) / 1000.0
-            t = t_i
-        fb = leg["flyby"]
-        r, v = np.asarray(fb["r_km"], dtype=float), np.asarray(fb["v_servicer_km_s"], dtype=float)
-    return out
-
-
-def _pre_impulse_of_arcs(r0, v0, plan: dict, arcs: list[Arc]) -> list:
-    """pre_impulse_states from a corrected plan's coast arcs (_flown_arcs' order: leg by leg, an arc
-    to each event after the last): an impulse an arc ends at has its end state, one at its leg's
-    start or at the time of the impulse before it the state there."""
-    it = iter(arcs)
-    out, r, v = [], r0, v0
-    for k, leg in enumerate(plan["legs"], start=1):
-        t = float(leg["t_start_s"])
-        for q, imp in enumerate(leg["impulses"], start=1):
-            t_i = float(imp["t_s"])
-            if t_i > t:
-                arc = next(it)
-                r, v = arc.r[-1], arc.v[-1]
             out.append((k, q, t_i, np.array(r, dtype=float), np.array(v, dtype=float)))
             v = v + np.asarray(imp["dv_m_s"], dtype=float) / 1000.0
             t = max(t, t_i)
-        if float(leg["flyby_s"]) > t:
-            next(it)
+        if arcs is not None and float(leg["flyby_s"]) > t:
+            next(arcs)                         # the coast to the flyby
         fb = leg["flyby"]
         r, v = np.asarray(fb["r_km"], dtype=float), np.asarray(fb["v_servicer_km_s"], dtype=float)
     return out
