@@ -72,10 +72,14 @@ class Errors:
                 out[k] = rows[k].check(v)
         return cls(**out)
 
+    def carried_km(self, lead_s: float) -> float:
+        """The navigation error (km, 1-sigma, all three axes) an estimate made lead_s before the flyby
+        carries to it on a straight line: root 3 x hypot(position sigma, velocity sigma x lead)."""
+        return math.sqrt(3.0) * math.hypot(self.nav_pos_sigma_km, self.nav_vel_sigma_m_s * 1e-3 * lead_s)
+
     def deadband_km(self, lead_s: float) -> float:
         """The correction burn's dead band (km) at lead_s before the flyby (tcm_deadband_sigma)."""
-        sigma = math.hypot(self.nav_pos_sigma_km, self.nav_vel_sigma_m_s * 1e-3 * lead_s)
-        return self.tcm_deadband_sigma * math.sqrt(3.0) * sigma
+        return self.tcm_deadband_sigma * self.carried_km(lead_s)
 
     def __post_init__(self):
         lead = self.tcm_lead_h

@@ -51,10 +51,24 @@ def legs_of(plan: dict) -> list[Leg]:
     return out
 
 
-def _fly(flight: Flight, y0, lg: Leg, dv=None, after: list | None = None) -> np.ndarray:
+def _fly(flight: Flight, y0, lg: Leg, dv=None, after: list | None = None, marks: dict | None = None) -> np.ndarray:
+    """The leg flown from y0 with impulses dv (default lg.dv): the state at the flyby; after: the
+    states just after the two impulses appended; marks {t: None}: each set to the state at t (a
+    time between the leg's start and its flyby, taken before an impulse at the same time)."""
     t0, t1, t2, te = lg.times
     x = lg.dv if dv is None else dv
-    return flight.fly(t0, y0, te, [(t1, x[:3]), (t2, x[3:])], after)
+    burns = [(t1, x[:3]), (t2, x[3:])]
+    if not marks:
+        return flight.fly(t0, y0, te, burns, after)
+    events = sorted([(float(t), 0, None) for t in marks] + [(t, 1, b) for t, b in burns], key=lambda e: e[:2])
+    states: list = []
+    end = flight.fly(t0, y0, te, [(t, np.zeros(3) if b is None else b) for t, _, b in events], states)
+    for (t, kind, _), state in zip(events, states):
+        if kind == 0:
+            marks[t] = state
+        elif after is not None:
+            after.append(state)
+    return end
 
 
 @dataclass
@@ -107,18 +121,23 @@ HOLD_V_KM_S = 1e-5
 BALANCE_AIM_WEIGHT = 1e4
 
 
-def _solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, hold_velocity: bool,
-               v_tol: float = HOLD_V_KM_S, balance: float | None = None):
-    """(miss km, impulses, end state, states after the impulses, iterations) of one leg re-solved
-    from y: the flyby at its aim point, and with hold_velocity also at the plan's flyby velocity (six
+def _solve_leg(flight: Flight, y, lg: Leg, pole, tol: tuple, max_iter: int, hold_velocity: bool,
+               balance: float | None = None, x_first=None, marks: dict | None = None):
+    """(miss km, impulses, end state, states after the impulses, iterations, whether it reached tol)
+    of one leg re-solved from y to tol = (km, km/s: the flyby velocity's, held): the flyby at its aim point, and with hold_velocity also at the plan's flyby velocity (six
     equations in the six impulse components), else by minimum-norm steps on the position alone.
     balance (hold_velocity False): each step the least |change of the impulses from lg.dv|^2 +
     balance x |change of the flyby velocity from lg.v_flyby|^2 that reaches the aim point (both in
-    km/s): 0 is the position alone's least change of the impulses, a large one holds the velocity."""
-    x = lg.dv.copy()
-    x0 = x.copy()
+    km/s): 0 is the position alone's least change of the impulses, a large one holds the velocity.
+    x_first: the impulses flown first (default lg.dv; e.g. lg.dv moved by a cheaper model's own
+    change of its solution, montecarlo.py); the balance's change is still counted from lg.dv.
+    marks {t: None}: set to the states at those times of the flight answered (_fly)."""
+    tol_km, v_tol = tol
+    x0 = lg.dv.copy()
+    x = x0.copy() if x_first is None else np.asarray(x_first, float).copy()
     after: list = []
-    end = _fly(flight, y, lg, x, after)
+    seen = dict.fromkeys(marks) if marks else None
+    end = _fly(flight, y, lg, x, after, seen)
 
     def misses(end):
         return float(np.linalg.norm(end[:3] - lg.aim)), float(np.linalg.norm(end[3:] - lg.v_flyby))
@@ -127,7 +146,7 @@ def _solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, h
         return m[0] <= tol_km and (not hold_velocity or m[1] <= v_tol)
 
     m = misses(end)
-    best = (m, x, end, after)
+    best = (m, x, end, after, seen)
     it = 0
     while not done(best[0]) and it < max_iter:
         it += 1
@@ -146,12 +165,15 @@ def _solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, h
             step = np.linalg.lstsq(jac[:3], lg.aim - end[:3], rcond=None)[0]
         x = x + step
         after = []
-        end = _fly(flight, y, lg, x, after)
+        seen = dict.fromkeys(marks) if marks else None
+        end = _fly(flight, y, lg, x, after, seen)
         m = misses(end)
         if (m[0], m[1] if hold_velocity else 0.0) < (best[0][0], best[0][1] if hold_velocity else 0.0) or \
                 (done(m) and not done(best[0])):
-            best = (m, x, end, after)
-    (miss, _), x, end, after = best
+            best = (m, x, end, after, seen)
+    (miss, _), x, end, after, seen = best
+    if marks is not None and seen:
+        marks.update(seen)
     return miss, x, end, after, it, done(best[0])
 
 
@@ -173,9 +195,42 @@ class Retargeted:
 BALANCES = (1.0, 10.0, 100.0, 1000.0)
 
 
-def solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, v_tol: float = HOLD_V_KM_S,
-              accept=None, hold_velocity: bool = False, held_first: bool = False):
-    """One leg re-solved from y by the re-target's policy: (miss km, impulses, end state, states after
+def first_guess(flight, start, y, lg: Leg, pole, hold_velocity: bool = False, balance: float | None = None):
+    """The impulses to fly first from y on a leg whose impulses lg.dv reach its aim point from start
+    in the model solving it: lg.dv plus the change of a cheaper model's own solution of the leg (flight:
+    the J2 model's compiled leg flights, a millisecond each) from start to y, both solved as
+    _solve_leg solves it (hold_velocity, balance). A start 5 m/s off misses by 1,000 km, and the J2
+    model's Jacobian alone (0.1 % from the full model's there) leaves 5-15 % of that to the nonlinear
+    terms, which the J2 model's own solution carries: measured on an SSO plan's Monte Carlo, the full
+    model's flights per re-target 3.2 -> 1.0. None where either J2 solution does not converge."""
+    sol = [_solve_leg(flight, yy, lg, pole, (shooting.POS_TOL_KM, shooting.VEL_TOL_KM_S), 20, hold_velocity,
+                      balance=balance) for yy in (start, y)]
+    if not (sol[0][5] and sol[1][5]):
+        return None
+    return lg.dv + (sol[1][1] - sol[0][1])
+
+
+@dataclass(frozen=True)
+class Guide:
+    """What leads a chain's legs' first impulses (first_guess): the J2 model's leg flights, and per
+    leg the state its planned impulses reach its aim point from in the model solving it (the plan's
+    own flyby before it; None where not known)."""
+    flight: object
+    starts: tuple
+    pole: np.ndarray
+
+    def first(self, k: int, y, lg: Leg):
+        """For leg k from y: (hold_velocity, balance) -> the impulses to fly first (or None); None when
+        leg k's start is not known."""
+        start = self.starts[k] if 0 <= k < len(self.starts) else None
+        if start is None:
+            return None
+        return lambda hold, balance: first_guess(self.flight, start, y, lg, self.pole, hold, balance)
+
+
+def solve_leg(flight: Flight, y, lg: Leg, pole, tol: tuple, max_iter: int, accept=None, hold_velocity: bool = False,
+              held_first: bool = False, first=None):
+    """One leg re-solved from y by the re-target's policy, to tol = (km, km/s held): (miss km, impulses, end state, states after
     the impulses, iterations, whether its flyby velocity was held, the balance used or None). With
     accept(x, end, after) -> bool, first on its position alone (the least change of its impulses),
     kept when it converges and accept holds (the leg's bounds, ``bounds_hold``), else at its flyby
@@ -185,31 +240,36 @@ def solve_leg(flight: Flight, y, lg: Leg, pole, tol_km: float, max_iter: int, v_
     (else the position alone): the caller reports the bound it breaks. held_first (with accept): the
     flyby velocity held is tried before the position alone (a leg whose re-solution on its position
     broke a mission check: pipeline.py _refined). Without accept: at its flyby velocity when
-    hold_velocity (on its position alone if that does not converge), else on its position alone."""
+    hold_velocity (on its position alone if that does not converge), else on its position alone.
+    first: (hold_velocity, balance) -> the impulses each solution flies first (Guide.first)."""
+    def solved(hold: bool, balance: float | None = None):
+        return _solve_leg(flight, y, lg, pole, tol, max_iter, hold, balance=balance,
+                          x_first=first(hold, balance) if first is not None else None)
+
     if accept is not None:
-        held = _solve_leg(flight, y, lg, pole, tol_km, max_iter, True, v_tol) if held_first else None
+        held = solved(True) if held_first else None
         if held is not None and held[5] and accept(*held[1:4]):
             return (*held[:4], held[4], True, None)
-        miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
+        miss, x, end, after, it, ok = solved(False)
         if ok and accept(x, end, after):
             return miss, x, end, after, it + (held[4] if held else 0), False, None
         if held is None:
-            held = _solve_leg(flight, y, lg, pole, tol_km, max_iter, True, v_tol)
+            held = solved(True)
             if held[5] and accept(*held[1:4]):
                 return (*held[:4], it + held[4], True, None)
         it += held[4]
         for balance in BALANCES:
-            tried = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False, v_tol, balance=balance)
+            tried = solved(False, balance)
             it += tried[4]
             if tried[5] and accept(*tried[1:4]):
                 return (*tried[:4], it, False, balance)
         if held[5] or (not ok and held[0] < miss):
             return (*held[:4], it, True, None)
         return miss, x, end, after, it, False, None
-    miss, x, end, after, it, ok = _solve_leg(flight, y, lg, pole, tol_km, max_iter, hold_velocity, v_tol)
+    miss, x, end, after, it, ok = solved(hold_velocity)
     hold = hold_velocity and ok
     if hold_velocity and not ok:
-        miss, x, end, after, more, _ = _solve_leg(flight, y, lg, pole, tol_km, max_iter, False)
+        miss, x, end, after, more, _ = solved(False)
         it += more
     return miss, x, end, after, it, hold, None
 
@@ -223,13 +283,14 @@ class Again:
     kept: Retargeted | None = None
 
 
-def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3, max_iter: int = 8,
-             hold_velocity: bool = False, v_tol: float = HOLD_V_KM_S, accept=None,
-             again: Again | None = None) -> Retargeted:
+def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol: tuple = (1e-3, HOLD_V_KM_S), max_iter: int = 8,
+             hold_velocity: bool = False, accept=None, again: Again | None = None,
+             guide: Guide | None = None) -> Retargeted:
     """Each leg's impulses re-solved in the full model from where the previous leg arrived (module
-    docstring), by ``solve_leg``; accept(k, x, end, after) -> bool, k the leg's index from 0 (the
-    leg's bounds, ``bounds_hold``); again: the legs held first and kept (``Again``). A leg that does
-    not reach tol_km in max_iter iterations keeps its best iterate."""
+    docstring), by ``solve_leg`` to tol (km, km/s held); accept(k, x, end, after) -> bool, k the leg's index from 0 (the
+    leg's bounds, ``bounds_hold``); again: the legs held first and kept (``Again``); guide: what
+    leads each leg's first impulses (``Guide``). A leg that does not reach tol_km in max_iter
+    iterations keeps its best iterate."""
     pole = np.ascontiguousarray(pole, float)
     y, dvs, ends, its, secs, afters, held, balances = np.asarray(y_init, float), [], [], [], [], [], [], []
     held_first = again.held_first if again is not None else frozenset()
@@ -245,8 +306,9 @@ def retarget(flight: Flight, y_init, legs: list[Leg], pole, tol_km: float = 1e-3
             continue
         t = time.perf_counter()
         leg_accept = None if accept is None else (lambda x, end, after, k=k: accept(k, x, end, after))
-        _, x, end, after, it, hold, balance = solve_leg(flight, y, lg, pole, tol_km, max_iter, v_tol, leg_accept,
-                                                        hold_velocity, held_first=k in held_first)
+        _, x, end, after, it, hold, balance = solve_leg(flight, y, lg, pole, tol, max_iter, leg_accept,
+                                                        hold_velocity, held_first=k in held_first,
+                                                        first=guide.first(k, y, lg) if guide is not None else None)
         balances.append(balance)
         dvs.append(x)
         ends.append(end)
@@ -355,7 +417,7 @@ def refine(scenario, plan: dict, sun_at=None, again: Again | None = None):
     pole = scenario.pole()
     y_init = np.concatenate([scenario.servicer.r0, scenario.servicer.v0]).astype(float)
     legs = legs_of(out)
-    done = retarget(bound.flight(), y_init, legs, pole, tol_km=RETARGET_TOL_KM,
+    done = retarget(bound.flight(), y_init, legs, pole, tol=(RETARGET_TOL_KM, HOLD_V_KM_S),
                     accept=bounds_hold(scenario, legs, [leg["target"] for leg in out["legs"]], sun_at),
                     again=again)
     # kept: a missing transfer; the legs' bounds are measured again here, the screens and the dv

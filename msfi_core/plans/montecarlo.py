@@ -11,7 +11,10 @@ One run (``fly_run``), from the plan's initial state, leg after leg:
    of the flyby velocity (``BALANCE``; plans/hifi.py ``_solve_leg``): a flyby velocity off its plan
    is paid back by the next leg, so neither the position alone (the velocities drift from leg to
    leg) nor the velocity held (each leg pays for the last one's error in full) is the cheapest; only
-   this leg is flown before the next re-target.
+   this leg is flown before the next re-target. Each solution stops within ``SOLVE_SHARE`` of the
+   navigation error its estimate carries to the flyby, and in the full model its first impulses
+   are led by the J2 model's own change of its solution from the plan's start to the estimate
+   (plans/hifi.py ``first_guess``): about one flight of the leg a solution.
 3. **Execution**: each impulse given with a magnitude error (``magnitude_sigma``, a fraction) and a
    pointing error (``pointing_sigma_deg``, about an axis perpendicular to it, in a random direction).
 4. **Correction burns** (``tcm_lead_h``: each lead, that long before the flyby; ``tcm_midcourse``:
@@ -23,8 +26,9 @@ One run (``fly_run``), from the plan's initial state, leg after leg:
    of the leg solved again from it in the plan's model: before the leg's second impulse, the burn
    and the second impulse together to the aim point, balanced as the re-target is (the burn alone
    on the position, the second impulse as it was, where that does not converge); after the second
-   impulse, the burn on the position alone. Executed with the same errors (the second
-   impulse with its own, drawn before the leg), its dv counted.
+   impulse, the burn on the position alone; led as the re-target is, from the state at the burn's
+   time of the solution before it. Executed with the same errors (the second impulse with its own,
+   drawn before the leg), its dv counted.
 5. **Truth**: the servicer flies the full force model (astro/full.py; the plan's own settings when
    it was made in it, else the defaults: EGM2008 40 x 40, Harris-Priester, SRP, Sun and Moon) with
    its mass after the impulses so far and the leg's atmospheric density scaled by a Gaussian factor
@@ -57,7 +61,7 @@ from msfi_core.astro import dynamics
 from msfi_core.astro.constants import R_EARTH
 from msfi_core.astro.full import CORRECTION, Flight, force_model_of, spacecraft_of
 from msfi_core.model.errors import ERRORS, Errors  # noqa: F401  (re-exported: the table of the runs)
-from msfi_core.plans.hifi import Leg, _j2_jacobian, _solve_leg, legs_of
+from msfi_core.plans.hifi import Leg, _j2_jacobian, _solve_leg, first_guess, legs_of
 from msfi_core.plans.retarget import tolerances
 
 #: the longest step of a correction burn's Newton iteration (km/s)
@@ -68,6 +72,12 @@ MAX_TCM_STEP_KM_S = 0.5
 #: 2 runs), the dv over planned +28.6-34.3 % holding the velocity (the re-targets) and the position
 #: alone (the burns), +22-26 % at 1, +20-25 % at 0.3
 BALANCE = 0.3
+#: a re-target or correction burn solved from an estimate stops within this share of the navigation
+#: error that estimate carries to the flyby (model/errors.py carried_km; never below the plan's own
+#: tolerance, retarget.tolerances): what it leaves, the next burn pays. Measured on an SSO plan (mid +
+#: 3 h + 1 h + 0.2 h, 20 runs, bench/operations.py): 0 (the plan's metre) +20.2 % dv over planned,
+#: 3.5 s a run; 0.02 +20.2 %, 2.4 s; 0.1 +21.0 %, 2.3 s
+SOLVE_SHARE = 0.02
 
 
 def _executed(dv, rng, err: Errors):
@@ -145,11 +155,16 @@ class _Runner:
         bound = dynamics.of_plan(plan)
         self.planner = bound.leg_flight(self.pole)
         self.refined = bound.refined
+        # the J2 model's leg flights, for the full model's first guesses (first_guess)
+        self.j2 = dynamics.J2.leg_flight(self.pole) if bound.refined else None
         self.legs = legs_of(plan)
+        sv = plan["servicer"]
+        # the plan's state at each leg's start: the initial state, then each flyby's (its own model's)
+        self.starts = [np.concatenate([sv["r_km"], sv["v_km_s"]]).astype(float)] + [
+            np.concatenate([lg.r_flyby, lg.v_flyby]) for lg in self.legs[:-1]]
         self.targets = {i: TleTarget(i, i, parse_tle(*tle), self.clock) for i, tle in ctx.tles.items()}
         self.craft = spacecraft_of(plan["servicer"])
         self.force = force_model_of(ctx.truth_force)
-        sv = plan["servicer"]
         self.ve = float(sv["isp_s"]) * float(sv["g0_m_s2"])        # model/rocket.py exhaust_m_s
 
     def truth(self, mass_kg: float, density_factor: float):
@@ -158,28 +173,49 @@ class _Runner:
         craft = replace(self.craft, mass_kg=mass_kg, drag_area_m2=self.craft.drag_area_m2 * density_factor)
         return Flight(self.ctx.plan["epoch"], craft, self.force, integrator=CORRECTION)
 
-    def solve(self, y, lg: Leg) -> np.ndarray:
+    def solve(self, y, lg: Leg, start=None, marks: dict | None = None) -> np.ndarray:
         """The leg's impulses re-solved from y in the plan's model to its aim point, their change
-        balanced against the flyby velocity's (BALANCE)."""
-        tol = tolerances(self.refined)
-        return _solve_leg(self.planner, y, lg, self.pole, tol[0], 12, False, tol[1], balance=BALANCE)[1]
+        balanced against the flyby velocity's (BALANCE); start: the state the leg's impulses lg.dv
+        reach the aim point from in that model (the plan's own), the first impulses flown then moved
+        from lg.dv by the J2 model's change of its own solution from start to y (first_guess);
+        marks {t: None}: set to the solution's states at those times (the correction burns' starts)."""
+        x_first = None if start is None else self.first_guess(start, y, lg)
+        return _solve_leg(self.planner, y, lg, self.pole, (self.tol_km(lg.times[3] - lg.times[0]),
+                          tolerances(self.refined)[1]), 12, False, balance=BALANCE, x_first=x_first, marks=marks)[1]
 
-    def tcm(self, y, t_c: float, lg: Leg, x) -> tuple[np.ndarray, np.ndarray]:
+    def first_guess(self, start, y, lg: Leg):
+        """hifi.first_guess in the balance of the runs' solutions; None without start, or for a plan
+        of the compiled models (its own model is as cheap as the guide's)."""
+        if self.j2 is None or start is None:
+            return None
+        return first_guess(self.j2, start, y, lg, self.pole, False, BALANCE)
+
+    def tol_km(self, lead_s: float) -> float:
+        """How close (km) a leg solved from an estimate made lead_s before its flyby is taken to its
+        aim point (SOLVE_SHARE)."""
+        return max(tolerances(self.refined)[0], SOLVE_SHARE * self.ctx.errors.carried_km(lead_s))
+
+    def tcm(self, y, t_c: float, lg: Leg, x, ref=None, marks: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(the correction burn at t_c, the leg's second impulse after it) from y (km/s): before the
         second impulse, both solved so that the flyby reaches lg's aim, the burn and the second
         impulse's change balanced against the flyby velocity's (BALANCE); where that does not
         converge, or after the second impulse, the burn alone on the position, the second impulse
-        x[3:] as it was (module docstring)."""
+        x[3:] as it was (module docstring). ref: the state at t_c of the solution x came from (its
+        flight reaches the aim with no burn at t_c: the first guess's start, first_guess); marks
+        {t: None}: set to the states at those times of the solution answered."""
         t2, te = lg.times[2], lg.times[3]
         later = t2 > t_c
         x2 = np.asarray(x[3:], float)
         if later:
-            tol = tolerances(self.refined)
+            tol = (self.tol_km(te - t_c), tolerances(self.refined)[1])
             both = Leg((t_c, t_c, t2, te), np.concatenate([np.zeros(3), x2]), lg.aim, lg.v_flyby, lg.target,
                        lg.r_flyby)
-            _, z, _, _, _, ok = _solve_leg(self.planner, y, both, self.pole, tol[0], 12, False, tol[1], balance=BALANCE)
+            _, z, _, _, _, ok = _solve_leg(self.planner, y, both, self.pole, tol, 12, False, balance=BALANCE,
+                                           x_first=self.first_guess(ref, y, both), marks=marks)
             if ok and float(np.linalg.norm(z[:3])) <= MAX_TCM_STEP_KM_S:
                 return z[:3].copy(), z[3:].copy()
+        if marks:
+            marks.update(dict.fromkeys(marks))          # no solution's states: the later burns fly first
         return self._tcm_position(y, t_c, lg, x2 if later else None), x2
 
     def _tcm_position(self, y, t_c: float, lg: Leg, x2) -> np.ndarray:
@@ -190,7 +226,7 @@ class _Runner:
         times = (t_c, t_c, t2 if later else t_c, te)
         z = np.concatenate([np.zeros(3), x2 if later else np.zeros(3)])
         step = Leg(times, z, lg.aim, lg.v_flyby, lg.target, lg.r_flyby)
-        tol = tolerances(self.refined)[0]
+        tol = self.tol_km(te - t_c)
         best = (math.inf, z[:3].copy())
         for _ in range(12):
             end = self.planner.fly(t_c, y, te, [(times[1], z[:3]), (times[2], z[3:])])
@@ -262,10 +298,11 @@ def _fly_leg(run: _Runner, ctx: Context, truth, y, lg: Leg, x, given, book: dict
     """The truth from the leg's start y to its flyby with the impulses given (time, dv) and the
     correction burns (each sees a new estimate and solves the rest of the leg again: the second
     impulse x[3:], if later, as it solves it, given with its execution error book["errs"][1]);
-    book["samples"] and book["asked"] (the burns' sizes, km/s) are added to. Returns (the state at
+    book["samples"] and book["asked"] (the burns' sizes, km/s) are added to; book["marks"]: the
+    states at the burns' times of the solution x came from (None where unknown). Returns (the state at
     the flyby, every burn given, the leg's "tcm" record or None)."""
     err = ctx.errors
-    errs, samples, asked = book["errs"], book["samples"], book["asked"]
+    errs, samples, asked, marks = book["errs"], book["samples"], book["asked"], book["marks"]
     t0, _, t2, te = lg.times
     tcms, skipped = run.tcm_times(lg, err, ctx.min_spacing_s)
     y_t, t_cur, pending, done_burns, tcm_rows = y.copy(), t0, list(given), [], []
@@ -287,7 +324,9 @@ def _fly_leg(run: _Runner, ctx: Context, truth, y, lg: Leg, x, given, book: dict
                                                       "predicted_miss_km": miss, "deadband_km": band})
                 tcm_rows.append({"t_s": t_c, "dv_m_s": 0.0, "given": False})
                 continue
-        dv_c, x2 = run.tcm(nav_c, t_c, lg, x)
+        later = dict.fromkeys(t for t in tcms if t > t_c)
+        dv_c, x2 = run.tcm(nav_c, t_c, lg, x, marks.get(t_c), later)
+        marks = later
         if pending:                                   # the second impulse, solved again with the burn
             x = np.concatenate([x[:3], x2])
             g2, e2 = _apply(x2, errs[1])
@@ -323,7 +362,9 @@ def fly_run(ctx: Context, seed: int, runner: _Runner | None = None) -> dict:
     for k, (leg, lg) in enumerate(zip(plan["legs"], run.legs), start=1):
         t0, t1, t2, te = lg.times
         nav, nav_err = _nav(y, rng, err)
-        x = run.solve(nav, lg) if err.retarget else lg.dv.copy()
+        # the solution's states at the correction burns' times: their first guesses' starts
+        marks = dict.fromkeys(run.tcm_times(lg, err, ctx.min_spacing_s)[0])
+        x = run.solve(nav, lg, run.starts[k - 1], marks) if err.retarget else lg.dv.copy()
         asked = [float(np.linalg.norm(x[:3])), float(np.linalg.norm(x[3:]))]
         density = max(0.0, 1.0 + err.density_sigma * rng.standard_normal())
         samples = {"nav_km_km_s": nav_err, "density_factor": density, "burns": []}
@@ -336,7 +377,7 @@ def fly_run(ctx: Context, seed: int, runner: _Runner | None = None) -> dict:
             given.append((t_i, g))
             samples["burns"].append({"t_s": t_i, "magnitude_factor": e[0], "pointing_deg": e[1], "axis": e[2]})
         y_e, given, tcm = _fly_leg(run, ctx, truth, y, lg, x, given,
-                                   {"errs": errs, "samples": samples, "asked": asked}, rng_tcm)
+                                   {"errs": errs, "samples": samples, "asked": asked, "marks": marks}, rng_tcm)
         dist, t_ca = run.approach(truth, y_e, te, leg["target"])
         executed = sum(float(np.linalg.norm(g)) for _, g in given) * 1000.0
         planned = float(sum(np.linalg.norm(i["dv_m_s"]) for i in leg["impulses"]))

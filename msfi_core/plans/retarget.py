@@ -40,7 +40,7 @@ from msfi_core.astro import dynamics
 from msfi_core.astro.full import force_model_section
 from msfi_core.astro.timescales import MissionClock
 from msfi_core.model.rocket import exhaust_m_s
-from msfi_core.plans.hifi import HOLD_V_KM_S, RETARGET_TOL_KM, bounds_hold, legs_of, retarget, write_resolved
+from msfi_core.plans.hifi import HOLD_V_KM_S, RETARGET_TOL_KM, Guide, bounds_hold, legs_of, retarget, write_resolved
 from msfi_core.plans.shooting import POS_TOL_KM, VEL_TOL_KM_S
 from msfi_core.plans.plan import servicer_section
 
@@ -180,6 +180,24 @@ def _section(plan, sc, k0, y, t_s, done_m_s, moved, done) -> dict:
         "seconds": 0.0}
 
 
+def guide_of(plan: dict, k0: int, t_s: float, lgs: list, moved: list, bound, pole) -> Guide | None:
+    """The first guesses' Guide of the re-target of plan's legs k0.. (lgs) in the full model: each leg
+    from the plan's own state at its start (the flyby before; the first leg's only where the state's
+    epoch is the leg's start and none of its impulses moved: else its start state is not one the
+    plan flew). None for the compiled models (as cheap as the guide's)."""
+    if not bound.refined:
+        return None
+    if k0 == 0:
+        first = np.concatenate([plan["servicer"]["r_km"], plan["servicer"]["v_km_s"]]).astype(float)
+    else:
+        fb = plan["legs"][k0 - 1]["flyby"]
+        first = np.concatenate([fb["r_km"], fb["v_servicer_km_s"]]).astype(float)
+    if moved or abs(float(plan["legs"][k0]["t_start_s"]) - t_s) > TIME_TOL_S:
+        first = None
+    return Guide(dynamics.J2.leg_flight(pole), tuple([first] + [np.concatenate([lg.r_flyby, lg.v_flyby])
+                                                               for lg in lgs[:-1]]), pole)
+
+
 def retarget_plan(scenario, plan: dict, r, v, epoch: str, *, screen=None, sun_at=None, verify: bool = True,
                   replan_s: float | None = None, runs=1) -> dict:
     """The re-targeted plan of plan's remaining legs from the servicer's state (r km, v km/s, GCRF) at
@@ -220,8 +238,9 @@ def retarget_plan(scenario, plan: dict, r, v, epoch: str, *, screen=None, sun_at
            "stats": {"algorithm": "retarget", "runs": 0, "evaluations": 0, "generations": 0}}
     lgs = legs_of(out)
     tols = tolerances(bound.refined)
-    done = retarget(bound.leg_flight(pole), y, lgs, pole, tol_km=tols[0], v_tol=tols[1], max_iter=12,
-                    accept=bounds_hold(sc, lgs, [leg["target"] for leg in legs], sun_at))
+    done = retarget(bound.leg_flight(pole), y, lgs, pole, tol=tols, max_iter=12,
+                    accept=bounds_hold(sc, lgs, [leg["target"] for leg in legs], sun_at),
+                    guide=guide_of(plan, k0, t_s, lgs, moved, bound, pole))
     violations, _ = write_resolved(sc, out, lgs, done, bound, pole, sun_at, prior="previous", record="retarget",
                                    after="retarget")
     out["violations"] = violations

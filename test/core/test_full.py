@@ -353,3 +353,89 @@ def test_a_missed_burn_drift_broken_in_the_full_model_is_mended_at_the_j2_veloci
                           {"constraint": "missed_burn", "leg": 5, "impulse": 2},
                           {"constraint": "missed_burn", "leg": 1, "impulse": 1}, {"constraint": "asl", "leg": 7}]}
     assert pipeline._held_for_drift(bad) == {1, 3, 4}
+
+
+def _counting_full_flights(monkeypatch):
+    """A list that hifi._fly appends to on each flight of the full model (not the J2 guide's)."""
+    flown = []
+    plain = hifi._fly
+
+    def counted(flight, *args, **kwargs):
+        if isinstance(flight, Flight):
+            flown.append(1)
+        return plain(flight, *args, **kwargs)
+    monkeypatch.setattr(hifi, "_fly", counted)
+    return flown
+
+
+def test_a_leg_led_by_the_j2_models_own_solution_needs_fewer_full_model_flights(full_plan, monkeypatch):
+    """A leg of the full plan re-solved from its start moved 0.3 km and 3 m/s (a re-target after a
+    flyby's last correction burn): led by the J2 model's own change of its solution (hifi.Guide),
+    one or two flights of the full model reach the aim point to a metre; from the planned impulses
+    on the J2 Jacobian alone it takes more; both answers are the same impulses to 5 cm/s (the aim
+    point alone is three equations in six components: each answer is the least change of its own
+    iterates, 1.6 cm/s apart measured), their total dv to 1 cm/s."""
+    from msfi_core.astro import dynamics
+    sc, plan = full_plan
+    pole = sc.pole()
+    legs = hifi.legs_of(plan)
+    start = np.concatenate([legs[0].r_flyby, legs[0].v_flyby])
+    y = start + np.array([0.2, -0.2, 0.1, 0.002, -0.002, 0.001])
+    flight = dynamics.of_plan(plan).leg_flight(pole)
+    guide = hifi.Guide(dynamics.J2.leg_flight(pole), (start,), pole)
+    flown = _counting_full_flights(monkeypatch)
+    led = hifi.solve_leg(flight, y, legs[1], pole, (1e-3, hifi.HOLD_V_KM_S), 12, first=guide.first(0, y, legs[1]))
+    n_led = len(flown)
+    flown.clear()
+    plain = hifi.solve_leg(flight, y, legs[1], pole, (1e-3, hifi.HOLD_V_KM_S), 12)
+    assert led[0] < 1e-3 and plain[0] < 1e-3, (led[0], plain[0])
+    assert n_led <= 2 < len(flown), (n_led, len(flown))
+    assert np.abs(led[1] - plain[1]).max() < 5e-5, led[1] - plain[1]
+
+    def total(x):
+        return float(np.linalg.norm(x[:3]) + np.linalg.norm(x[3:]))
+    assert abs(total(led[1]) - total(plain[1])) < 1e-5, (total(led[1]), total(plain[1]))
+
+
+def test_a_flight_with_marks_gives_the_states_at_them(full_plan):
+    """hifi._fly with marks: each mark is the state of the flight at its time (a flight stopped
+    there), and the flyby state is the unmarked flight's (within the restart's centimetre)."""
+    from msfi_core.astro import dynamics
+    sc, plan = full_plan
+    lg = hifi.legs_of(plan)[1]
+    start = np.concatenate([hifi.legs_of(plan)[0].r_flyby, hifi.legs_of(plan)[0].v_flyby])
+    flight = dynamics.of_plan(plan).leg_flight(sc.pole())
+    t0, t1, t2, te = lg.times
+    marks = dict.fromkeys([0.5 * (t1 + t2), te - 3600.0])
+    after = []
+    end = hifi._fly(flight, start, lg, None, after, marks)
+    assert np.abs(end - hifi._fly(flight, start, lg))[:3].max() < 1e-4
+    assert len(after) == 2
+    for t, state in marks.items():
+        burns = [(t1, lg.dv[:3])] + ([(t2, lg.dv[3:])] if t2 < t else [])
+        alone = flight.fly(t0, start, t, burns)
+        assert np.abs(state - alone)[:3].max() < 1e-4, (t, state - alone)
+
+
+def test_a_monte_carlo_runs_solutions_are_led_by_the_j2_model(full_plan, monkeypatch):
+    """A Monte Carlo run of the full plan (default errors, a correction burn midway and 1 h before
+    each flyby): each re-target and each burn is led by the J2 model's own change of its solution
+    from the solution before it (the plan's leg; the re-target's state at the burn's time), so it
+    takes about one flight of the plan's model (at most 1.5 a solution here); unled, the same run
+    takes more (measured 10 flights for 9 solutions led, 18 unled), and executes the same dv to 2 %
+    (0.8 % apart measured: each solution stops within a tenth of its estimate's error, SOLVE_SHARE)."""
+    from msfi_core.model.errors import Errors
+    from msfi_core.plans import montecarlo as mc
+    sc, plan = full_plan
+    ctx = mc.context(sc, plan, Errors(tcm_lead_h=(1.0,), tcm_midcourse=True))
+    runner = mc._Runner(ctx)
+    flown = _counting_full_flights(monkeypatch)
+    led = mc.fly_run(ctx, 7, runner)
+    n_led = len(flown)
+    solutions = len(plan["legs"]) + sum(len(leg.get("tcm", {}).get("burns", [])) for leg in led["legs"])
+    flown.clear()
+    runner.j2 = None
+    plain = mc.fly_run(ctx, 7, runner)
+    assert n_led <= 1.5 * solutions < len(flown), (n_led, solutions, len(flown))
+    assert abs(led["dv_executed_m_s"] / plain["dv_executed_m_s"] - 1.0) < 0.02, (led["dv_executed_m_s"],
+                                                                                 plain["dv_executed_m_s"])

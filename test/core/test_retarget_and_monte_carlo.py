@@ -327,7 +327,7 @@ def test_a_balanced_re_solution_is_cheaper_than_the_position_alone_and_the_veloc
 
     def cost(x, end, w):
         return float(np.sum((x - lg.dv) ** 2) + w * np.sum((end[3:] - lg.v_flyby) ** 2))
-    sol = {name: _solve_leg(run.planner, y, lg, run.pole, tol[0], 12, hold, tol[1], balance=b)
+    sol = {name: _solve_leg(run.planner, y, lg, run.pole, tol, 12, hold, balance=b)
            for name, hold, b in (("position", False, None), ("held", True, None), ("balanced", False, mc.BALANCE),
                                  ("zero", False, 0.0), ("large", False, 1e6))}
     for name, (miss, x, end, _, _, ok) in sol.items():
@@ -352,18 +352,18 @@ def test_where_neither_the_aim_alone_nor_the_velocity_held_keeps_the_bounds_a_ba
     y = np.concatenate([plan["legs"][0]["flyby"]["r_km"], plan["legs"][0]["flyby"]["v_servicer_km_s"]])
     y[3:] += np.array([2e-3, -1.5e-3, 1e-3])
     tol = tolerances(run.refined)
-    alone = _solve_leg(run.planner, y, lg, run.pole, tol[0], 12, False)
+    alone = _solve_leg(run.planner, y, lg, run.pole, tol, 12, False)
     d_alone = float(np.linalg.norm(alone[2][3:] - lg.v_flyby))
     assert d_alone > 1e-4                                    # the aim point alone moves the flyby velocity
 
     def between(x, end, after):
         d = float(np.linalg.norm(end[3:] - lg.v_flyby))
         return 0.05 * d_alone < d < 0.8 * d_alone
-    miss, x, end, after, _, held, balance = solve_leg(run.planner, y, lg, run.pole, tol[0], 12, tol[1], between)
+    miss, x, end, after, _, held, balance = solve_leg(run.planner, y, lg, run.pole, tol, 12, between)
     assert balance in BALANCES and not held and miss <= tol[0] and between(x, end, after), (balance, held, miss)
-    *_, held, balance = solve_leg(run.planner, y, lg, run.pole, tol[0], 12, tol[1], lambda *a: False)
+    *_, held, balance = solve_leg(run.planner, y, lg, run.pole, tol, 12, lambda *a: False)
     assert held and balance is None
-    *_, held, balance = solve_leg(run.planner, y, lg, run.pole, tol[0], 12, tol[1], lambda *a: True)
+    *_, held, balance = solve_leg(run.planner, y, lg, run.pole, tol, 12, lambda *a: True)
     assert not held and balance is None
 
 
