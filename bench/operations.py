@@ -3,7 +3,7 @@ Monte Carlo of each plan flown in the full force model with burn, navigation and
 (plans/montecarlo.py), re-targeted after each flyby, under several correction-burn policies.
 
     . ./env.sh && python bench/operations.py [--catalogues 1,3,9,7] [--runs 200] [--model default|j2|full]
-        [--policies none,mid+1h,mid+3h+0.5h] [--budget 60] [--workers 2] [--json OUT]
+        [--policies none,mid+1h,mid+3h+0.5h] [--budget 60] [--workers 2] [--json OUT] [--runs-dir DIR]
 
 Per catalogue (bench/catalogue_gen.py REGIMES rows; the CLI's defaults, seed 1, `--budget` s, in
 `--model`, by default the CLI's own choice: full for these TLE catalogues):
@@ -99,6 +99,10 @@ def one(k: int, args) -> list[dict]:
     rows = []
     for name in args.policies.split(","):
         sim = simulate(sc, plan, args.runs, seed=1, errors=POLICIES[name], workers=args.workers)
+        if args.runs_dir:                  # every run's record (its errors and burns: flown again from it)
+            Path(args.runs_dir).mkdir(parents=True, exist_ok=True)
+            (Path(args.runs_dir) / f"sim_{k}_{name.replace(' ', '_')}_{args.runs}.json").write_text(
+                json.dumps(sim, default=float))
         s = sim["summary"]
         rows.append(dict(base, policy=name, runs=s["runs"], flybys=s["flybys"], band=s["within_band_share"],
                          keep_out=s["keep_out_entries"], lost=s["lost_runs"], closest=s["closest_km"], overhead=s["dv_overhead_pct"],
@@ -140,6 +144,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--plans", help="a directory to keep the plans in (made once, read again)")
     ap.add_argument("--json", help="write every row here")
+    ap.add_argument("--runs-dir", help="write each policy's simulate output (every run's record) in this directory")
     args = ap.parse_args(argv)
     rows = []
     for k in (int(x) for x in args.catalogues.split(",")):

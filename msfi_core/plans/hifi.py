@@ -121,17 +121,43 @@ HOLD_V_KM_S = 1e-5
 BALANCE_AIM_WEIGHT = 1e4
 
 
+#: _solve_leg's backtracking: a step that flies farther from the aim is halved, up to this many
+#: times, each half a flight (the first that comes nearer kept). A leg from a start 8 m/s off its
+#: plan (a 400 km Monte Carlo's, after a 12 m/s correction burn) missed by 1,951 km, and its full
+#: steps went to 3,519, 7,231 and 19,046 km, ending on a 517 m/s first impulse for a ~10 m/s change
+HALVINGS = 4
+#: the merit of a step with the velocity held: a metre per second weighs as a kilometre
+V_MERIT_S = 1000.0
+
+
+def _step(jac, end, x, x0, lg: Leg, hold_velocity: bool, balance: float | None) -> np.ndarray:
+    """The quasi-Newton step of _solve_leg's impulses x from the flight's end on the Jacobian jac."""
+    if balance is not None and not hold_velocity:
+        # the aim point's rows weighted to an equality (their entries are 1e3-1e5 km per km/s)
+        w = math.sqrt(balance)
+        a = np.vstack([BALANCE_AIM_WEIGHT * jac[:3], w * jac[3:], np.eye(6)])
+        b = np.concatenate([BALANCE_AIM_WEIGHT * (lg.aim - end[:3]), w * (lg.v_flyby - end[3:]), x0 - x])
+        return np.linalg.lstsq(a, b, rcond=None)[0]
+    if hold_velocity:
+        # least squares: a singular system (e.g. impulses at the same point of the orbit) takes its
+        # minimum-norm step, and the leg falls back to its position alone if it does not converge
+        return np.linalg.lstsq(jac, np.concatenate([lg.aim - end[:3], lg.v_flyby - end[3:]]), rcond=None)[0]
+    return np.linalg.lstsq(jac[:3], lg.aim - end[:3], rcond=None)[0]
+
+
 def _solve_leg(flight: Flight, y, lg: Leg, pole, tol: tuple, max_iter: int, hold_velocity: bool,
                balance: float | None = None, x_first=None, marks: dict | None = None):
     """(miss km, impulses, end state, states after the impulses, iterations, whether it reached tol)
-    of one leg re-solved from y to tol = (km, km/s: the flyby velocity's, held): the flyby at its aim point, and with hold_velocity also at the plan's flyby velocity (six
-    equations in the six impulse components), else by minimum-norm steps on the position alone.
-    balance (hold_velocity False): each step the least |change of the impulses from lg.dv|^2 +
-    balance x |change of the flyby velocity from lg.v_flyby|^2 that reaches the aim point (both in
-    km/s): 0 is the position alone's least change of the impulses, a large one holds the velocity.
-    x_first: the impulses flown first (default lg.dv; e.g. lg.dv moved by a cheaper model's own
-    change of its solution, montecarlo.py); the balance's change is still counted from lg.dv.
-    marks {t: None}: set to the states at those times of the flight answered (_fly)."""
+    of one leg re-solved from y to tol = (km, km/s: the flyby velocity's, held): the flyby at its aim
+    point, and with hold_velocity also at the plan's flyby velocity (six equations in the six impulse
+    components), else by minimum-norm steps on the position alone. balance (hold_velocity False):
+    each step the least |change of the impulses from lg.dv|^2 + balance x |change of the flyby
+    velocity from lg.v_flyby|^2 that reaches the aim point (both in km/s): 0 is the position alone's
+    least change of the impulses, a large one holds the velocity. A step that flies farther from
+    the aim (V_MERIT_S) is halved (HALVINGS), the last half kept if none comes nearer. x_first: the impulses flown
+    first (default lg.dv; e.g. lg.dv moved by a cheaper model's own change of its solution,
+    montecarlo.py); the balance's change is still counted from lg.dv. marks {t: None}: set to the
+    states at those times of the flight answered (_fly)."""
     tol_km, v_tol = tol
     x0 = lg.dv.copy()
     x = x0.copy() if x_first is None else np.asarray(x_first, float).copy()
@@ -145,32 +171,28 @@ def _solve_leg(flight: Flight, y, lg: Leg, pole, tol: tuple, max_iter: int, hold
     def done(m):
         return m[0] <= tol_km and (not hold_velocity or m[1] <= v_tol)
 
+    def merit(m):
+        return m[0] + (V_MERIT_S * m[1] if hold_velocity else 0.0) if math.isfinite(m[0] + m[1]) else math.inf
+
     m = misses(end)
     best = (m, x, end, after, seen)
     it = 0
     while not done(best[0]) and it < max_iter:
         it += 1
-        jac = _j2_jacobian(y, lg, x, pole)
-        if balance is not None and not hold_velocity:
-            # the aim point's rows weighted to an equality (their entries are 1e3-1e5 km per km/s)
-            w = math.sqrt(balance)
-            a = np.vstack([BALANCE_AIM_WEIGHT * jac[:3], w * jac[3:], np.eye(6)])
-            b = np.concatenate([BALANCE_AIM_WEIGHT * (lg.aim - end[:3]), w * (lg.v_flyby - end[3:]), x0 - x])
-            step = np.linalg.lstsq(a, b, rcond=None)[0]
-        elif hold_velocity:
-            # least squares: a singular system (e.g. impulses at the same point of the orbit) takes its
-            # minimum-norm step, and the leg falls back to its position alone if it does not converge
-            step = np.linalg.lstsq(jac, np.concatenate([lg.aim - end[:3], lg.v_flyby - end[3:]]), rcond=None)[0]
-        else:
-            step = np.linalg.lstsq(jac[:3], lg.aim - end[:3], rcond=None)[0]
-        x = x + step
-        after = []
-        seen = dict.fromkeys(marks) if marks else None
-        end = _fly(flight, y, lg, x, after, seen)
-        m = misses(end)
+        step = _step(_j2_jacobian(y, lg, x, pole), end, x, x0, lg, hold_velocity, balance)
+        if not np.all(np.isfinite(step)):
+            break
+        for half in range(HALVINGS + 1):           # the step, else its halves, the first that comes nearer
+            trial, after_t = x + step * 0.5 ** half, []
+            seen_t = dict.fromkeys(marks) if marks else None
+            end_t = _fly(flight, y, lg, trial, after_t, seen_t)
+            m_t = misses(end_t)
+            if merit(m_t) < merit(m) or done(m_t) or half == HALVINGS:
+                break
+        x, end, m = trial, end_t, m_t
         if (m[0], m[1] if hold_velocity else 0.0) < (best[0][0], best[0][1] if hold_velocity else 0.0) or \
                 (done(m) and not done(best[0])):
-            best = (m, x, end, after, seen)
+            best = (m, x, end, after_t, seen_t)
     (miss, _), x, end, after, seen = best
     if marks is not None and seen:
         marks.update(seen)

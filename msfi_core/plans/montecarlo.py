@@ -21,8 +21,8 @@ One run (``fly_run``), from the plan's initial state, leg after leg:
    midway between the leg's impulses; not given where the flyby predicted from the burn's estimate
    is within ``tcm_deadband_sigma`` sigma of the aim, sigma the navigation error carried to the
    flyby, model/errors.py ``deadband_km``): each held ``constraints.min_impulse_spacing_s`` from the
-   other burns and the flyby (moved before the second impulse when it would fall within that of it;
-   skipped, and said, where the leg has no room); at each, a new estimate of the state, and the rest
+   other burns and the flyby (moved after the second impulse when it would fall within that of it
+   and the flyby leaves room, else before it; skipped, and said, where the leg has no room); at each, a new estimate of the state, and the rest
    of the leg solved again from it in the plan's model: before the leg's second impulse, the burn
    and the second impulse together to the aim point, balanced as the re-target is (the burn alone
    on the position, the second impulse as it was, where that does not converge); after the second
@@ -250,9 +250,13 @@ class _Runner:
     @staticmethod
     def tcm_times(lg: Leg, err: Errors, spacing_s: float) -> tuple[list, list]:
         """The correction burns' times on a leg (in order) and the ones skipped (why): midway between
-        its impulses (tcm_midcourse) and tcm_lead_h before the flyby, each moved to spacing_s before
-        the second impulse when it would fall within spacing_s of it, skipped without room (within
-        spacing_s of the first impulse, of the flyby or of the burn before it)."""
+        its impulses (tcm_midcourse) and tcm_lead_h before the flyby, each that would fall within
+        spacing_s of the second impulse moved to spacing_s after it where the flyby leaves room (a
+        burn there corrects that impulse's execution error: a 68 m/s second impulse 10.4 min before
+        its flyby, with 1 % and 1 deg, lands 0.9 km off a sigma, and its burn moved before it left 7
+        of 200 flybys inside the keep-out), else spacing_s before it (the midcourse burn always
+        before); skipped without room (within spacing_s of the first impulse, of the flyby or of the
+        burn before it)."""
         _, t1, t2, te = lg.times
         wanted = []
         if err.tcm_midcourse:
@@ -262,7 +266,8 @@ class _Runner:
         times, skipped, last = [], [], t1
         for what, t_c in sorted(wanted, key=lambda w: w[1]):
             if abs(t_c - t2) < spacing_s:
-                t_c = t2 - spacing_s
+                later = what != "midcourse" and t2 + spacing_s <= te - spacing_s
+                t_c = t2 + spacing_s if later else t2 - spacing_s
             if t_c < last + spacing_s or t_c > te - spacing_s:
                 skipped.append(f"{what}: no room (within {spacing_s:g} s of another burn or of the flyby)")
                 continue

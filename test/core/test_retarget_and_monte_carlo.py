@@ -160,6 +160,14 @@ def test_correction_burn_times_keep_their_spacing():
     assert times == [40150.0, 80300.0 - 7200.0, 80300.0 - 1080.0]            # in time order
     times, _ = mc._Runner.tcm_times(lg, Errors(tcm_lead_h=0.01), 300.0)
     assert times == [80000.0 - 300.0]
+    # a lead within the spacing of the second impulse, with room before the flyby: moved after it,
+    # where it corrects that impulse's execution error (the midcourse burn stays before it)
+    late = Leg((0.0, 300.0, 80000.0, 80624.0), np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    times, skipped = mc._Runner.tcm_times(late, Errors(tcm_lead_h=(1.0, 0.2), tcm_midcourse=True), 300.0)
+    assert times == [40150.0, 80624.0 - 3600.0, 80000.0 + 300.0] and not skipped
+    close = Leg((0.0, 300.0, 500.0, 40000.0), np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
+    times, _ = mc._Runner.tcm_times(close, Errors(tcm_midcourse=True), 300.0)
+    assert times == []                       # midway (400 s) is within the spacing of both impulses
     short = Leg((0.0, 300.0, 500.0, 1000.0), np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))
     times, skipped = mc._Runner.tcm_times(short, Errors(tcm_lead_h=0.2, tcm_midcourse=True), 300.0)
     assert times == [] and len(skipped) == 2 and all("no room" in x for x in skipped)
@@ -391,3 +399,21 @@ def test_a_correction_burn_inside_its_dead_band_is_not_given(j2_plan):
                 assert s["predicted_miss_km"] <= s["deadband_km"]
         skipped += given.count(False)
     assert skipped > 0 and banded["dv_executed_m_s"] < every["dv_executed_m_s"]
+
+
+def test_a_leg_from_a_start_far_off_its_plan_converges_by_halved_steps(j2_plan):
+    """A leg re-solved from a start 29.3 m/s off its plan (a Monte Carlo's leg after a large last
+    correction burn): full quasi-Newton steps fly ever farther from the aim (measured: 1,079 km left
+    after 12 iterations, a 485 m/s change of the impulses), so a step that flies farther is halved
+    until one comes nearer (hifi.HALVINGS): the leg reaches its aim point by a change of the
+    impulses of the size of the start's error."""
+    from msfi_core.plans.hifi import _solve_leg, legs_of
+    sc, plan = j2_plan
+    pole = sc.pole()
+    legs = legs_of(plan)
+    start = np.concatenate([legs[0].r_flyby, legs[0].v_flyby])
+    d = np.array([-0.49, -0.83, 0.28])
+    y = start + np.concatenate([np.zeros(3), 0.0293 * d / np.linalg.norm(d)])
+    miss, x, *_, ok = _solve_leg(dynamics.J2.leg_flight(pole), y, legs[1], pole, (1e-5, 1e-8), 12, False, balance=0.3)
+    assert ok and miss < 1e-5, miss
+    assert np.linalg.norm(x - legs[1].dv) * 1000.0 < 60.0, np.linalg.norm(x - legs[1].dv) * 1000.0
