@@ -11,7 +11,8 @@ answer time is the whole call: pre-check, search, correction of the candidates, 
 Per catalogue: what the pre-check says (impossible targets), feasible and verified seeds, best /
 median / worst dv of the verified plans, median and worst answer time against the limit, and the
 constraints that broke (where: search or correction). --reference 0 skips the reference run.
---extra adds the TLE demo (tle) and example 2 (ex2) at the same budget. --reference-if-missed runs
+--extra adds the TLE demo (tle), example 2 (ex2) and the 30-target mixed LEO catalogue (leo30) at the
+same budget. --reference-if-missed runs
 the reference only where a seed's plan was not feasible and verified (issue 23's goal asks for 60 s
 plans wherever the reference is feasible, so a catalogue feasible on every seed needs none).
 The kernels are compiled (or loaded from the cache) by a small plan before the table, as the node
@@ -40,7 +41,8 @@ from msfi_core.pipeline import optimize  # noqa: E402
 warnings.filterwarnings("ignore", message=".*dubious year.*")
 
 EXTRA = {"tle": ("TLE demo (main job)", "tle_demo", {}), "ex2": ("example 2, node defaults", "paper_example2",
-                                                              {"algorithm": "memetic", "angle_search": True})}
+                                                              {"algorithm": "memetic", "angle_search": True}),
+         "leo30": ("mixed LEO, 30 targets", "leo_mixed_30", {})}
 
 
 def _scenario(key):
@@ -88,7 +90,7 @@ def main(argv=None) -> int:
     ap.add_argument("--reference-if-missed", action="store_true",
                     help="the reference run only where a seed missed a feasible, verified plan")
     ap.add_argument("--catalogues", default=f"0-{len(REGIMES) - 1}")
-    ap.add_argument("--extra", default="", help="also: tle, ex2")
+    ap.add_argument("--extra", default="", help="also: tle, ex2, leo30")
     ap.add_argument("--overrides", default="{}", help="JSON of with_overrides arguments (for a comparison)")
     ap.add_argument("--json", help="write every run's figures here")
     args = ap.parse_args(argv)

@@ -76,7 +76,10 @@ def assignment(scenario: Scenario, *, method: str | None = None, sun_at=None, de
     t0 = time.perf_counter()
     s_count, n = len(scenario.servicers), len(scenario.targets)
     legs = min(n, math.ceil(HORIZON_SHARE * n / s_count) + 1)
-    problems = [Problem(scenario.for_servicer(k), method=method, sun_at=sun_at, horizon_legs=legs)
+    # the servicers' searches in plain two-body (dynamics.j2_search_rate off): their dv add up and meet
+    # the budgets in one unit (a search at J2's along-track rate counts its speeds s times, s its own)
+    plain = scenario.with_overrides(dynamics={"j2_search_rate": False})
+    problems = [Problem(plain.for_servicer(k), method=method, sun_at=sun_at, horizon_legs=legs)
                 for k in range(s_count)]
     ids = problems[0].ids
     objective = scenario.campaign.objective

@@ -278,6 +278,32 @@ class PrecessingFrame:
         return np.einsum("...ij,...j->...i", self.matrices(t), np.asarray(dv, float))
 
 
+def _swept(r, normal) -> float:
+    """The angle (rad) r (n, 3) sweeps about normal from its first row to its last, unwrapped."""
+    e1 = r[0] / np.linalg.norm(r[0])
+    e2 = np.cross(normal, e1)
+    return float(np.unwrap(np.arctan2(r @ e2, r @ e1))[-1])
+
+
+def along_track_rate(r0, v0, pole, frame: "PrecessingFrame", span_s: float = 86400.0, step_s: float = 60.0) -> float:
+    """s: how much faster two-body motion in the search's frame (frame, turning at the node rate)
+    must run to keep the argument of latitude of the orbit through (r0, v0) that two-body + J2
+    gives it over span_s. The two-body orbit from the same osculating state, its state turned into
+    the frame, falls behind (or ahead of) J2's by up to 32 deg over 20 h at 28.5 deg and 400 km, 17
+    at 53 deg, 3-4 for polar and sun-synchronous planes; two-body motion with mu s^2 from the state
+    (r, s v) is the same orbit traversed s times faster, so the search flies its legs there
+    (model/problem.py) and its speeds and impulses divide by s on the way out (plans/plan.py)."""
+    from msfi_core.astro import kepler
+    ts = np.arange(0.0, span_s + step_s / 2, step_s)
+    rj, _ = propagate(r0, v0, ts, pole)
+    rf = frame.into(ts, rj)
+    r0f, v0f = frame.into(0.0, np.asarray(r0, float), np.asarray(v0, float))
+    rk, _ = kepler.propagate(r0f, v0f, ts)
+    normal = np.cross(r0f, v0f)
+    normal = normal / np.linalg.norm(normal)
+    return _swept(rf, normal) / _swept(rk, normal)
+
+
 class PrecessingPlane:
     """The servicer's reference plane in the j2 model: its initial normal turned about the pole at
     the secular J2 node rate of the initial orbit. normal(t) for mission seconds t (array)."""

@@ -80,21 +80,22 @@ class Constraint:
     # ---- a flown leg's value (plan units): the verifier's and the correction's expression ----
     measure: Callable[[FlownLeg], float] | None = None
     verify_tol: float = 0.0             # the verifier's tolerance on the bound (plan units)
+    speed: bool = False                 # a speed: the search's value is s times it (model/problem.py speed)
 
 
 CONSTRAINTS: tuple[Constraint, ...] = (
     Constraint("impulse_1", 1, "constraints.dv_max_m_s", "max", "optimizer.penalties.dv",
                "factor x (|dv1| - cap) [m/s]", "m/s", "first impulse of the leg within the impulse cap",
                "DVMAX", "PEN_DV", 1000.0, lambda v: v * 1000.0, 1e-9, (0.1, 1.0),
-               lambda f: float(np.linalg.norm(f.dv1_m_s)), 1e-6),
+               lambda f: float(np.linalg.norm(f.dv1_m_s)), 1e-6, speed=True),
     Constraint("impulse_2", 2, "constraints.dv_max_m_s", "max", "optimizer.penalties.dv",
                "factor x (|dv2| - cap) [m/s]", "m/s", "second impulse of the leg within the impulse cap",
                "DVMAX", "PEN_DV", 1000.0, lambda v: v * 1000.0, 1e-9, (0.1, 1.0),
-               lambda f: float(np.linalg.norm(f.dv2_m_s)), 1e-6),
+               lambda f: float(np.linalg.norm(f.dv2_m_s)), 1e-6, speed=True),
     Constraint("relative_velocity", 4, "constraints.rel_vel_max_km_s", "max", "optimizer.penalties.rel_vel",
                "factor x (v_rel - bound) [m/s]", "km/s", "relative speed at the flyby (null bound: none)",
                "RELMAX", "PEN_REL", 1000.0, lambda v: v, 1e-6, (1e-3, 1000.0),
-               lambda f: float(np.linalg.norm(f.v_rel_km_s)), 1e-6),
+               lambda f: float(np.linalg.norm(f.v_rel_km_s)), 1e-6, speed=True),
     Constraint("asl", 8, "constraints.asl_min_deg", "min", "optimizer.penalties.asl",
                "factor x (bound - ASL) [rad]", "deg", "sun exclusion angle at the flyby (lighting)",
                "ASLMIN", "PEN_ASL", 1.0, math.degrees, 1e-7, (1e-2, 10.0),
@@ -147,9 +148,10 @@ def holds(name: str, value: float, constraints, tol: float = 0.0) -> bool:
     return value <= lim + tol if c.sense == "max" else value >= lim - tol
 
 
-def plan_values(kernel_values) -> dict:
-    """The plan's value of each bounded constraint (name -> plan units) from a kernel value block."""
-    return {c.name: float(c.to_plan(float(v))) for c, v in zip(BOUNDED, kernel_values)}
+def plan_values(kernel_values, speed: float = 1.0) -> dict:
+    """The plan's value of each bounded constraint (name -> plan units) from a kernel value block of a
+    search whose speeds are speed times the real ones (model/problem.py)."""
+    return {c.name: float(c.to_plan(float(v) / (speed if c.speed else 1.0))) for c, v in zip(BOUNDED, kernel_values)}
 
 
 def measured(leg: FlownLeg) -> dict:

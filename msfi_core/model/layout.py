@@ -134,9 +134,22 @@ def search_bounds(prm: np.ndarray) -> np.ndarray:
     return out
 
 
+#: the parameters that are speeds: s times the real ones in a search at J2's along-track rate (the
+#: problem's speed s, dynamics.j2_search_rate), and MU s^2
+SPEED_PARAMS = ("DVMAX", "RELMAX", "VMIN", "VMAX", "VEXH")
+
+
 def pack(problem) -> np.ndarray:
-    """The kernel's parameter vector for a problem (model.problem.Problem)."""
-    return np.array([float(value(problem)) for _, _, value in PARAMS])
+    """The kernel's parameter vector for a problem (model.problem.Problem), its speeds in the search's
+    units (SPEED_PARAMS)."""
+    prm = np.array([float(value(problem)) for _, _, value in PARAMS])
+    s = float(getattr(problem, "speed", 1.0))
+    if s != 1.0:
+        names = [name for name, _, _ in PARAMS]
+        for name in SPEED_PARAMS:
+            prm[names.index(name)] *= s
+        prm[P_MU] *= s * s
+    return prm
 
 
 def ic_vector(*, mu=MU_EARTH, rel_max=10.5, asl_min=math.radians(50.0), e_max=0.7, rp_min=R_EARTH + 200.0,

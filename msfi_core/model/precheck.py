@@ -87,13 +87,13 @@ def impossible_targets(problem) -> list[Impossible]:
         prm = problem.prm.copy()
         rel_bound = c.rel_vel_max_km_s
         relaxed_rel = prm.copy()
-        relaxed_rel[layout.P_RELMAX] = REL_CEILING_KM_S
+        relaxed_rel[layout.P_RELMAX] = REL_CEILING_KM_S * problem.speed       # the search's speed units
         relaxed_asl = prm.copy()
         relaxed_asl[layout.P_ASLMIN] = 0.0
         if math.isfinite(rel_bound) and _any_feasible(problem, j, relaxed_rel, usable):
             def rel_ok(v):
                 q = prm.copy()
-                q[layout.P_RELMAX] = v
+                q[layout.P_RELMAX] = v * problem.speed
                 return _any_feasible(problem, j, q, usable)
             need = _bisect(rel_ok, rel_bound, REL_CEILING_KM_S)
             out.append(Impossible(tid, "relative_velocity", rel_bound, need,
@@ -110,7 +110,7 @@ def impossible_targets(problem) -> list[Impossible]:
                                   f"lit crossing within the relative-speed bound; bound {c.asl_min_deg:g} deg"))
         else:
             both = prm.copy()
-            both[layout.P_RELMAX] = REL_CEILING_KM_S
+            both[layout.P_RELMAX] = REL_CEILING_KM_S * problem.speed
             both[layout.P_ASLMIN] = 0.0
             rp_alt = float(prm[layout.P_RPMIN]) - R_EARTH     # the search's, its j2 margin included
             why = ("neither the relative-speed bound nor the sun exclusion angle alone admits a flyby; both "

@@ -107,8 +107,14 @@ class Problem:
         self.model = dynamics.model(self.dynamics)
         self.pole = scenario.pole() if self.model.needs_pole else None
         self.frame = self.model.search_frame(self.r0, self.v0, self.pole)
+        # the search's speed scale (dynamics.j2_search_rate): two-body motion with mu s^2 from (r, s v)
+        # is the orbit through (r, v) flown s times faster; every speed of the search is s times the
+        # real one (its bounds too: model/layout.py SPEED_PARAMS) and divides by s on the way out
+        self.speed = 1.0
         if self.frame is not None:
-            self.v0 = self.frame.into(0.0, self.r0, self.v0)[1]
+            if scenario.dynamics.j2_search_rate:
+                self.speed = j2.along_track_rate(self.r0, self.v0, self.pole, self.frame)
+            self.v0 = self.frame.into(0.0, self.r0, self.v0)[1] * self.speed
         h = np.cross(self.r0, self.v0)
         self.normal = h / np.linalg.norm(h)          # the reference plane's normal (in the search's frame)
         plane = self.normal if self.frame is None else j2.PrecessingPlane(self.normal, self.pole, self.frame.rate)
@@ -143,6 +149,7 @@ class Problem:
                 if self.frame is not None:
                     tl = cr.t[lit]
                     self.cand_r[j, :k], self.cand_v[j, :k] = self.frame.into(tl, cr.r[lit], cr.v[lit])
+                    self.cand_v[j, :k] *= self.speed
                     self.cand_s[j, :k] = self.frame.into(tl, self.cand_s[j, :k])
         # each flyby aims at a point the standoff from its target (model/standoff.py): the search's
         # flyby points are those aim points; the targets' own positions are kept beside them
@@ -295,6 +302,7 @@ class Problem:
             vs[ok] = col["VFLY"][ok]
             ts[ok] = te[ok]
             alive = ok | (alive & ~flies)
+        dv_total /= self.speed                       # the search's speeds are s times the real ones
         fuel = self.fuel(dv_total)
         feasible = alive & (pen_total == 0.0)
         return Evaluation(fuel + pen_total, fuel, dv_total, pen_total, feasible, lam, det, ts)

@@ -106,6 +106,7 @@ class DynamicsSettings:
     j2_margin_asl_deg: float = _d("dynamics.j2_margin_asl_deg")             # search-side margins (j2 model)
     j2_margin_rel_vel_km_s: float = _d("dynamics.j2_margin_rel_vel_km_s")
     j2_margin_perigee_km: float | None = _d("dynamics.j2_margin_perigee_km")   # None: by inclination
+    j2_search_rate: bool = _d("dynamics.j2_search_rate")   # the search at J2's along-track rate (j2 along_track_rate)
     gravity_degree: int = _d("dynamics.gravity_degree")     # the full model's gravity field (astro/full.py)
     gravity_order: int = _d("dynamics.gravity_order")
 

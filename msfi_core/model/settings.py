@@ -255,6 +255,11 @@ SETTINGS: tuple[Setting, ...] = (
             "plane's inclination i, 25 + 100 x max(0, 8 cos^2 i - 2) / 6 km (25 km from 60 deg up, 124 km near "
             "the equator: the J2 drift the search's legs leave to the correction; docs/MODEL-DECISIONS.md)", "km",
             lo=0.0, hi=2000.0, null=True, param="j2_margin_perigee", param_null=-1.0),
+    Setting(_D, "j2_search_rate", False, "j2 model: the search's two-body legs run at J2's along-track rate "
+            "(two-body with mu s^2 from (r, s v), s calibrated on the initial orbit over a day: 1.007 at 28.5 deg, "
+            "1.0007 polar, astro/j2.py along_track_rate), so that the correction starts from legs J2 keeps in "
+            "phase; off (the default until it is measured on the catalogues): plain two-body in the precessing "
+            "frame (32 deg behind J2 over 20 h at 28.5 deg, 400 km)", kind="bool"),
     Setting(_D, "gravity_degree", 40, "full model: the degree of the EGM2008 gravity field (astro/full.py)",
             kind="int", lo=2, hi=360, param="gravity_degree", request=True, cli="--gravity-degree"),
     Setting(_D, "gravity_order", 40, "full model: the order of the EGM2008 gravity field (at most the degree)",

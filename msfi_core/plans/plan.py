@@ -54,8 +54,9 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
             break
         t_s, t_e = float(d.t_start[0, k]), float(d.t_flyby[0, k])
         t1, t2 = float(d.t1[0, k]), float(d.t2[0, k])
-        dv1, dv2 = d.dv1[0, k] * 1000.0, d.dv2[0, k] * 1000.0
-        measured = plan_values(d.con[0, k])
+        s = problem.speed                     # the search's speeds are s times the real ones
+        dv1, dv2 = d.dv1[0, k] * 1000.0 / s, d.dv2[0, k] * 1000.0 / s
+        measured = plan_values(d.con[0, k], s)
         rp_alt = min(float(d.value("perigee")[0, k]), float(d.rp_first[0, k])) - R_EARTH
         out_legs.append({
             "target": tid,
@@ -65,8 +66,8 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
             "impulses": [{"t_s": t1, "utc": clock.iso(t1), "dv_m_s": _vec(dv1)},
                          {"t_s": t2, "utc": clock.iso(t2), "dv_m_s": _vec(dv2)}],
             "flyby": {"asl_deg": measured["asl"], "rel_vel_km_s": measured["relative_velocity"],
-                      "r_km": _vec(d.r_flyby[0, k]), "v_servicer_km_s": _vec(d.v_servicer[0, k]),
-                      "v_target_km_s": _vec(d.v_target[0, k]), "r_target_km": _vec(d.r_target[0, k]),
+                      "r_km": _vec(d.r_flyby[0, k]), "v_servicer_km_s": _vec(d.v_servicer[0, k], 1.0 / s),
+                      "v_target_km_s": _vec(d.v_target[0, k], 1.0 / s), "r_target_km": _vec(d.r_target[0, k]),
                       "distance_km": measured["flyby_distance"]},
             "perigee_alt_min_km": rp_alt,
             "repaired": bool(d.repaired[0, k]),
@@ -108,7 +109,9 @@ def build_plan(problem: Problem, perm, genes, *, method: str, seed: int | None, 
         "dynamics": {"model": problem.dynamics, "corrected": False,
                      "search": dynamics.TWO_BODY.name if problem.frame is None else
                      f"two_body in a frame turning at {math.degrees(problem.frame.rate) * 86400.0:.6f} deg/day "
-                     f"about the pole (the secular J2 node rate of the initial orbit)"},
+                     f"about the pole (the secular J2 node rate of the initial orbit)"
+                     + (f", flown {problem.speed:.6f} times faster (J2's along-track rate)" if problem.speed != 1.0
+                        else "")},
     }
 
 

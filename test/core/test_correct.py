@@ -330,3 +330,36 @@ def test_the_full_model_is_the_default_for_tle_catalogues_while_it_fits_the_limi
     assert default_model(paper, None)[0].dynamics.model == "two_body"
     named = demo.with_overrides(dynamics={"model": "two_body"})
     assert default_model(named, 60.0) == (named, None)
+
+
+def _searched(rate: bool):
+    """The TLE demo's targets 1-3 searched by the decomposition search in j2 (no time limit) with or
+    without dynamics.j2_search_rate: (problem, the search's plan, the plan corrected under J2)."""
+    sc = builtin_scenario("tle_demo").with_overrides(target_ids=["1", "2", "3"], dynamics={"model": "j2",
+                                                                                           "j2_search_rate": rate})
+    pb = Problem(sc)
+    res = optimizer("beam")(pb, sc.optimizer, 1, time_limit_s=None, callback=None, interrupt=None)
+    raw = build_plan(pb, res.perm, res.genes, method="repair", seed=1, stats={})
+    return pb, raw, correct.correct_plan(sc, raw)
+
+
+def test_a_search_at_j2s_along_track_rate_writes_real_units_and_corrects_to_a_feasible_plan():
+    """dynamics.j2_search_rate: the search flies at s = along_track_rate (1.0008 for the demo's
+    near-polar servicer), its speeds s times the real ones; its plan is in real units (the impulses'
+    sum is its dv, each flyby's relative speed the difference of its own velocities, the servicer's
+    speed at a flyby an orbit's, the J2 correction's start within a few per cent of the plain
+    search's dv) and the corrected plan is feasible."""
+    pb_plain, raw_plain, _ = _searched(False)
+    pb_fast, raw, fast = _searched(True)
+    assert pb_plain.speed == 1.0 and 1.0002 < pb_fast.speed < 1.01, pb_fast.speed
+    assert raw["total_dv_m_s"] == pytest.approx(sum(np.linalg.norm(i["dv_m_s"]) for leg in raw["legs"]
+                                                    for i in leg["impulses"]), rel=1e-12)
+    for leg in raw["legs"]:
+        fb = leg["flyby"]
+        rel = np.linalg.norm(np.subtract(fb["v_servicer_km_s"], fb["v_target_km_s"]))
+        assert fb["rel_vel_km_s"] == pytest.approx(rel, rel=1e-9)
+        r, v = np.linalg.norm(fb["r_km"]), np.linalg.norm(fb["v_servicer_km_s"])
+        assert 0.97 < v / np.sqrt(MU_EARTH / r) < 1.03, v / np.sqrt(MU_EARTH / r)
+    assert "times faster" in raw["dynamics"]["search"] and "times faster" not in raw_plain["dynamics"]["search"]
+    assert abs(raw["total_dv_m_s"] / raw_plain["total_dv_m_s"] - 1.0) < 0.2
+    assert fast["feasible"], fast["violations"]

@@ -123,3 +123,45 @@ def test_j2_target_states_match_one_propagation_from_the_epoch():
     # the pole of the epoch is the true pole: precession moved it about 0.12 deg from GCRF z by 2021
     tilt = math.degrees(math.acos(pole[2]))
     assert 0.08 < tilt < 0.16
+
+
+@pytest.mark.parametrize("inc_deg, alt_km", [(3.0, 400.0), (28.5, 420.0), (53.0, 550.0), (97.8, 700.0)])
+def test_two_body_at_the_along_track_rate_keeps_up_with_j2(inc_deg, alt_km):
+    """j2.along_track_rate s: two-body motion in the turning frame with mu s^2 from (r, s v), turned
+    back, stays within 110 km of two-body + J2 (a second propagator, scipy's DOP853 on the J2
+    acceleration) over 30 h from a circular orbit, where plain two-body from the same state falls
+    hundreds to thousands of km behind (32 deg over 20 h at 28.5 deg, 400 km); s - 1 is largest near
+    the equator and falls with inclination."""
+    r = R_EARTH + alt_km
+    i = math.radians(inc_deg)
+    r0 = np.array([r, 0.0, 0.0])
+    v0 = math.sqrt(MU_EARTH / r) * np.array([0.0, math.cos(i), math.sin(i)])
+    pole = np.array([0.0, 0.0, 1.0])
+    frame = j2.PrecessingFrame.of_orbit(r0, v0, pole)
+    s = j2.along_track_rate(r0, v0, pole, frame)
+    assert 1.0005 < s < 1.01, s
+    t_end = 30 * 3600.0
+    sol = solve_ivp(lambda _, y: np.concatenate([y[3:], j2.accel_array(y[:3], pole)]), (0.0, t_end),
+                    np.concatenate([r0, v0]), method="DOP853", rtol=1e-11, atol=1e-9, dense_output=True)
+    r0f, v0f = frame.into(0.0, r0, v0)
+    for t in (3 * 3600.0, 10 * 3600.0, 20 * 3600.0, t_end):
+        truth = sol.sol(t)[:3]
+        fast, _ = kepler.propagate(r0f, s * v0f, t, mu=MU_EARTH * s * s)
+        plain, _ = kepler.propagate(r0f, v0f, t)
+        assert np.linalg.norm(frame.out_of(t, fast) - truth) < 110.0, (t, np.linalg.norm(frame.out_of(t, fast) - truth))
+        if t >= 10 * 3600.0:
+            assert np.linalg.norm(frame.out_of(t, plain) - truth) > 150.0
+
+
+def test_the_along_track_rate_falls_with_inclination():
+    """s - 1 at 500 km: largest near the equator (about 0.008), about half that at 53 deg, under a
+    thousandth for polar and sun-synchronous planes (the argument of latitude's J2 rate goes as
+    8 cos^2 i - 2, and the turning frame's own term as cos i)."""
+    pole = np.array([0.0, 0.0, 1.0])
+    r = R_EARTH + 500.0
+    rates = []
+    for inc in (3.0, 53.0, 97.8):
+        i = math.radians(inc)
+        r0, v0 = np.array([r, 0.0, 0.0]), math.sqrt(MU_EARTH / r) * np.array([0.0, math.cos(i), math.sin(i)])
+        rates.append(j2.along_track_rate(r0, v0, pole, j2.PrecessingFrame.of_orbit(r0, v0, pole)) - 1.0)
+    assert rates[0] > 1.5 * rates[1] > 0.0 and 0.0 < rates[2] < 1e-3 and rates[0] > 0.006, rates
